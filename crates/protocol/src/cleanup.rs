@@ -1,11 +1,18 @@
-//! Removal of a run's iceoryx2 resources.
+//! Removal of a run's iceoryx2 resources, and keeping them owner-only.
 //!
 //! A process killed with SIGKILL leaves its node and port files behind. The
 //! orchestrator removes the resources of dead nodes of its run through
 //! iceoryx2, then, once every process of the run is gone, deletes any file
 //! still carrying the run's prefix (the prefix is unique to the run, so
-//! nothing of another run is touched).
+//! nothing of another run is touched) and the run's node directories.
+//!
+//! iceoryx2 0.10 names every file of a run with the run's prefix, except the
+//! directory of each node (`<root>/nodes/<node id>/`, named by the node id
+//! alone). A node directory belongs to the run when it holds a file with the
+//! run's prefix or when the run's monitor file of that node
+//! (`<root>/nodes/<prefix><node id>.node_monitor…`) exists.
 
+use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 
 use iceoryx2::prelude::*;
@@ -19,6 +26,12 @@ fn roots(names: &RunNames) -> Vec<PathBuf> {
         PathBuf::from(String::from_utf8_lossy(config.global.root_path().as_bytes()).into_owned()),
         PathBuf::from("/dev/shm"),
     ]
+}
+
+/// The folder holding the node monitors and one directory per node.
+fn node_dir(names: &RunNames) -> PathBuf {
+    let config = names.config();
+    PathBuf::from(String::from_utf8_lossy(config.global.node_dir().as_bytes()).into_owned())
 }
 
 /// Removes the stale resources of every dead node of the run; returns how many
@@ -53,26 +66,110 @@ fn visit(dir: &Path, prefix: &str, out: &mut Vec<PathBuf>, depth: usize) {
     }
 }
 
-/// Every file of the run still present.
-pub fn remaining_files(names: &RunNames) -> Vec<PathBuf> {
+/// The node directories of the run (named by node id, without the prefix).
+pub fn node_directories(names: &RunNames) -> Vec<PathBuf> {
     let prefix = names.prefix();
-    let mut out = Vec::new();
-    for root in roots(names) {
-        visit(&root, &prefix, &mut out, 0);
-    }
+    let nodes = node_dir(names);
+    let entries_of = |dir: &Path| -> Vec<String> {
+        std::fs::read_dir(dir)
+            .map(|it| {
+                it.flatten()
+                    .map(|e| e.file_name().to_string_lossy().into_owned())
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let entries = entries_of(&nodes);
+    // Node ids with a monitor file of this run: `<prefix><id>.node_monitor…`.
+    let monitored: Vec<&str> = entries
+        .iter()
+        .filter_map(|n| n.strip_prefix(prefix.as_str())?.split('.').next())
+        .collect();
+    let mut out: Vec<PathBuf> = entries
+        .iter()
+        .filter(|n| !n.starts_with(&prefix))
+        .map(|n| (n, nodes.join(n)))
+        .filter(|(_, p)| p.is_dir())
+        .filter(|(n, p)| {
+            monitored.contains(&n.as_str()) || entries_of(p).iter().any(|f| f.starts_with(&prefix))
+        })
+        .map(|(_, p)| p)
+        .collect();
     out.sort();
     out
 }
 
-/// Deletes every remaining file of the run. Call only when no process of the
-/// run is alive.
+/// Every file of the run still present, and the run's node directories.
+pub fn remaining_files(names: &RunNames) -> Vec<PathBuf> {
+    let prefix = names.prefix();
+    let mut out = node_directories(names);
+    for root in roots(names) {
+        visit(&root, &prefix, &mut out, 0);
+    }
+    out.sort();
+    out.dedup();
+    out
+}
+
+/// Deletes every remaining file of the run, then its emptied node
+/// directories. Call only when no process of the run is alive.
 pub fn remove_all(names: &RunNames) -> usize {
+    let prefix = names.prefix();
+    // iceoryx2's own clean-up of a dead node may take the monitor file that
+    // ties a node directory to the run, so the directories are listed first.
+    let mut paths = node_directories(names);
     remove_dead_nodes(names);
-    let files = remaining_files(names);
-    files
+    paths.extend(remaining_files(names));
+    paths.sort();
+    paths.dedup();
+    // Reverse order: a directory's files before the directory itself.
+    paths
         .iter()
-        .filter(|p| std::fs::remove_file(p).is_ok() || std::fs::remove_dir_all(p).is_ok())
+        .rev()
+        .filter(|p| {
+            let own = p
+                .file_name()
+                .is_some_and(|n| n.to_string_lossy().starts_with(&prefix));
+            if own {
+                std::fs::remove_file(p).is_ok() || std::fs::remove_dir_all(p).is_ok()
+            } else {
+                std::fs::remove_dir(p).is_ok()
+            }
+        })
         .count()
+}
+
+/// Removes group and other permission bits from every resource of the run
+/// (files and node directories); returns how many were changed.
+///
+/// iceoryx2 0.10 creates its files owner-only (0600, 0400) but gives the
+/// global management segment `/dev/shm/<prefix>…global_mgmt` mode 0666 and
+/// node directories 0750, and sets those modes explicitly after creation, so a
+/// umask does not change them: each party calls this once its node exists.
+pub fn restrict_to_owner(names: &RunNames) -> std::io::Result<usize> {
+    let mut changed = 0;
+    for path in remaining_files(names) {
+        let meta = match std::fs::symlink_metadata(&path) {
+            Ok(m) => m,
+            // Removed meanwhile (a port or node went away): nothing to protect.
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => continue,
+            Err(e) => return Err(e),
+        };
+        let mode = meta.permissions().mode() & 0o7777;
+        if mode & 0o077 != 0 {
+            match std::fs::set_permissions(&path, std::fs::Permissions::from_mode(mode & 0o700)) {
+                Ok(()) => changed += 1,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => {
+                    return Err(std::io::Error::new(
+                        e.kind(),
+                        format!("cannot make {} owner-only: {e}", path.display()),
+                    ))
+                }
+            }
+        }
+    }
+    Ok(changed)
 }
 
 /// Run ids of every cosim run with resource files on this machine.

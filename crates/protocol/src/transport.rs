@@ -80,7 +80,9 @@ fn open_err(names: &RunNames, what: impl Into<String>, e: impl std::fmt::Debug) 
 
 impl Endpoint {
     /// Creates this party's node with the run's configuration; iceoryx2 signal
-    /// handling is disabled (the orchestrator owns Ctrl-C).
+    /// handling is disabled (the orchestrator owns Ctrl-C). Every resource of
+    /// the run present by then, this node's included, is made owner-only
+    /// ([`crate::cleanup::restrict_to_owner`]).
     pub fn open(names: &RunNames, party: Party) -> Result<Self, OpenError> {
         let config = names.config();
         let node_name = NodeName::new(&format!("cosim-{}", party.as_str()))
@@ -91,6 +93,8 @@ impl Endpoint {
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<Ipc>()
             .map_err(|e| open_err(names, "node", e))?;
+        crate::cleanup::restrict_to_owner(names)
+            .map_err(|e| open_err(names, "owner-only permissions", e))?;
         Ok(Self {
             node,
             names: names.clone(),
