@@ -84,12 +84,14 @@ pub enum DataError {
         index: usize,
         got: u32,
     },
-    #[error("{what} for step {step}: non-finite {field} of body {body}")]
+    #[error("{what} for step {step}: non-finite {field} of body {body}: {value}")]
     NonFinite {
         what: &'static str,
         step: u64,
         body: u32,
         field: &'static str,
+        /// The field's components as received, e.g. `[0.0, 0.0, NaN]`.
+        value: String,
     },
 }
 
@@ -101,8 +103,8 @@ fn all_finite(v: &[f64]) -> bool {
 pub trait CheckedElement {
     const WHAT: &'static str;
     fn body_id(&self) -> u32;
-    /// Name of the first non-finite field, if any.
-    fn non_finite_field(&self) -> Option<&'static str>;
+    /// Name and components of the first non-finite field, if any.
+    fn non_finite_field(&self) -> Option<(&'static str, &[f64])>;
 }
 
 impl CheckedElement for BodyPose {
@@ -110,18 +112,15 @@ impl CheckedElement for BodyPose {
     fn body_id(&self) -> u32 {
         self.body_id
     }
-    fn non_finite_field(&self) -> Option<&'static str> {
-        if !all_finite(&self.position) {
-            Some("position")
-        } else if !all_finite(&self.orientation) {
-            Some("orientation")
-        } else if !all_finite(&self.velocity) {
-            Some("velocity")
-        } else if !all_finite(&self.angular_velocity) {
-            Some("angular_velocity")
-        } else {
-            None
-        }
+    fn non_finite_field(&self) -> Option<(&'static str, &[f64])> {
+        [
+            ("position", &self.position[..]),
+            ("orientation", &self.orientation[..]),
+            ("velocity", &self.velocity[..]),
+            ("angular_velocity", &self.angular_velocity[..]),
+        ]
+        .into_iter()
+        .find(|(_, v)| !all_finite(v))
     }
 }
 
@@ -130,16 +129,14 @@ impl CheckedElement for BodyWrench {
     fn body_id(&self) -> u32 {
         self.body_id
     }
-    fn non_finite_field(&self) -> Option<&'static str> {
-        if !all_finite(&self.force) {
-            Some("force")
-        } else if !all_finite(&self.torque) {
-            Some("torque")
-        } else if !self.peak_force.is_finite() {
-            Some("peak_force")
-        } else {
-            None
-        }
+    fn non_finite_field(&self) -> Option<(&'static str, &[f64])> {
+        [
+            ("force", &self.force[..]),
+            ("torque", &self.torque[..]),
+            ("peak_force", std::slice::from_ref(&self.peak_force)),
+        ]
+        .into_iter()
+        .find(|(_, v)| !all_finite(v))
     }
 }
 
@@ -177,12 +174,13 @@ pub fn check_sample<T: CheckedElement>(
                 got: item.body_id(),
             });
         }
-        if let Some(field) = item.non_finite_field() {
+        if let Some((field, value)) = item.non_finite_field() {
             return Err(DataError::NonFinite {
                 what: T::WHAT,
                 step: header.step,
                 body: item.body_id(),
                 field,
+                value: format!("{value:?}"),
             });
         }
     }

@@ -204,14 +204,19 @@ fn data_samples_are_checked_for_step_length_order_and_finiteness() {
         Err(DataError::WrongLength { expected: 3, .. })
     ));
     w[1].torque[2] = f64::INFINITY;
+    let err = check_sample(&h, &w, 4, 2).unwrap_err();
     assert!(matches!(
-        check_sample(&h, &w, 4, 2),
-        Err(DataError::NonFinite {
+        err,
+        DataError::NonFinite {
             body: 1,
             field: "torque",
             ..
-        })
+        }
     ));
+    assert_eq!(
+        err.to_string(),
+        "wrench sample for step 4: non-finite torque of body 1: [0.0, 0.0, inf]"
+    );
     w[1].torque[2] = 0.0;
     w[1].body_id = 7;
     assert!(matches!(
