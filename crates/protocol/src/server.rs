@@ -141,8 +141,8 @@ pub struct ServerSetup {
 pub enum ServeError {
     #[error("{0}")]
     Open(#[from] crate::transport::OpenError),
-    #[error("the orchestrator (pid {0}) is gone")]
-    OrphanedByOrchestrator(u32),
+    #[error("the orchestrator (pid {pid}) is gone after {steps_done} completed steps")]
+    OrphanedByOrchestrator { pid: u32, steps_done: u64 },
     #[error("no {what} within {seconds} s")]
     Timeout { what: String, seconds: f64 },
     #[error("refused handshake: {0}")]
@@ -185,9 +185,15 @@ pub fn serve<S: Solver>(
         sent_error: false,
     };
 
+    // Steps answered with Done, for the orphan's last word: the orchestrator
+    // had recorded every step before the last one it asked for.
+    let steps_done = std::cell::Cell::new(0u64);
     let alive = || {
         if std::os::unix::process::parent_id() != parent {
-            Err(ServeError::OrphanedByOrchestrator(parent))
+            Err(ServeError::OrphanedByOrchestrator {
+                pid: parent,
+                steps_done: steps_done.get(),
+            })
         } else {
             Ok(())
         }
@@ -282,6 +288,7 @@ pub fn serve<S: Solver>(
                     diagnostics.step_wall_s = clock.elapsed().as_secs_f64();
                     reply.send(&ControlMessage::Done { step, diagnostics })?;
                     expected += 1;
+                    steps_done.set(expected);
                 }
                 ControlMessage::Shutdown => {
                     solver.finish().map_err(|reason| ServeError::Solver {
@@ -303,7 +310,7 @@ pub fn serve<S: Solver>(
     if let Err(e) = &result {
         if !matches!(
             e,
-            ServeError::Remote(_) | ServeError::OrphanedByOrchestrator(_)
+            ServeError::Remote(_) | ServeError::OrphanedByOrchestrator { .. }
         ) {
             reply.send_error(&e.to_string());
         }
