@@ -763,8 +763,6 @@ fn drive(
         }
     }
     bar.finish_and_clear();
-    bodies_csv.flush()?;
-    diag_csv.flush()?;
     run.step = None;
     for role in run.roles() {
         run.send(role, &ControlMessage::Shutdown)?;

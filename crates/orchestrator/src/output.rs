@@ -4,17 +4,12 @@
 use std::fs::File;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::time::{Duration, Instant};
 
-/// A CSV file written in batches of whole lines.
+/// A CSV file written one whole line per `write`.
 pub struct CsvWriter {
     file: File,
-    buf: Vec<u8>,
-    last_flush: Instant,
+    line: Vec<u8>,
 }
-
-const FLUSH_BYTES: usize = 64 * 1024;
-const FLUSH_EVERY: Duration = Duration::from_millis(200);
 
 impl CsvWriter {
     pub fn create(path: &Path, header: &[String]) -> std::io::Result<Self> {
@@ -22,40 +17,24 @@ impl CsvWriter {
         file.write_all(format!("{}\n", header.join(",")).as_bytes())?;
         Ok(Self {
             file,
-            buf: Vec::with_capacity(FLUSH_BYTES * 2),
-            last_flush: Instant::now(),
+            line: Vec::with_capacity(4096),
         })
     }
 
-    /// Appends one row of numbers; full lines reach the file within
-    /// [`FLUSH_EVERY`].
+    /// Appends one row of numbers. The line reaches the file (the kernel's
+    /// page cache) before this returns, so even a SIGKILL of the orchestrator
+    /// loses no recorded step. One `write` per row costs microseconds against
+    /// coupling steps of a millisecond or more.
     pub fn row(&mut self, values: &[f64]) -> std::io::Result<()> {
+        self.line.clear();
         for (i, v) in values.iter().enumerate() {
             if i > 0 {
-                self.buf.push(b',');
+                self.line.push(b',');
             }
-            write!(self.buf, "{v}")?;
+            write!(self.line, "{v}")?;
         }
-        self.buf.push(b'\n');
-        if self.buf.len() >= FLUSH_BYTES || self.last_flush.elapsed() >= FLUSH_EVERY {
-            self.flush()?;
-        }
-        Ok(())
-    }
-
-    pub fn flush(&mut self) -> std::io::Result<()> {
-        if !self.buf.is_empty() {
-            self.file.write_all(&self.buf)?;
-            self.buf.clear();
-        }
-        self.last_flush = Instant::now();
-        Ok(())
-    }
-}
-
-impl Drop for CsvWriter {
-    fn drop(&mut self) {
-        let _ = self.flush();
+        self.line.push(b'\n');
+        self.file.write_all(&self.line)
     }
 }
 
