@@ -15,7 +15,10 @@ use std::time::{Duration, Instant};
 
 use cosim_protocol::cleanup;
 use cosim_protocol::names::Party;
-use cosim_protocol::transport::{ControlIn, ControlOut, DataIn, Endpoint, Inbox, Wait};
+use cosim_protocol::transport::{
+    ControlIn, ControlOut, DataIn, Endpoint, Inbox, ReceiveError, Wait,
+};
+use cosim_protocol::wire::CheckedElement;
 use cosim_protocol::*;
 use cosim_scene::prescribed::PrescribedMotion;
 use cosim_scene::{Motion, Scene, Scheme};
@@ -56,6 +59,14 @@ pub enum RunError {
         reason: String,
         at: String,
     },
+    #[error("the {role} server {program:?} (pid {pid}) sent data that is refused {at}: {detail}")]
+    BadData {
+        role: Role,
+        program: String,
+        pid: u32,
+        detail: String,
+        at: String,
+    },
     #[error("protocol violation by the {role} server {at}: {detail}")]
     Protocol {
         role: Role,
@@ -90,6 +101,9 @@ struct Lockstep<'a> {
     processes: Vec<ServerProcess>,
     poses_in: Option<DataIn<BodyPose>>,
     wrenches_in: Option<DataIn<BodyWrench>>,
+    /// The checked data samples of the current step.
+    poses_of_step: Vec<BodyPose>,
+    wrenches_of_step: Vec<BodyWrench>,
     prescribed: Vec<Option<PrescribedMotion>>,
     interrupted: Arc<AtomicBool>,
     step: Option<u64>,
@@ -333,54 +347,102 @@ impl<'a> Lockstep<'a> {
         Ok(())
     }
 
+    /// Step `k` on every server. Each server's data sample is checked as soon
+    /// as its Done arrives, so in the serial scheme a bad pose stops the run,
+    /// naming the multibody server, before the DEM server is asked to use it.
     fn advance(&mut self, k: u64, dt: f64) -> Result<(), RunError> {
         self.step = Some(k);
         let t = k as f64 * dt;
         let msg = ControlMessage::Advance { step: k, t, dt };
         let deadline = Duration::from_secs_f64(self.scene.coupling.step_deadline_s);
         let roles = self.roles();
-        let replies = match self.scene.coupling.scheme {
+        match self.scene.coupling.scheme {
             Scheme::Serial => {
-                let mut out = Vec::new();
                 for role in [Role::Multibody, Role::Dem] {
                     if roles.contains(&role) {
                         self.send(role, &msg)?;
-                        out.push((role, self.replies(&[role], deadline)?.remove(0)));
+                        let reply = self.replies(&[role], deadline)?.remove(0);
+                        self.check_done(role, reply, k)?;
+                        self.receive_sample(role, k)?;
                     }
                 }
-                out
             }
             Scheme::Parallel => {
                 for role in &roles {
                     self.send(*role, &msg)?;
                 }
-                roles
-                    .iter()
-                    .copied()
-                    .zip(self.replies(&roles, deadline)?)
-                    .collect()
-            }
-        };
-        for (role, reply) in replies {
-            match reply {
-                ControlMessage::Done { step, diagnostics } if step == k => {
-                    let i = self.links.iter().position(|l| l.role == role).unwrap();
-                    self.last_diagnostics[i] = diagnostics;
+                let replies = self.replies(&roles, deadline)?;
+                for (role, reply) in roles.iter().zip(replies) {
+                    self.check_done(*role, reply, k)?;
                 }
-                other => {
-                    let got = match &other {
-                        ControlMessage::Done { step, .. } => format!("Done for step {step}"),
-                        m => m.kind().to_string(),
-                    };
-                    return Err(RunError::Protocol {
-                        role,
-                        detail: format!("expected Done for step {k}, got {got}"),
-                        at: at(Some(k)),
-                    });
+                for role in &roles {
+                    self.receive_sample(*role, k)?;
                 }
             }
         }
         Ok(())
+    }
+
+    fn check_done(&mut self, role: Role, reply: ControlMessage, k: u64) -> Result<(), RunError> {
+        match reply {
+            ControlMessage::Done { step, diagnostics } if step == k => {
+                let i = self.links.iter().position(|l| l.role == role).unwrap();
+                self.last_diagnostics[i] = diagnostics;
+                Ok(())
+            }
+            other => {
+                let got = match &other {
+                    ControlMessage::Done { step, .. } => format!("Done for step {step}"),
+                    m => m.kind().to_string(),
+                };
+                Err(RunError::Protocol {
+                    role,
+                    detail: format!("expected Done for step {k}, got {got}"),
+                    at: at(Some(k)),
+                })
+            }
+        }
+    }
+
+    /// The data sample of step `k` the server published before its Done.
+    fn receive_sample(&mut self, role: Role, k: u64) -> Result<(), RunError> {
+        let got = match role {
+            Role::Multibody => self
+                .poses_in
+                .as_ref()
+                .map(|sub| sub.try_recv_step(k, &mut self.poses_of_step)),
+            Role::Dem => self
+                .wrenches_in
+                .as_ref()
+                .map(|sub| sub.try_recv_step(k, &mut self.wrenches_of_step)),
+        };
+        let what = match role {
+            Role::Multibody => BodyPose::WHAT,
+            Role::Dem => BodyWrench::WHAT,
+        };
+        match got {
+            None | Some(Ok(Some(_))) => Ok(()),
+            Some(Ok(None)) => Err(RunError::Protocol {
+                role,
+                detail: format!("Done for step {k} without its {what}"),
+                at: at(Some(k)),
+            }),
+            Some(Err(ReceiveError::Data(e))) => {
+                let p = self.processes.iter().find(|p| p.role == role).unwrap();
+                Err(RunError::BadData {
+                    role,
+                    program: p.program.clone(),
+                    pid: p.pid(),
+                    detail: e.to_string(),
+                    at: at(Some(k)),
+                })
+            }
+            Some(Err(e)) => Err(RunError::Protocol {
+                role,
+                detail: e.to_string(),
+                at: at(Some(k)),
+            }),
+        }
     }
 
     fn diagnostics_of(&self, role: Role) -> Option<&Diagnostics> {
@@ -574,6 +636,8 @@ fn execute_with(
         processes,
         poses_in,
         wrenches_in,
+        poses_of_step: Vec::with_capacity(n),
+        wrenches_of_step: Vec::with_capacity(n),
         prescribed,
         interrupted,
         step: None,
@@ -649,8 +713,6 @@ fn drive(
     let impact_body = scene.bodies.iter().position(|b| b.shape.is_some());
     let mut poses = vec![BodyPose::default(); n];
     let mut wrenches = vec![BodyWrench::default(); n];
-    let mut buf_p = Vec::with_capacity(n);
-    let mut buf_w = Vec::with_capacity(n);
     for (i, b) in scene.bodies.iter().enumerate() {
         poses[i] = BodyPose {
             body_id: i as u32,
@@ -668,9 +730,8 @@ fn drive(
     for k in 0..steps {
         run.advance(k, dt)?;
         let t_end = (k + 1) as f64 * dt;
-        if let Some(sub) = &run.poses_in {
-            recorded(sub, k, &mut buf_p, Role::Multibody)?;
-            for (i, p) in buf_p.iter().enumerate() {
+        if run.poses_in.is_some() {
+            for (i, p) in run.poses_of_step.iter().enumerate() {
                 if run.prescribed[i].is_none() {
                     poses[i] = *p;
                 }
@@ -689,9 +750,8 @@ fn drive(
                 };
             }
         }
-        if let Some(sub) = &run.wrenches_in {
-            recorded(sub, k, &mut buf_w, Role::Dem)?;
-            wrenches.copy_from_slice(&buf_w);
+        if run.wrenches_in.is_some() {
+            wrenches.copy_from_slice(&run.wrenches_of_step);
         }
         if let Some(b) = impact_body {
             outcome.samples.push(Sample {
@@ -768,26 +828,6 @@ fn drive(
         run.send(role, &ControlMessage::Shutdown)?;
     }
     Ok(())
-}
-
-/// The data sample of step `k` a server published before its Done.
-fn recorded<T>(sub: &DataIn<T>, k: u64, buf: &mut Vec<T>, role: Role) -> Result<(), RunError>
-where
-    T: std::fmt::Debug
-        + iceoryx2::prelude::ZeroCopySend
-        + Copy
-        + cosim_protocol::wire::CheckedElement
-        + 'static,
-{
-    let protocol = |detail: String| RunError::Protocol {
-        role,
-        detail,
-        at: at(Some(k)),
-    };
-    sub.try_recv_step(k, buf)
-        .map_err(|e| protocol(e.to_string()))?
-        .map(|_| ())
-        .ok_or_else(|| protocol(format!("Done for step {k} without its {}", T::WHAT)))
 }
 
 fn progress_bar(steps: u64) -> indicatif::ProgressBar {
