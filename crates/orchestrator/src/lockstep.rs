@@ -290,6 +290,10 @@ impl<'a> Lockstep<'a> {
                 std::thread::sleep(Duration::from_millis(2));
             }
         }
+        // Every node of the run exists now; a solver in another language may
+        // have left its node directory open to its group.
+        cleanup::restrict_to_owner(&self.endpoint.names)
+            .map_err(|e| RunError::Transport(e.to_string()))?;
         Ok(())
     }
 
