@@ -8,7 +8,7 @@ use cosim_protocol::cleanup::remaining_files;
 use cosim_protocol::RunNames;
 
 mod common;
-use common::{no_run_files, out_dir, repo, summary, COSIM};
+use common::{alive, no_run_files, out_dir, repo, spawned_pid, summary, COSIM};
 
 fn small_scene() -> PathBuf {
     repo().join("configs/sphere_drop_small.toml")
@@ -27,11 +27,6 @@ fn rows(dir: &Path) -> Vec<Vec<f64>> {
         .skip(1)
         .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
         .collect()
-}
-
-fn alive(pid: u32) -> bool {
-    // Zombies count as gone.
-    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "))
 }
 
 #[test]
@@ -90,19 +85,6 @@ fn run_ok(scene: impl AsRef<std::ffi::OsStr>, tag: &str) -> PathBuf {
     dir
 }
 
-fn spawned_pid(dir: &Path, role: &str) -> Option<u32> {
-    let log = std::fs::read_to_string(dir.join("run.log")).ok()?;
-    let line = log
-        .lines()
-        .find(|l| l.contains("spawned server") && l.contains(&format!("role={role}")))?;
-    line.split("pid=")
-        .nth(1)?
-        .split_whitespace()
-        .next()?
-        .parse()
-        .ok()
-}
-
 fn start_and_wait_for_rows(dir: &Path, min_rows: usize) -> (Child, u32, u32) {
     let child = cosim(&[
         "run",
@@ -146,54 +128,296 @@ fn wait_output(mut child: Child, within: Duration) -> (Output, Duration) {
     }
 }
 
-fn kill_one_server(victim: &str) {
-    let dir = out_dir(&format!("kill-{victim}"));
-    let (child, dem, mb) = start_and_wait_for_rows(&dir, 100);
-    let (target, other) = if victim == "dem" {
-        (dem, mb)
-    } else {
-        (mb, dem)
-    };
-    unsafe { libc_kill(target as i32, 9) };
-    let (out, took) = wait_output(child, Duration::from_secs(10));
-    assert!(took < Duration::from_secs(2), "took {took:?}");
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains(&format!("the {victim} server"))
-            && err.contains("SIGKILL")
-            && err.contains("at step"),
-        "{err}"
-    );
-    assert!(
-        !alive(other),
-        "the other server (pid {other}) is still running"
-    );
-    let s = summary(&dir);
-    assert_eq!(s["status"], "failed");
-    let completed = s["steps_completed"].as_u64().unwrap();
-    assert!(completed > 0 && completed < 1500);
-    assert_eq!(
-        rows(&dir).len() as u64,
-        completed,
-        "every completed step is in the CSV"
-    );
-    no_run_files(&dir);
-}
-
 extern "C" {
     #[link_name = "kill"]
     fn libc_kill(pid: i32, sig: i32) -> i32;
 }
 
-#[test]
-fn killing_the_dem_server_stops_the_run_naming_it() {
-    kill_one_server("dem");
+/// SplitMix64: a tiny deterministic generator, so every kill trial is
+/// reproducible from the seed it prints.
+struct SplitMix64(u64);
+
+impl SplitMix64 {
+    fn next(&mut self) -> u64 {
+        self.0 = self.0.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = self.0;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        z ^ (z >> 31)
+    }
+
+    /// Uniform in `lo..=hi`.
+    fn between(&mut self, lo: u64, hi: u64) -> u64 {
+        lo + self.next() % (hi - lo + 1)
+    }
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Victim {
+    Dem,
+    Multibody,
+    Orchestrator,
+}
+
+impl Victim {
+    fn name(self) -> &'static str {
+        match self {
+            Victim::Dem => "dem",
+            Victim::Multibody => "multibody",
+            Victim::Orchestrator => "orchestrator",
+        }
+    }
+}
+
+/// Trials per victim, and the bound on how long the survivors may take.
+const KILL_TRIALS: u64 = 10;
+const SURVIVORS_EXIT_WITHIN: Duration = Duration::from_secs(2);
+/// The small scene run for 0.3 s of simulated time (3000 steps of 1e-4 s),
+/// killed after 1 to 1200 recorded steps, so a kill never meets the end.
+const KILL_DURATION: &str = "duration=0.3";
+const KILL_STEPS: u64 = 3000;
+const KILL_AFTER_ROWS: (u64, u64) = (1, 1200);
+/// The kill follows the sighting of those rows after up to this long [ms], so
+/// it does not always fall just after a write of the CSV.
+const KILL_DELAY_MAX_MS: u64 = 250;
+
+fn csv_rows_now(dir: &Path) -> u64 {
+    std::fs::read_to_string(dir.join("bodies.csv"))
+        .map(|t| t.lines().count().saturating_sub(1) as u64)
+        .unwrap_or(0)
+}
+
+fn run_id_of(dir: &Path) -> Option<String> {
+    let log = std::fs::read_to_string(dir.join("run.log")).ok()?;
+    Some(
+        log.split("run_id=")
+            .nth(1)?
+            .split_whitespace()
+            .next()?
+            .to_string(),
+    )
+}
+
+/// The number in "the orchestrator (pid P) is gone after N completed steps"
+/// of a server's log.
+fn orphan_steps(dir: &Path, role: &str, orchestrator: u32) -> u64 {
+    let log = std::fs::read_to_string(dir.join(format!("{role}.log"))).unwrap();
+    let head = format!("the orchestrator (pid {orchestrator}) is gone after ");
+    let rest = log
+        .split(&head)
+        .nth(1)
+        .unwrap_or_else(|| panic!("{role}.log does not name the lost orchestrator:\n{log}"));
+    rest.split_whitespace().next().unwrap().parse().unwrap()
+}
+
+/// What one trial measured.
+struct Trial {
+    kill_step: u64,
+    exit_latency: Duration,
+}
+
+/// Runs the small scene, kills `victim` with SIGKILL once bodies.csv holds a
+/// seeded random number of rows, and checks everything that must hold after.
+fn kill_trial(victim: Victim, seed: u64) -> Trial {
+    let mut rng = SplitMix64(seed);
+    let after_rows = rng.between(KILL_AFTER_ROWS.0, KILL_AFTER_ROWS.1);
+    let delay = Duration::from_millis(rng.between(0, KILL_DELAY_MAX_MS));
+    let ctx = format!(
+        "victim {} seed {seed:#x} (kill after {after_rows} rows + {} ms)",
+        victim.name(),
+        delay.as_millis()
+    );
+    let dir = out_dir(&format!("kill-{}-{seed:x}", victim.name()));
+    let mut child = cosim(&[
+        "run",
+        small_scene().to_str().unwrap(),
+        "--set",
+        KILL_DURATION,
+        "-o",
+        dir.to_str().unwrap(),
+    ])
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    let orchestrator = child.id();
+    let until = Instant::now() + Duration::from_secs(120);
+    while csv_rows_now(&dir) < after_rows {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "{ctx}: the run ended early"
+        );
+        assert!(Instant::now() < until, "{ctx}: run did not start");
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    std::thread::sleep(delay);
+    let (dem, mb) = (
+        spawned_pid(&dir, "dem").unwrap(),
+        spawned_pid(&dir, "multibody").unwrap(),
+    );
+    let names = RunNames::from_run_id(&run_id_of(&dir).unwrap()).unwrap();
+    // Everything of the run iceoryx2 holds right now, node directories
+    // included: all of it must be gone in the end.
+    let live_files = remaining_files(&names);
+    assert!(!live_files.is_empty(), "{ctx}: no iceoryx2 files seen");
+
+    let target = match victim {
+        Victim::Dem => dem,
+        Victim::Multibody => mb,
+        Victim::Orchestrator => orchestrator,
+    };
+    let killed_at = Instant::now();
+    assert_eq!(unsafe { libc_kill(target as i32, 9) }, 0, "{ctx}: kill");
+    let survivors: Vec<u32> = [orchestrator, dem, mb]
+        .into_iter()
+        .filter(|&p| p != target)
+        .collect();
+    let mut orchestrator_ended = false;
+    let exit_latency = loop {
+        orchestrator_ended = orchestrator_ended || child.try_wait().unwrap().is_some();
+        if orchestrator_ended && survivors.iter().all(|&p| !alive(p)) {
+            break killed_at.elapsed();
+        }
+        if killed_at.elapsed() > Duration::from_secs(10) {
+            for p in [orchestrator, dem, mb] {
+                unsafe { libc_kill(p as i32, 9) };
+            }
+            panic!("{ctx}: survivors still running 10 s after the kill");
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    };
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        exit_latency < SURVIVORS_EXIT_WITHIN,
+        "{ctx}: the survivors took {exit_latency:?}"
+    );
+    assert!(
+        [orchestrator, dem, mb].iter().all(|&p| !alive(p)),
+        "{ctx}: a process of the run is left"
+    );
+
+    // Every recorded row is a whole line of numbers, steps 0, 1, 2, … in order.
+    let r = rows(&dir);
+    for (i, row) in r.iter().enumerate() {
+        assert_eq!(row[0], i as f64, "{ctx}: row {i} holds step {}", row[0]);
+        assert!(
+            row.iter().all(|x| x.is_finite()),
+            "{ctx}: row {i} not finite"
+        );
+    }
+    let recorded = r.len() as u64;
+    assert!(
+        recorded >= after_rows,
+        "{ctx}: {recorded} rows, {after_rows} seen before the kill"
+    );
+    let kill_step = if victim == Victim::Orchestrator {
+        assert!(!out.status.success(), "{ctx}");
+        // Each server names the orchestrator it lost and how far it got. The
+        // orchestrator asks a server for step n only after recording step
+        // n − 1, and records step n only after both answered it: so after a
+        // server's n-th answer the CSV holds n − 1 or n rows.
+        for role in ["dem", "multibody"] {
+            let n = orphan_steps(&dir, role, orchestrator);
+            assert!(
+                recorded + 1 >= n && recorded <= n,
+                "{ctx}: {recorded} rows, {role} had answered {n} steps"
+            );
+        }
+        // The killed orchestrator's node is left behind; the next run on this
+        // machine removes it.
+        assert!(
+            !remaining_files(&names).is_empty(),
+            "{ctx}: nothing left for the following run to remove"
+        );
+        let next = out_dir("after-kill");
+        let status = cosim(&[
+            "run",
+            small_scene().to_str().unwrap(),
+            "--set",
+            "duration=0.001",
+            "-o",
+            next.to_str().unwrap(),
+        ])
+        .output()
+        .unwrap()
+        .status;
+        assert!(status.success(), "{ctx}: the following run failed");
+        recorded
+    } else {
+        let err = String::from_utf8_lossy(&out.stderr);
+        let s = summary(&dir);
+        assert_eq!(s["status"], "failed", "{ctx}");
+        let completed = s["steps_completed"].as_u64().unwrap();
+        assert!(
+            err.contains(&format!("the {} server", victim.name()))
+                && err.contains(&format!("(pid {target})"))
+                && err.contains("killed by signal 9 (SIGKILL)")
+                && err.contains(&format!("at step {completed}")),
+            "{ctx}: {err}"
+        );
+        assert!(completed < KILL_STEPS, "{ctx}");
+        assert_eq!(
+            recorded, completed,
+            "{ctx}: every completed step is in the CSV"
+        );
+        completed
+    };
+    let left: Vec<&PathBuf> = live_files.iter().filter(|p| p.exists()).collect();
+    assert!(left.is_empty(), "{ctx}: iceoryx2 files remain: {left:?}");
+    assert_eq!(
+        remaining_files(&names),
+        Vec::<PathBuf>::new(),
+        "{ctx}: iceoryx2 files remain"
+    );
+    eprintln!(
+        "kill trial: victim={} seed={seed:#x} rows_before_kill={after_rows} delay_ms={} \
+         kill_step={kill_step} survivors_exit_ms={:.1} iceoryx2_entries={}",
+        victim.name(),
+        delay.as_millis(),
+        exit_latency.as_secs_f64() * 1e3,
+        live_files.len()
+    );
+    Trial {
+        kill_step,
+        exit_latency,
+    }
+}
+
+/// `KILL_TRIALS` seeded trials of one victim; `COSIM_KILL_SEED=<seed>` reruns
+/// one printed seed.
+fn kill_trials(victim: Victim) {
+    let base = 0xc05e_0000 + ((victim as u64) << 8);
+    let seeds: Vec<u64> = match std::env::var("COSIM_KILL_SEED") {
+        Ok(v) => vec![u64::from_str_radix(v.trim_start_matches("0x"), 16).unwrap()],
+        Err(_) => (0..KILL_TRIALS).map(|i| base + i).collect(),
+    };
+    let trials: Vec<Trial> = seeds.iter().map(|&s| kill_trial(victim, s)).collect();
+    let worst = trials.iter().map(|t| t.exit_latency).max().unwrap();
+    let steps: Vec<u64> = trials.iter().map(|t| t.kill_step).collect();
+    eprintln!(
+        "kill trials: victim={} trials={} seeds={:#x}..={:#x} kill_steps={steps:?} \
+         worst_survivors_exit_ms={:.1}",
+        victim.name(),
+        trials.len(),
+        seeds[0],
+        seeds[seeds.len() - 1],
+        worst.as_secs_f64() * 1e3
+    );
 }
 
 #[test]
-fn killing_the_multibody_server_stops_the_run_naming_it() {
-    kill_one_server("multibody");
+fn killing_the_dem_server_at_random_steps_stops_the_run_naming_it() {
+    kill_trials(Victim::Dem);
+}
+
+#[test]
+fn killing_the_multibody_server_at_random_steps_stops_the_run_naming_it() {
+    kill_trials(Victim::Multibody);
+}
+
+#[test]
+fn a_killed_orchestrators_servers_exit_on_their_own_at_random_steps() {
+    kill_trials(Victim::Orchestrator);
 }
 
 #[test]
@@ -207,48 +431,6 @@ fn ctrl_c_stops_the_run_cleanly() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("interrupted"));
     assert!(!alive(dem) && !alive(mb));
     no_run_files(&dir);
-}
-
-#[test]
-fn a_killed_orchestrators_servers_exit_on_their_own() {
-    let dir = out_dir("orphans");
-    let (mut child, dem, mb) = start_and_wait_for_rows(&dir, 50);
-    child.kill().unwrap();
-    child.wait().unwrap();
-    let until = Instant::now() + Duration::from_secs(2);
-    while (alive(dem) || alive(mb)) && Instant::now() < until {
-        std::thread::sleep(Duration::from_millis(10));
-    }
-    assert!(
-        !alive(dem) && !alive(mb),
-        "servers outlived the orchestrator"
-    );
-    // The next run on this machine removes whatever the killed run left.
-    let log = std::fs::read_to_string(dir.join("run.log")).unwrap();
-    let id = log
-        .split("run_id=")
-        .nth(1)
-        .unwrap()
-        .split_whitespace()
-        .next()
-        .unwrap()
-        .to_string();
-    let next = out_dir("after-orphans");
-    let out = cosim(&[
-        "run",
-        repo().join("configs/pendulum.toml").to_str().unwrap(),
-        "-o",
-        next.to_str().unwrap(),
-    ])
-    .output()
-    .unwrap();
-    assert!(out.status.success());
-    let names = RunNames::from_run_id(&id).unwrap();
-    assert_eq!(
-        remaining_files(&names),
-        Vec::<PathBuf>::new(),
-        "stale files of killed run {id} remain"
-    );
 }
 
 #[test]

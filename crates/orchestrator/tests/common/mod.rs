@@ -44,3 +44,22 @@ pub fn no_run_files(dir: &Path) {
         "iceoryx2 files of run {id} remain"
     );
 }
+
+/// Whether a process is running; zombies count as gone.
+pub fn alive(pid: u32) -> bool {
+    std::fs::read_to_string(format!("/proc/{pid}/stat")).is_ok_and(|s| !s.contains(") Z "))
+}
+
+/// The pid of the server of `role` a run logged as spawned.
+pub fn spawned_pid(dir: &Path, role: &str) -> Option<u32> {
+    let log = std::fs::read_to_string(dir.join("run.log")).ok()?;
+    let line = log
+        .lines()
+        .find(|l| l.contains("spawned server") && l.contains(&format!("role={role}")))?;
+    line.split("pid=")
+        .nth(1)?
+        .split_whitespace()
+        .next()?
+        .parse()
+        .ok()
+}
