@@ -14,7 +14,7 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 mod common;
-use common::{no_run_files, out_dir, repo, summary, COSIM};
+use common::{alive, no_run_files, out_dir, repo, spawned_pid, summary, COSIM};
 
 const ICEORYX2_PY: &str = "0.10.0";
 
@@ -235,4 +235,62 @@ fn python_solver_passes_multibody_conformance() {
         "{}",
         describe("cosim conformance multibody -- <Python solver>", &out)
     );
+}
+
+#[test]
+fn a_solver_sending_a_nan_pose_stops_the_run_naming_it() {
+    const FAULT_STEP: u64 = 30;
+    let python = python_env();
+    let fixture = repo().join("crates/orchestrator/tests/fixtures/faulty_multibody_solver.py");
+    let original =
+        std::fs::read_to_string(repo().join("configs/sphere_drop_small_python.toml")).unwrap();
+    let command = r#"command = ["target/pyenv/bin/python", "solvers/python/multibody_solver.py"]"#;
+    assert!(original.contains(command));
+    let faulty =
+        format!("command = [{python:?}, {fixture:?}, \"--nan-pose-at-step\", \"{FAULT_STEP}\"]");
+    let dir = out_dir("nan-pose");
+    let scene = dir.with_extension("toml");
+    std::fs::write(&scene, original.replace(command, &faulty)).unwrap();
+    let out = cosim_run(scene.to_str().unwrap(), &dir);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        describe("faulty run", &out)
+    );
+    let mb_log = std::fs::read_to_string(dir.join("multibody.log")).unwrap();
+    assert!(
+        mb_log.contains(&format!(
+            "fault injected: NaN z position of body 0 at step {FAULT_STEP}"
+        )),
+        "the fixture did not inject its fault:\n{mb_log}"
+    );
+    // The orchestrator checks the pose before the DEM server is asked to use
+    // it, so the error names the sender, not the DEM server.
+    let mb = spawned_pid(&dir, "multibody").unwrap();
+    let dem = spawned_pid(&dir, "dem").unwrap();
+    let expected = format!(
+        "the multibody server {:?} (pid {mb}) sent data that is refused at step {FAULT_STEP}: \
+         pose sample for step {FAULT_STEP}: non-finite position of body 0: [",
+        python.display().to_string()
+    );
+    assert!(err.contains(&expected), "expected {expected:?} in:\n{err}");
+    assert!(err.contains("NaN]"), "{err}");
+    assert!(!err.contains("the dem server"), "{err}");
+    let s = summary(&dir);
+    assert_eq!(s["status"], "failed");
+    assert_eq!(s["steps_completed"], FAULT_STEP);
+    assert!(s["error"].as_str().unwrap().contains("non-finite position"));
+    // Every step before the fault is recorded, finite; the bad pose is not.
+    let text = std::fs::read_to_string(dir.join("bodies.csv")).unwrap();
+    assert!(
+        !text.to_lowercase().contains("nan"),
+        "a NaN reached bodies.csv"
+    );
+    let cols = columns(&dir);
+    assert_eq!(cols["step"].len() as u64, FAULT_STEP);
+    assert!(cols.values().flatten().all(|x| x.is_finite()));
+    assert!(!alive(mb) && !alive(dem), "a server of the run is left");
+    no_run_files(&dir);
 }
