@@ -845,3 +845,182 @@ fn the_parallel_scheme_with_spinning_waits_agrees_with_serial() {
     );
     no_run_files(&parallel);
 }
+
+/// Which of `files` a process running as user and group 65534 (nobody) can
+/// open for reading or writing, as `sh`'s `-r`/`-w` tests report.
+fn openable_by_nobody(files: &[&PathBuf]) -> Vec<String> {
+    use std::os::unix::process::CommandExt;
+    let mut cmd = Command::new("/bin/sh");
+    cmd.args([
+        "-c",
+        r#"for f; do if [ -r "$f" ] || [ -w "$f" ]; then echo "$f"; fi; done"#,
+        "sh",
+    ])
+    .args(files);
+    // SAFETY: only async-signal-safe calls between fork and exec.
+    unsafe {
+        cmd.pre_exec(|| {
+            if libc::setgroups(0, std::ptr::null()) != 0
+                || libc::setgid(65534) != 0
+                || libc::setuid(65534) != 0
+            {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+    let out = cmd.output().unwrap();
+    assert!(out.status.success(), "{out:?}");
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .map(str::to_string)
+        .collect()
+}
+
+#[test]
+fn a_live_runs_iceoryx2_resources_are_owner_only_and_carry_its_prefix() {
+    use std::collections::BTreeMap;
+    use std::os::unix::fs::MetadataExt;
+
+    use cosim_protocol::cleanup::node_directories;
+    use cosim_protocol::{BodyPose, StepHeader};
+    use iceoryx2::node::NodeView;
+    use iceoryx2::prelude::*;
+
+    let dir = out_dir("owner-only");
+    let child = cosim(&[
+        "run",
+        small_scene().to_str().unwrap(),
+        "--set",
+        KILL_DURATION,
+        "-o",
+        dir.to_str().unwrap(),
+    ])
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap();
+    let until = Instant::now() + Duration::from_secs(120);
+    while csv_rows_now(&dir) < 50 {
+        assert!(Instant::now() < until, "run did not start");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    let names = RunNames::from_run_id(&run_id_of(&dir).unwrap()).unwrap();
+    let prefix = names.prefix();
+    let entries = remaining_files(&names);
+    let node_dirs = node_directories(&names);
+
+    // The only entries without the run's prefix are the node directories,
+    // which iceoryx2 names by node id: one per process of the run, the ids
+    // iceoryx2 itself lists for the run's nodes, holding only prefixed files.
+    let mut ids = Vec::new();
+    let _ = Node::<ipc::Service>::list(&names.config(), |state| {
+        if let NodeState::Alive(view) = state {
+            ids.push(view.id().value().to_string());
+        }
+        CallbackProgression::Continue
+    });
+    ids.sort();
+    let mut dir_names: Vec<String> = node_dirs
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    dir_names.sort();
+    assert_eq!(ids.len(), 3, "orchestrator, DEM and multibody nodes");
+    assert_eq!(dir_names, ids, "node directories are the run's nodes");
+    for d in &node_dirs {
+        for e in std::fs::read_dir(d).unwrap().flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            assert!(name.starts_with(&prefix), "{}/{name}", d.display());
+        }
+    }
+
+    let uid = unsafe { libc::geteuid() };
+    let mut modes: BTreeMap<String, usize> = BTreeMap::new();
+    let mut files = Vec::new();
+    for p in &entries {
+        let meta = std::fs::symlink_metadata(p).unwrap();
+        let mode = meta.mode() & 0o7777;
+        assert_eq!(mode & 0o077, 0, "{} has mode {mode:04o}", p.display());
+        assert_eq!(
+            meta.uid(),
+            uid,
+            "{} belongs to uid {}",
+            p.display(),
+            meta.uid()
+        );
+        let named = p
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .starts_with(&prefix);
+        assert!(named || node_dirs.contains(p), "{}", p.display());
+        let kind = if meta.is_dir() { "directory" } else { "file" };
+        *modes.entry(format!("{mode:04o} {kind}")).or_default() += 1;
+        if !meta.is_dir() {
+            files.push(p);
+        }
+    }
+    let in_shm = files.iter().filter(|p| p.starts_with("/dev/shm")).count();
+    assert!(in_shm > 0, "no shared memory of the run in /dev/shm");
+    assert!(
+        files
+            .iter()
+            .any(|p| p.to_string_lossy().ends_with(".global_mgmt")),
+        "the global management segment (0666 from iceoryx2) is among them"
+    );
+
+    // A process of another run (another prefix) does not even find the
+    // run's services; with the run's own names the same call attaches.
+    let other = RunNames::unique();
+    let node = NodeBuilder::new()
+        .config(&other.config())
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let open = |names: &RunNames| {
+        node.service_builder(&names.poses())
+            .publish_subscribe::<[BodyPose]>()
+            .user_header::<StepHeader>()
+            .open()
+            .map(|_| ())
+    };
+    assert!(open(&other).is_err(), "another run attached to the poses");
+    drop(node);
+    let own = NodeBuilder::new()
+        .config(&names.config())
+        .signal_handling_mode(SignalHandlingMode::Disabled)
+        .create::<ipc::Service>()
+        .unwrap();
+    let attached = own
+        .service_builder(&names.poses())
+        .publish_subscribe::<[BodyPose]>()
+        .user_header::<StepHeader>()
+        .open();
+    assert!(attached.is_ok(), "{attached:?}");
+    drop(attached);
+    drop(own);
+    cosim_protocol::cleanup::remove_all(&other);
+
+    // Another user cannot open any of them (checked when this test may
+    // switch users, i.e. runs as root).
+    let other_user = if uid == 0 {
+        let opened = openable_by_nobody(&files);
+        assert!(opened.is_empty(), "user nobody can open {opened:?}");
+        "user nobody opened 0 files"
+    } else {
+        "not root: the check as another user was skipped"
+    };
+    eprintln!(
+        "iceoryx2 entries of a live run: {} ({} in /dev/shm), modes {modes:?}; {other_user}",
+        entries.len(),
+        in_shm
+    );
+
+    unsafe { libc_kill(child.id() as i32, 2) };
+    let (out, _) = wait_output(child, Duration::from_secs(10));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("interrupted"));
+    let left: Vec<&PathBuf> = entries.iter().filter(|p| p.exists()).collect();
+    assert!(left.is_empty(), "left after the run: {left:?}");
+    no_run_files(&dir);
+}
