@@ -282,6 +282,9 @@ impl Session {
                 .listeners(Party::Server(self.role))
                 .map_err(transport)?;
             if subs >= 1 && lis >= 1 {
+                // The solver's node exists: make its directory owner-only, as
+                // a run does.
+                cleanup::restrict_to_owner(&names).map_err(transport)?;
                 // The reply publisher exists by now (creation order): a first
                 // receive connects to it, so a message the solver publishes
                 // right before exiting is still readable.
