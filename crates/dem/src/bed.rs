@@ -18,10 +18,11 @@
 //!    step of min(2 [`BedSpec::dt`], 0.2 Rayleigh time of the smallest
 //!    sphere) (never below `dt`; the run is repeated at `dt` should the
 //!    larger step trip the stability guard), and *kinetic damping*: every
-//!    [`KE_CHECK_STEPS`] steps the kinetic energy is evaluated and, when it
-//!    has fallen since the last check (the bed passed a kinetic-energy
-//!    peak), all particle velocities are set to zero. The bed is settled
-//!    when the kinetic energy it gains in [`KE_CHECK_STEPS`] steps starting
+//!    [`KE_PEAK_RAYLEIGH`] Rayleigh times the kinetic energy is evaluated
+//!    and, when it has fallen since the last check (the bed passed a
+//!    kinetic-energy peak), all particle velocities are set to zero. The bed
+//!    is settled when the kinetic energy it gains in [`KE_WINDOW_RAYLEIGH`]
+//!    Rayleigh times starting
 //!    from rest is below [`BedSpec::ke_per_particle_threshold`] per
 //!    particle (so unbalanced forces are small), checked as soon as it
 //!    happens (no fixed minimum).
@@ -62,11 +63,17 @@ type V3 = Vector3<f64>;
 pub const SNAPSHOT_VERSION: u32 = 2;
 /// Version of the insertion and settling procedure, hashed into
 /// [`BedSpec::key`]; bump when a change gives different beds.
-pub const BED_GENERATOR_VERSION: u32 = 2;
+pub const BED_GENERATOR_VERSION: u32 = 3;
 /// Solid fraction of the insertion slab (see the module documentation).
 pub const INSERT_PACKING: f64 = 0.35;
-/// Steps between kinetic-energy checks while settling.
-pub const KE_CHECK_STEPS: usize = 50;
+/// Time from rest over which the settled criterion is judged, in Rayleigh
+/// times of the smallest sphere (so the criterion means the same unbalanced
+/// force whatever the settling step).
+pub const KE_WINDOW_RAYLEIGH: f64 = 2.0;
+/// Time between kinetic-energy evaluations for the kinetic damping, in
+/// Rayleigh times: a small fraction of the bed's oscillation period, so a
+/// peak is caught near the equilibrium the motion passes through.
+pub const KE_PEAK_RAYLEIGH: f64 = 0.2;
 const MAGIC: &[u8; 8] = b"CSDEMBED";
 
 /// Particle size distribution (radii in m).
@@ -522,8 +529,12 @@ pub struct BedStats {
     pub particles: usize,
     /// Bed height above the container floor: max(z + r) − floor [m].
     pub bed_height: f64,
-    /// Σ particle volume ÷ (container floor area × bed height).
+    /// Σ particle volume ÷ (container floor area × bed height): counts the
+    /// rough top and the looser layers at the walls.
     pub packing_fraction: f64,
+    /// Solid fraction of the bed's interior ([`Bed::interior`]): the
+    /// figure to compare with packings quoted for soils.
+    pub interior_packing_fraction: f64,
     /// Settling steps (0 when loaded from the cache).
     pub settle_steps: usize,
     /// Kinetic energy per particle at the end [J].
@@ -561,15 +572,37 @@ impl Bed {
         packing_fraction_in(&self.snapshot, lo, hi, 48)
     }
 
+    /// The bed's interior [m]: the container shrunk by one largest particle
+    /// diameter at the side walls and the floor, up to one diameter below
+    /// the bed top, so wall layers and the rough surface are left out.
+    pub fn interior(&self) -> ([f64; 3], [f64; 3]) {
+        interior(&self.spec, &self.snapshot)
+    }
+
+    /// Packing fraction of the column of the interior under a body whose axis
+    /// is at `axis_xy` [m]: |x − x₀|, |y − y₀| ≤ `half_width` [m].
+    pub fn packing_fraction_under(&self, axis_xy: [f64; 2], half_width: f64) -> f64 {
+        let (mut lo, mut hi) = self.interior();
+        for k in 0..2 {
+            lo[k] = lo[k].max(axis_xy[k] - half_width);
+            hi[k] = hi[k].min(axis_xy[k] + half_width);
+            if hi[k] <= lo[k] {
+                return 0.0;
+            }
+        }
+        self.packing_fraction_in(lo, hi)
+    }
+
     /// Writes the statistics as a two-line CSV file.
     pub fn write_stats_csv(&self, path: &Path) -> std::io::Result<()> {
         let s = &self.stats;
         let text = format!(
-            "key,particles,bed_height_m,packing_fraction,settle_steps,ke_per_particle_j,from_cache\n{},{},{},{},{},{},{}\n",
+            "key,particles,bed_height_m,packing_fraction,interior_packing_fraction,settle_steps,ke_per_particle_j,from_cache\n{},{},{},{},{},{},{},{}\n",
             self.spec.key(),
             s.particles,
             s.bed_height,
             s.packing_fraction,
+            s.interior_packing_fraction,
             s.settle_steps,
             s.ke_per_particle,
             s.from_cache
@@ -725,14 +758,36 @@ pub fn insert_particles(spec: &BedSpec) -> Result<Vec<(V3, f64)>, BedError> {
     Ok(out)
 }
 
-fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, ke: f64, from_cache: bool) -> BedStats {
-    let floor = spec.container_min[2];
-    let top = s
-        .particles
+fn bed_top(spec: &BedSpec, s: &Snapshot) -> f64 {
+    s.particles
         .iter()
         .map(|p| p.position.z + p.radius)
-        .fold(floor, f64::max);
-    let height = top - floor;
+        .fold(spec.container_min[2], f64::max)
+}
+
+fn interior(spec: &BedSpec, s: &Snapshot) -> ([f64; 3], [f64; 3]) {
+    let d = 2.0 * spec.sizes.max_radius();
+    let lo = [
+        spec.container_min[0] + d,
+        spec.container_min[1] + d,
+        spec.container_min[2] + d,
+    ];
+    let top = (bed_top(spec, s) - d).max(lo[2]);
+    (
+        lo,
+        [spec.container_max[0] - d, spec.container_max[1] - d, top],
+    )
+}
+
+fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, ke: f64, from_cache: bool) -> BedStats {
+    let floor = spec.container_min[2];
+    let height = bed_top(spec, s) - floor;
+    let (lo, hi) = interior(spec, s);
+    let interior_packing_fraction = if (0..3).all(|k| hi[k] > lo[k]) {
+        packing_fraction_in(s, lo, hi, 48)
+    } else {
+        0.0
+    };
     let area = (spec.container_max[0] - spec.container_min[0])
         * (spec.container_max[1] - spec.container_min[1]);
     let vol: f64 = s
@@ -748,6 +803,7 @@ fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, ke: f64, from_cache:
         } else {
             0.0
         },
+        interior_packing_fraction,
         settle_steps,
         ke_per_particle: ke,
         from_cache,
@@ -831,23 +887,34 @@ fn settle_with(
     let mut steps = 0;
     let mut ke = f64::INFINITY;
     let mut prev = 0.0;
+    let mut since_rest = 0;
+    let r_min = placed.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let rayleigh = crate::stability::rayleigh_time(r_min, &spec.material);
+    let peak_every = ((KE_PEAK_RAYLEIGH * rayleigh / dt).round() as usize).max(1);
+    let window = ((KE_WINDOW_RAYLEIGH * rayleigh / dt).round() as usize).max(peak_every);
     while steps < spec.max_settle_steps {
-        w.advance(KE_CHECK_STEPS)?;
-        steps += KE_CHECK_STEPS;
+        w.advance(peak_every)?;
+        steps += peak_every;
+        since_rest += peak_every;
         let total = w.kinetic_energy();
         ke = total / n;
-        if prev == 0.0 && ke < spec.ke_per_particle_threshold {
-            // Started this interval from rest and gained almost nothing.
-            let mut s = Snapshot::from_world(&w);
-            s.time = 0.0;
-            return Ok((s, steps, ke));
+        if since_rest >= window {
+            if ke < spec.ke_per_particle_threshold {
+                // Started from rest a window ago and gained almost
+                // nothing: the unbalanced forces are small.
+                let mut s = Snapshot::from_world(&w);
+                s.time = 0.0;
+                return Ok((s, steps, ke));
+            }
         }
         if total < prev {
-            // Past a kinetic-energy peak: kinetic damping.
+            // Just past a kinetic-energy peak, i.e. near the equilibrium of
+            // the motion: kinetic damping.
             let ps = &mut w.particles;
             ps.vel.iter_mut().for_each(|v| *v = V3::zeros());
             ps.omega.iter_mut().for_each(|v| *v = V3::zeros());
             prev = 0.0;
+            since_rest = 0;
         } else {
             prev = total;
         }

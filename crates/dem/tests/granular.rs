@@ -172,6 +172,16 @@ fn settled_column_floor_force_equals_bed_weight() {
         "{:?}",
         bed.stats
     );
+    // Interior solid fraction of frictional spheres poured under gravity:
+    // between random loose (≈0.55 for μ ≈ 0.6) and random close (≈0.64)
+    // packing; well above the height-based figure, which counts the top.
+    let interior = bed.stats.interior_packing_fraction;
+    eprintln!("column interior packing fraction {interior:.4}");
+    assert!(
+        interior > 0.50 && interior < 0.645 && interior > bed.stats.packing_fraction,
+        "{:?}",
+        bed.stats
+    );
     let again = generate_or_load(&column_spec(), &dir).unwrap();
     assert!(again.stats.from_cache);
     assert_eq!(again.snapshot, bed.snapshot);
