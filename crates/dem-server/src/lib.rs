@@ -164,10 +164,11 @@ pub fn prepare_bed(scene: &Scene) -> Result<(Bed, String), String> {
     let bed = generate_or_load(&spec, &cache).map_err(|e| format!("bed: {e}"))?;
     let s = bed.stats;
     let text = format!(
-        "bed: {} particles, height {:.4} m, packing fraction {:.4}, residual KE {:.3e} J/particle, {} ({})",
+        "bed: {} particles, height {:.4} m, packing fraction {:.4} (interior {:.4}), residual KE {:.3e} J/particle, {} ({})",
         s.particles,
         s.bed_height,
         s.packing_fraction,
+        s.interior_packing_fraction,
         s.ke_per_particle,
         if s.from_cache { "loaded from cache" } else { "generated" },
         bed.path.display()
@@ -239,6 +240,23 @@ pub struct DemSolver {
     particles: usize,
     bed_height: f64,
     bed_packing: f64,
+    bed_interior_packing: f64,
+    /// Solid fraction of the bed column under the first body (NaN: none).
+    bed_zone_packing: f64,
+    bed_residual_ke: f64,
+}
+
+/// Half-width [m] of the impact zone under a body: the column
+/// |x − x₀|, |y − y₀| ≤ R/2 under its axis, where its contact pressure is
+/// highest (R: the body's radius; none for meshes).
+fn impact_zone_half_width(shape: &cosim_scene::schema::Shape) -> Option<f64> {
+    use cosim_scene::schema::Shape;
+    match shape {
+        Shape::Sphere { radius }
+        | Shape::HemisphericalShell { radius }
+        | Shape::Cylinder { radius, .. } => Some(0.5 * radius),
+        Shape::Mesh { .. } => None,
+    }
 }
 
 impl DemSolver {
@@ -252,6 +270,14 @@ impl DemSolver {
         let spec = bed.spec.clone();
         let s = bed.stats;
         let _ = bed.write_stats_csv(&out.join("bed_stats.csv"));
+        let bed_zone_packing = scene
+            .bodies
+            .iter()
+            .find_map(|b| {
+                let w = impact_zone_half_width(b.shape.as_ref()?)?;
+                Some(bed.packing_fraction_under([b.position[0], b.position[1]], w))
+            })
+            .unwrap_or(f64::NAN);
         let (normal, rolling) = models(scene);
         let max_r = spec.sizes.max_radius();
         let config = WorldConfig {
@@ -333,6 +359,9 @@ impl DemSolver {
             particles: s.particles,
             bed_height: s.bed_height,
             bed_packing: s.packing_fraction,
+            bed_interior_packing: s.interior_packing_fraction,
+            bed_zone_packing,
+            bed_residual_ke: s.ke_per_particle,
         })
     }
 
@@ -447,6 +476,18 @@ impl Solver for DemSolver {
                 ("particles".into(), self.particles as f64),
                 ("bed_height".into(), self.bed_height),
                 ("bed_packing_fraction".into(), self.bed_packing),
+                (
+                    "bed_interior_packing_fraction".into(),
+                    self.bed_interior_packing,
+                ),
+                (
+                    "bed_impact_zone_packing_fraction".into(),
+                    self.bed_zone_packing,
+                ),
+                (
+                    "bed_residual_ke_per_particle_j".into(),
+                    self.bed_residual_ke,
+                ),
                 ("stored_elastic_energy".into(), e.stored_elastic),
                 ("work_bodies".into(), e.work_bodies),
                 ("rebuilds".into(), d.rebuilds as f64),

@@ -116,6 +116,9 @@ pub struct RunOutcome {
     pub steps_completed: u64,
     pub samples: Vec<Sample>,
     pub particles: Option<f64>,
+    /// The DEM server's bed figures (its values named `bed_*`), as sent
+    /// with the first step.
+    pub bed: Vec<(String, f64)>,
     pub error: Option<RunError>,
 }
 
@@ -652,6 +655,7 @@ fn execute_with(
         steps_completed: 0,
         samples: Vec::new(),
         particles: None,
+        bed: Vec::new(),
         error: None,
     };
     let result = drive(&mut run, digest, dir, &mut outcome);
@@ -763,6 +767,7 @@ fn drive(
                 height: dot(&poses[b].position, &up),
                 velocity: dot(&poses[b].velocity, &up),
                 force: dot(&wrenches[b].force, &up),
+                torque: wrenches[b].torque,
             });
         }
         if k % scene.output.every == 0 || k + 1 == steps {
@@ -798,6 +803,12 @@ fn drive(
                     .iter()
                     .find(|(k, _)| k == "particles")
                     .map(|(_, v)| *v);
+                outcome.bed = dem
+                    .values
+                    .iter()
+                    .filter(|(k, _)| k.starts_with("bed_"))
+                    .cloned()
+                    .collect();
             }
             for (i, link) in run.links.iter().enumerate() {
                 let values = &run.last_diagnostics[i].values;
@@ -925,6 +936,13 @@ pub fn run_command(
     if let Err(e) = std::fs::write(dir.join("summary.json"), format!("{summary_text}\n")) {
         eprintln!("error: cannot write summary.json: {e}");
     }
+    if let (Some(o), Some(b)) = (&outcome, scene.bodies.iter().find(|b| b.shape.is_some())) {
+        if !o.samples.is_empty() {
+            if let Err(e) = metrics::write_history(&dir.join("impact.csv"), b.mass, &o.samples) {
+                warn!("cannot write impact.csv: {e}");
+            }
+        }
+    }
     if error.is_none() {
         if let Err(e) = crate::plot::run_deceleration_png(&scene, &dir) {
             warn!("cannot plot deceleration.png: {e}");
@@ -1001,6 +1019,15 @@ fn summary_json(
     let obj = v.as_object_mut().expect("object");
     if let Some(p) = o.particles {
         obj.insert("particles".into(), serde_json::json!(p as u64));
+    }
+    for (name, value) in &o.bed {
+        // JSON has no NaN: a figure that does not apply is null.
+        let v = if value.is_finite() {
+            serde_json::json!(value)
+        } else {
+            serde_json::Value::Null
+        };
+        obj.insert(name.clone(), v);
     }
     if let Some(b) = scene.bodies.iter().find(|b| b.shape.is_some()) {
         let g = dot(&scene.gravity, &scene.gravity).sqrt();
