@@ -18,10 +18,16 @@ pub struct Sample {
     pub velocity: f64,
     /// Upward contact force, mean over the interval [N].
     pub force: f64,
+    /// Contact torque about the reference point, mean over the interval,
+    /// world frame [N·m].
+    pub torque: [f64; 3],
 }
 
-/// Fraction of the peak force that marks the start and end of the pulse.
-pub const PULSE_THRESHOLD: f64 = 0.01;
+/// Fraction of the peak force that marks the start and end of the pulse, as
+/// shock-pulse durations are read at 10 % of peak: in soft soil a body that
+/// embeds keeps a long low tail of force (a few g while it creeps deeper),
+/// which a lower threshold would count as impact.
+pub const PULSE_THRESHOLD: f64 = 0.1;
 
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ImpactMetrics {
@@ -31,8 +37,13 @@ pub struct ImpactMetrics {
     pub time_of_peak_s: f64,
     /// Upward velocity when the pulse ends [m/s].
     pub rebound_velocity_m_s: f64,
-    /// Time between the force first exceeding and finally falling below 1 % of its peak [s].
+    /// Time between the force first exceeding and then falling below
+    /// [`PULSE_THRESHOLD`] of its peak [s].
     pub impact_duration_s: f64,
+    /// Whether the force fell below the threshold before the run ended;
+    /// when false, the duration and the rebound velocity are those at the
+    /// end of the run (lower bounds): run longer.
+    pub pulse_complete: bool,
     /// Depth of the reference point below its height at first contact [m].
     pub max_penetration_m: f64,
     /// ∫F dt over the run [N·s].
@@ -65,11 +76,11 @@ pub fn impact(
     let start = samples[..=i_peak]
         .iter()
         .position(|s| s.force > threshold)?;
-    let end = samples[i_peak..]
+    let end_found = samples[i_peak..]
         .iter()
         .position(|s| s.force < threshold)
-        .map(|j| i_peak + j)
-        .unwrap_or(samples.len() - 1);
+        .map(|j| i_peak + j);
+    let end = end_found.unwrap_or(samples.len() - 1);
     let dt_of = |i: usize| {
         if i == 0 {
             samples[0].t
@@ -90,11 +101,7 @@ pub fn impact(
     } else {
         samples[start - 1].velocity
     };
-    let contact_height = if start == 0 {
-        samples[0].height
-    } else {
-        samples[start - 1].height
-    };
+    let contact_height = contact_height(samples, start);
     let lowest = samples
         .iter()
         .map(|s| s.height)
@@ -110,11 +117,60 @@ pub fn impact(
         time_of_peak_s: samples[i_peak].t,
         rebound_velocity_m_s: samples[end].velocity,
         impact_duration_s: samples[end].t - t_start,
+        pulse_complete: end_found.is_some(),
         max_penetration_m: contact_height - lowest,
         impulse_n_s: impulse,
         velocity_change_m_s: samples[end].velocity - v_before,
         velocity_change_from_force_m_s: pulse_force,
     })
+}
+
+/// Height of the reference point when the pulse began (at sample `start`).
+fn contact_height(samples: &[Sample], start: usize) -> f64 {
+    if start == 0 {
+        samples[0].height
+    } else {
+        samples[start - 1].height
+    }
+}
+
+/// Writes the impacting body's time history as CSV: time [s], penetration
+/// (depth of the reference point below its height when the pulse began,
+/// negative before) [m], upward velocity [m/s], deceleration (upward
+/// contact force / (m g₀)) [g], upward contact force [N] and contact torque
+/// [N·m], the interval means of each coupling step.
+pub fn write_history(path: &std::path::Path, mass: f64, samples: &[Sample]) -> std::io::Result<()> {
+    use std::io::Write;
+    let peak = samples.iter().map(|s| s.force).fold(0.0, f64::max);
+    let start = samples
+        .iter()
+        .position(|s| s.force > PULSE_THRESHOLD * peak)
+        .unwrap_or(0);
+    let h0 = if samples.is_empty() {
+        0.0
+    } else {
+        contact_height(samples, start)
+    };
+    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
+    writeln!(
+        out,
+        "t_s,penetration_m,velocity_m_s,deceleration_g,contact_force_n,torque_x_n_m,torque_y_n_m,torque_z_n_m"
+    )?;
+    for s in samples {
+        writeln!(
+            out,
+            "{},{},{},{},{},{},{},{}",
+            s.t,
+            h0 - s.height,
+            s.velocity,
+            s.force / (mass * G0),
+            s.force,
+            s.torque[0],
+            s.torque[1],
+            s.torque[2]
+        )?;
+    }
+    out.flush()
 }
 
 #[cfg(test)]
@@ -147,6 +203,7 @@ mod tests {
                 height: z,
                 velocity: v,
                 force: f,
+                torque: [0.0; 3],
             });
         }
         let r = impact("shell", m, 0.0, v0, &samples).unwrap();
@@ -155,13 +212,17 @@ mod tests {
         assert!(
             (r.impulse_n_s - 2.0 * f0 * big_t / std::f64::consts::PI).abs() / r.impulse_n_s < 1e-5
         );
+        // The pulse ends at 10 % of peak on its falling side, before the
+        // force has taken the last (1 − cos(asin 0.1))/2 of the momentum.
+        let left = v0 * (1.0 - 0.1f64.asin().cos()) / 2.0;
         assert!(
-            (r.rebound_velocity_m_s).abs() < 1e-3,
-            "{}",
+            (r.rebound_velocity_m_s - left).abs() < 1e-3,
+            "{} vs {left}",
             r.rebound_velocity_m_s
         );
-        // The 1 % threshold trims 2·asin(0.01)/π of the pulse.
-        let trimmed = big_t * (1.0 - 2.0 * 0.01f64.asin() / std::f64::consts::PI);
+        // The 10 % threshold trims 2·asin(0.1)/π of the pulse.
+        let trimmed = big_t * (1.0 - 2.0 * 0.1f64.asin() / std::f64::consts::PI);
+        assert!(r.pulse_complete);
         assert!(
             (r.impact_duration_s - trimmed).abs() < 3e-6,
             "{} vs {trimmed}",
@@ -179,6 +240,7 @@ mod tests {
             height: 1.0,
             velocity: -1.0,
             force: 0.0,
+            torque: [0.0; 3],
         }];
         assert_eq!(impact("b", 1.0, 9.81, -1.0, &s), None);
     }
