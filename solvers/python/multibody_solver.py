@@ -1,11 +1,13 @@
 #!/usr/bin/env python3
-"""A multibody solver process for the cosim co-simulation protocol, version 1.
+"""A multibody solver process for the cosim co-simulation protocol, version 2.
 
 Written from docs/PROTOCOL.md alone, to show that the multibody side of a run
 can be swapped for a process in another language. It integrates free rigid
 bodies under gravity and the DEM wrench (held constant over each coupling
 interval) with classical fourth-order Runge-Kutta, and speaks the protocol
 over iceoryx2 shared memory through the `iceoryx2` Python package, 0.10.0.
+It writes no checkpoints: it answers `Checkpoint` with `CheckpointUnsupported`,
+so a run with this solver goes on without checkpoints (docs/PROTOCOL.md §3).
 
 Usage (the orchestrator appends the last three options):
 
@@ -29,7 +31,7 @@ import time
 # as it died notices at once.
 PARENT_PID = int(os.environ.get("COSIM_ORCHESTRATOR_PID", os.getppid()))
 
-PROTOCOL_VERSION = 1
+PROTOCOL_VERSION = 2
 ROLE_DEM = 0
 ROLE_MULTIBODY = 1
 ROLE_NAMES = {ROLE_DEM: "dem", ROLE_MULTIBODY: "multibody"}
@@ -56,8 +58,32 @@ WAKE_SLICE_S = 0.020
 ERROR_LINGER_S = 0.5
 
 # Control-plane variant indices (docs/PROTOCOL.md, section 3).
-HELLO, READY, ADVANCE, DONE, SHUTDOWN, ERROR = range(6)
-KIND_NAMES = ["Hello", "Ready", "Advance", "Done", "Shutdown", "Error"]
+(
+    HELLO,
+    READY,
+    ADVANCE,
+    DONE,
+    SHUTDOWN,
+    ERROR,
+    CHECKPOINT,
+    CHECKPOINT_DONE,
+    CHECKPOINT_UNSUPPORTED,
+    RESTORE,
+    RESTORED,
+) = range(11)
+KIND_NAMES = [
+    "Hello",
+    "Ready",
+    "Advance",
+    "Done",
+    "Shutdown",
+    "Error",
+    "Checkpoint",
+    "CheckpointDone",
+    "CheckpointUnsupported",
+    "Restore",
+    "Restored",
+]
 
 
 def log(msg):
@@ -165,8 +191,14 @@ def decode_message(data):
         fields = {"step": step, "diagnostics": diag}
     elif kind == SHUTDOWN:
         fields = {}
-    elif kind == ERROR:
+    elif kind in (ERROR, CHECKPOINT_UNSUPPORTED):
         fields = {"reason": r.string("reason")}
+    elif kind in (CHECKPOINT, RESTORE):
+        fields = {"step": r.u64("step"), "path": r.string("path")}
+        if not fields["path"]:
+            raise DecodeError(f"{KIND_NAMES[kind]} with an empty path")
+    elif kind in (CHECKPOINT_DONE, RESTORED):
+        fields = {"step": r.u64("step")}
     else:
         raise DecodeError(f"unknown ControlMessage variant {kind}")
     if r.pos != len(r.data):
@@ -212,6 +244,10 @@ def encode_done(step, diag):
 
 def encode_error(reason):
     return struct.pack("<I", ERROR) + _enc_string(reason)
+
+
+def encode_checkpoint_unsupported(reason):
+    return struct.pack("<I", CHECKPOINT_UNSUPPORTED) + _enc_string(reason)
 
 
 # --------------------------------------------------------------------------
@@ -828,6 +864,13 @@ def serve(transport, scene, digest, startup_s, step_s, dem_present):
             diag["step_wall_s"] = time.monotonic() - clock
             transport.send_control(encode_done(step, diag))
             expected += 1
+        elif kind == CHECKPOINT:
+            transport.send_control(
+                encode_checkpoint_unsupported(
+                    "the Python multibody solver writes no checkpoints"
+                )
+            )
+            log(f"checkpoint of step {fields['step']} refused: unsupported")
         elif kind == SHUTDOWN:
             log(f"shutdown after {expected} steps")
             return
@@ -847,7 +890,7 @@ def scene_digest(data):
 def parse_args(argv):
     p = argparse.ArgumentParser(
         description="Multibody solver process (free rigid bodies, RK4) for the "
-        "cosim protocol, version 1."
+        "cosim protocol, version 2."
     )
     p.add_argument("--verbose", action="store_true", help="log iceoryx2 warnings too")
     p.add_argument("--run-id", required=True, help="run id (1-40 ASCII letters and digits)")

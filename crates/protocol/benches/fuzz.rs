@@ -64,6 +64,19 @@ fn seeds() -> Vec<Vec<u8>> {
         ControlMessage::Error {
             reason: "boom".into(),
         },
+        ControlMessage::Checkpoint {
+            step: 5,
+            path: "c/dem.state".into(),
+        },
+        ControlMessage::CheckpointDone { step: 5 },
+        ControlMessage::CheckpointUnsupported {
+            reason: "no".into(),
+        },
+        ControlMessage::Restore {
+            step: 5,
+            path: "c/dem.state".into(),
+        },
+        ControlMessage::Restored { step: 5 },
     ]
     .iter()
     .map(ControlMessage::encode)

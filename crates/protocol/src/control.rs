@@ -89,6 +89,21 @@ pub enum ControlMessage {
     Shutdown,
     /// Either direction: the sender cannot go on.
     Error { reason: String },
+    /// Orchestrator → server, between steps: steps `0..step` are done; write
+    /// the state from which a restored server continues with `Advance{step}`
+    /// to the file `path` (atomically: a temporary file, then a rename).
+    Checkpoint { step: u64, path: String },
+    /// Server → orchestrator: the state of `Checkpoint{step}` is in its file.
+    CheckpointDone { step: u64 },
+    /// Server → orchestrator, answering `Checkpoint`: this server cannot
+    /// write checkpoints, so the run goes on without any.
+    CheckpointUnsupported { reason: String },
+    /// Orchestrator → server, after `Ready` and before any `Advance`: load
+    /// the state a `Checkpoint{step, path}` wrote; the next command is
+    /// `Advance{step}`.
+    Restore { step: u64, path: String },
+    /// Server → orchestrator: the state of `Restore{step}` is loaded.
+    Restored { step: u64 },
 }
 
 /// A control message that could not be decoded.
@@ -110,6 +125,11 @@ impl ControlMessage {
             ControlMessage::Done { .. } => "Done",
             ControlMessage::Shutdown => "Shutdown",
             ControlMessage::Error { .. } => "Error",
+            ControlMessage::Checkpoint { .. } => "Checkpoint",
+            ControlMessage::CheckpointDone { .. } => "CheckpointDone",
+            ControlMessage::CheckpointUnsupported { .. } => "CheckpointUnsupported",
+            ControlMessage::Restore { .. } => "Restore",
+            ControlMessage::Restored { .. } => "Restored",
         }
     }
 
@@ -146,6 +166,15 @@ impl ControlMessage {
                 return Err(DecodeError::Malformed {
                     len: bytes.len(),
                     detail: format!("Advance with t = {t}, dt = {dt}"),
+                });
+            }
+        }
+        if let ControlMessage::Checkpoint { path, .. } | ControlMessage::Restore { path, .. } = &msg
+        {
+            if path.is_empty() {
+                return Err(DecodeError::Malformed {
+                    len: bytes.len(),
+                    detail: format!("{} with an empty path", msg.kind()),
                 });
             }
         }

@@ -9,9 +9,11 @@
 //! * [`transport`]: the iceoryx2 ports and the deadline-bounded wait.
 //! * [`server`]: the server role's loop, written once for both roles.
 //! * [`cleanup`]: removal of a run's stale shared-memory resources.
+//! * [`checkpoint`]: the versioned, atomically written checkpoint files.
 //!
 //! `docs/PROTOCOL.md` at the repository root is the normative description.
 
+pub mod checkpoint;
 pub mod cleanup;
 pub mod control;
 pub mod names;
@@ -20,7 +22,8 @@ pub mod transport;
 pub mod wire;
 
 /// Version of the protocol. A peer announcing another version is refused.
-pub const PROTOCOL_VERSION: u32 = 1;
+/// Version 2 added the checkpoint messages (`Checkpoint` … `Restored`).
+pub const PROTOCOL_VERSION: u32 = 2;
 
 pub use control::{ControlMessage, DecodeError, Diagnostics, Role};
 pub use names::RunNames;

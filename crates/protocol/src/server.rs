@@ -2,13 +2,18 @@
 //!
 //! A server adapter implements [`Solver`]; [`serve`] does the rest: ports in
 //! the documented creation order, the handshake, in-order steps, waiting for
-//! the peer's data of the right step, publishing, shutdown, and exiting when
-//! the orchestrator disappears.
+//! the peer's data of the right step, publishing, shutdown, exiting when
+//! the orchestrator disappears, and checkpoint files (written and restored
+//! here; the solver only turns its state into bytes and back).
 
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::ZeroCopySend;
 
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::checkpoint::{read_file, write_file, CheckpointHeader};
 use crate::control::{check_hello, ControlMessage, Diagnostics, Role};
 use crate::names::{Party, RunNames};
 use crate::transport::{ControlOut, Endpoint, Wait};
@@ -21,7 +26,14 @@ pub const ORCHESTRATOR_PID_ENV: &str = "COSIM_ORCHESTRATOR_PID";
 /// What a server adapter provides.
 pub trait Solver {
     /// Data this role receives from its peer each step (poses or wrenches).
-    type Input: std::fmt::Debug + ZeroCopySend + Copy + Default + CheckedElement + 'static;
+    type Input: std::fmt::Debug
+        + ZeroCopySend
+        + Copy
+        + Default
+        + CheckedElement
+        + Serialize
+        + DeserializeOwned
+        + 'static;
     /// Data this role publishes each step.
     type Output: std::fmt::Debug + ZeroCopySend + Copy + Default + 'static;
 
@@ -45,6 +57,33 @@ pub trait Solver {
     ) -> Result<Diagnostics, String>;
     /// Writes final output. Called on Shutdown.
     fn finish(&mut self) -> Result<(), String>;
+    /// Whether [`Solver::save_state`] and [`Solver::restore_state`] work. A
+    /// solver that cannot checkpoint answers `CheckpointUnsupported`.
+    fn supports_checkpoints(&self) -> bool {
+        false
+    }
+    /// Everything the solver needs to continue bitwise as if never stopped,
+    /// after the last completed step (the peer data of the next step is kept
+    /// by [`serve`]).
+    fn save_state(&self) -> Result<Vec<u8>, String> {
+        Err(format!("{} cannot write checkpoints", self.name()))
+    }
+    /// Replaces the freshly built model's state by one [`Solver::save_state`]
+    /// returned.
+    fn restore_state(&mut self, _state: &[u8]) -> Result<(), String> {
+        Err(format!("{} cannot restore checkpoints", self.name()))
+    }
+}
+
+/// What a server's checkpoint file holds after its header.
+#[derive(Serialize, Deserialize)]
+struct ServerState<I> {
+    /// Peer data published before the checkpoint for the step after it
+    /// (multibody: the wrench of step k−1; DEM, parallel: the pose of k−1),
+    /// with its step: after a restore nobody publishes it again.
+    in_flight: Option<(u64, Vec<I>)>,
+    /// [`Solver::save_state`].
+    solver: Vec<u8>,
 }
 
 /// The command line every server process receives (appended by the
@@ -157,6 +196,9 @@ pub enum ServeError {
 
 /// Runs the server until Shutdown (Ok) or an error (after telling the
 /// orchestrator). `build` is called after a valid Hello and constructs the model.
+///
+/// Between steps the orchestrator may ask for a checkpoint; right after
+/// `Ready` it may ask to restore one, and steps then go on from there.
 pub fn serve<S: Solver>(
     setup: ServerSetup,
     build: impl FnOnce() -> Result<S, String>,
@@ -229,15 +271,37 @@ pub fn serve<S: Solver>(
             solver: solver.name(),
         })?;
         let mut expected = 0u64;
+        // Steps before this one were run by an earlier process (restore).
+        let mut first_step = 0u64;
+        let mut started = false;
+        let mut in_flight: Option<(u64, Vec<S::Input>)> = None;
         let mut in_buf: Vec<S::Input> = Vec::with_capacity(n);
         let mut out_buf: Vec<S::Output> = Vec::with_capacity(n);
+        let receive_input = |input_step: u64, buf: &mut Vec<S::Input>| {
+            inbox
+                .wait_until(
+                    Instant::now() + setup.step_deadline,
+                    || {
+                        input
+                            .try_recv_step(input_step, buf)
+                            .map_err(|e| ServeError::Protocol(e.to_string()))
+                    },
+                    alive,
+                )?
+                .map(|_| ())
+                .ok_or_else(|| ServeError::Timeout {
+                    what: format!("peer data for step {input_step}"),
+                    seconds: setup.step_deadline.as_secs_f64(),
+                })
+        };
         loop {
-            // The peer server may still be building its model when this one is
-            // ready, so the first command gets the start-up deadline.
-            let within = if expected == 0 {
-                setup.startup_deadline
-            } else {
+            // The peer server may still be building (or restoring) its model
+            // when this one is ready, so the first command after the handshake
+            // or a restore gets the start-up deadline.
+            let within = if started {
                 setup.step_deadline
+            } else {
+                setup.startup_deadline
             };
             let msg = recv(within, "command")?;
             match msg {
@@ -247,24 +311,20 @@ pub fn serve<S: Solver>(
                             "Advance for step {step}, expected step {expected}"
                         )));
                     }
+                    started = true;
                     let clock = Instant::now();
                     in_buf.clear();
                     if let Some(input_step) = solver.input_step(step) {
-                        let deadline = Instant::now() + setup.step_deadline;
-                        inbox
-                            .wait_until(
-                                deadline,
-                                || {
-                                    input
-                                        .try_recv_step(input_step, &mut in_buf)
-                                        .map_err(|e| ServeError::Protocol(e.to_string()))
-                                },
-                                alive,
-                            )?
-                            .ok_or_else(|| ServeError::Timeout {
-                                what: format!("peer data for step {input_step}"),
-                                seconds: setup.step_deadline.as_secs_f64(),
-                            })?;
+                        match in_flight.take() {
+                            Some((s, data)) if s == input_step => in_buf.extend_from_slice(&data),
+                            _ if input_step < first_step => {
+                                return Err(ServeError::Protocol(format!(
+                                    "step {step} needs peer data of step {input_step}, \
+                                     published before the restored step {first_step} and not in the checkpoint"
+                                )))
+                            }
+                            _ => receive_input(input_step, &mut in_buf)?,
+                        }
                     }
                     out_buf.clear();
                     let mut diagnostics = solver
@@ -282,6 +342,68 @@ pub fn serve<S: Solver>(
                     diagnostics.step_wall_s = clock.elapsed().as_secs_f64();
                     reply.send(&ControlMessage::Done { step, diagnostics })?;
                     expected += 1;
+                }
+                ControlMessage::Checkpoint { step, path } => {
+                    if step != expected || step == 0 {
+                        return Err(ServeError::Protocol(format!(
+                            "Checkpoint of step {step} after {expected} steps"
+                        )));
+                    }
+                    if !solver.supports_checkpoints() {
+                        reply.send(&ControlMessage::CheckpointUnsupported {
+                            reason: format!("{} cannot write checkpoints", solver.name()),
+                        })?;
+                        continue;
+                    }
+                    // Peer data of the next step already published belongs to
+                    // this checkpoint: receive it now and keep it for the step.
+                    if let Some(input_step) = solver.input_step(step).filter(|s| *s < step) {
+                        if in_flight.as_ref().map(|f| f.0) != Some(input_step) {
+                            let mut data = Vec::with_capacity(n);
+                            receive_input(input_step, &mut data)?;
+                            in_flight = Some((input_step, data));
+                        }
+                    }
+                    let solver_state = solver
+                        .save_state()
+                        .map_err(|reason| ServeError::Solver { step, reason })?;
+                    let header = CheckpointHeader {
+                        owner: setup.role.as_str().to_string(),
+                        step,
+                        scene_digest: setup.scene_digest.clone(),
+                    };
+                    let state = ServerState {
+                        in_flight: in_flight.clone(),
+                        solver: solver_state,
+                    };
+                    write_file(std::path::Path::new(&path), &header, &state).map_err(|e| {
+                        ServeError::Solver {
+                            step,
+                            reason: e.to_string(),
+                        }
+                    })?;
+                    reply.send(&ControlMessage::CheckpointDone { step })?;
+                }
+                ControlMessage::Restore { step, path } => {
+                    if started || expected != 0 {
+                        return Err(ServeError::Protocol(format!(
+                            "Restore after {expected} steps; only allowed before the first Advance"
+                        )));
+                    }
+                    let path = std::path::Path::new(&path);
+                    let mut restore = || -> Result<Option<(u64, Vec<S::Input>)>, String> {
+                        let (header, state): (CheckpointHeader, ServerState<S::Input>) =
+                            read_file(path).map_err(|e| e.to_string())?;
+                        header
+                            .expect(path, setup.role.as_str(), Some(step), &setup.scene_digest)
+                            .map_err(|e| e.to_string())?;
+                        solver.restore_state(&state.solver)?;
+                        Ok(state.in_flight)
+                    };
+                    in_flight = restore().map_err(|reason| ServeError::Solver { step, reason })?;
+                    expected = step;
+                    first_step = step;
+                    reply.send(&ControlMessage::Restored { step })?;
                 }
                 ControlMessage::Shutdown => {
                     solver.finish().map_err(|reason| ServeError::Solver {

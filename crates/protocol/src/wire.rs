@@ -3,9 +3,11 @@
 //! All fields are little-endian on the supported (x86-64, aarch64) targets;
 //! the byte layout is pinned by golden-byte tests and written out in
 //! `docs/PROTOCOL.md`. Each sample carries a [`StepHeader`] user header and a
-//! slice with one element per coupled body, in scene order.
+//! slice with one element per coupled body, in scene order. Poses and
+//! wrenches also serialise (serde) into checkpoint files.
 
 use iceoryx2::prelude::ZeroCopySend;
+use serde::{Deserialize, Serialize};
 
 /// User header of every data-plane sample (24 bytes).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
@@ -24,7 +26,7 @@ pub struct StepHeader {
 
 /// Multibody → DEM: state of one body at the end of a coupling interval,
 /// world frame (112 bytes).
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("cosim::BodyPose")]
 #[repr(C)]
 pub struct BodyPose {
@@ -45,7 +47,7 @@ pub struct BodyPose {
 /// DEM → multibody: contact load on one body over a coupling interval, world
 /// frame (64 bytes). Force and torque are interval averages (impulse ÷
 /// interval), so momentum crosses the interface exactly.
-#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("cosim::BodyWrench")]
 #[repr(C)]
 pub struct BodyWrench {

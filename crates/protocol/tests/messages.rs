@@ -47,6 +47,62 @@ fn hello_has_documented_bytes() {
 }
 
 #[test]
+fn checkpoint_messages_have_documented_bytes() {
+    let path = le(&[&5u64.to_le_bytes(), b"c/x.s"]);
+    let cases = [
+        (
+            ControlMessage::Checkpoint {
+                step: 9,
+                path: "c/x.s".into(),
+            },
+            le(&[&6u32.to_le_bytes(), &9u64.to_le_bytes(), &path]),
+        ),
+        (
+            ControlMessage::CheckpointDone { step: 9 },
+            le(&[&7u32.to_le_bytes(), &9u64.to_le_bytes()]),
+        ),
+        (
+            ControlMessage::CheckpointUnsupported {
+                reason: "no".into(),
+            },
+            le(&[&8u32.to_le_bytes(), &2u64.to_le_bytes(), b"no"]),
+        ),
+        (
+            ControlMessage::Restore {
+                step: 9,
+                path: "c/x.s".into(),
+            },
+            le(&[&9u32.to_le_bytes(), &9u64.to_le_bytes(), &path]),
+        ),
+        (
+            ControlMessage::Restored { step: 9 },
+            le(&[&10u32.to_le_bytes(), &9u64.to_le_bytes()]),
+        ),
+    ];
+    for (msg, expected) in cases {
+        assert_eq!(msg.encode(), expected, "{}", msg.kind());
+        assert_eq!(ControlMessage::decode(&expected).unwrap(), msg);
+    }
+}
+
+#[test]
+fn checkpoint_and_restore_without_a_path_are_refused() {
+    for msg in [
+        ControlMessage::Checkpoint {
+            step: 1,
+            path: String::new(),
+        },
+        ControlMessage::Restore {
+            step: 1,
+            path: String::new(),
+        },
+    ] {
+        let err = ControlMessage::decode(&msg.encode()).unwrap_err();
+        assert!(err.to_string().contains("empty path"), "{err}");
+    }
+}
+
+#[test]
 fn shutdown_is_its_variant_index_alone() {
     assert_eq!(
         ControlMessage::Shutdown.encode(),
@@ -263,6 +319,12 @@ fn message() -> impl Strategy<Value = ControlMessage> {
             .prop_map(|(step, diagnostics)| ControlMessage::Done { step, diagnostics }),
         Just(ControlMessage::Shutdown),
         ".{0,40}".prop_map(|reason| ControlMessage::Error { reason }),
+        (any::<u64>(), ".{1,40}")
+            .prop_map(|(step, path)| ControlMessage::Checkpoint { step, path }),
+        any::<u64>().prop_map(|step| ControlMessage::CheckpointDone { step }),
+        ".{0,40}".prop_map(|reason| ControlMessage::CheckpointUnsupported { reason }),
+        (any::<u64>(), ".{1,40}").prop_map(|(step, path)| ControlMessage::Restore { step, path }),
+        any::<u64>().prop_map(|step| ControlMessage::Restored { step }),
     ]
 }
 

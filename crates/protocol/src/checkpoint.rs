@@ -1,0 +1,378 @@
+//! Checkpoint files: the state a party writes so a killed run can continue.
+//!
+//! Every file of a checkpoint (one per server, one for the orchestrator)
+//! starts with the same header, little endian:
+//!
+//! | offset | field | type |
+//! |---|---|---|
+//! | 0 | magic `COSIMCKP` | 8 bytes |
+//! | 8 | format version ([`CHECKPOINT_FORMAT_VERSION`]) | u32 |
+//! | 12 | protocol version ([`crate::PROTOCOL_VERSION`]) | u32 |
+//! | 16 | [`CheckpointHeader`] | bincode |
+//!
+//! then the owner's payload, bincode 2 in the control plane's configuration
+//! (little endian, fixed-width integers). A file written by another format or
+//! protocol version is refused naming both versions, before its payload is
+//! decoded. Files are written atomically: to a temporary file in the same
+//! folder, flushed to disk, then renamed over the final name.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+/// First bytes of every checkpoint file.
+pub const CHECKPOINT_MAGIC: [u8; 8] = *b"COSIMCKP";
+
+/// Layout version of the checkpoint files (header and every payload: the
+/// orchestrator's, the DEM and the multibody server's). Bump it whenever any
+/// of them changes.
+pub const CHECKPOINT_FORMAT_VERSION: u32 = 1;
+
+/// Encoding of headers and payloads: the control plane's, without its size
+/// limit (a DEM state holds every particle).
+const FILE_CONFIG: bincode::config::Configuration<
+    bincode::config::LittleEndian,
+    bincode::config::Fixint,
+> = bincode::config::standard()
+    .with_little_endian()
+    .with_fixed_int_encoding();
+
+/// What a checkpoint file says about itself, after the versions.
+#[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct CheckpointHeader {
+    /// Who wrote it: `"orchestrator"`, `"dem"` or `"multibody"`.
+    pub owner: String,
+    /// Coupling steps completed when it was written; a restored party goes
+    /// on with step `step`.
+    pub step: u64,
+    /// Digest of the resolved scene of the run.
+    pub scene_digest: String,
+}
+
+/// A checkpoint file that cannot be used. Every variant names the file.
+#[derive(Debug, thiserror::Error)]
+pub enum CheckpointError {
+    #[error("cannot read checkpoint {path}: {source}")]
+    Read {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("cannot write checkpoint {path}: {source}")]
+    Write {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{path} is not a cosim checkpoint (no COSIMCKP magic)")]
+    NotACheckpoint { path: PathBuf },
+    #[error(
+        "checkpoint {path} has format version {file}, this cosim reads format version {ours} only"
+    )]
+    FormatVersion { path: PathBuf, file: u32, ours: u32 },
+    #[error("checkpoint {path} was written under protocol version {file}, this cosim speaks protocol version {ours} only")]
+    ProtocolVersion { path: PathBuf, file: u32, ours: u32 },
+    #[error("checkpoint {path} belongs to the {file}, expected the {expected}")]
+    Owner {
+        path: PathBuf,
+        file: String,
+        expected: String,
+    },
+    #[error("checkpoint {path} is of step {file}, expected step {expected}")]
+    Step {
+        path: PathBuf,
+        file: u64,
+        expected: u64,
+    },
+    #[error("checkpoint {path} is of scene digest {file}, this run's scene has digest {ours}")]
+    Digest {
+        path: PathBuf,
+        file: String,
+        ours: String,
+    },
+    #[error("checkpoint {path} is malformed: {detail}")]
+    Malformed { path: PathBuf, detail: String },
+}
+
+/// The bytes of a checkpoint file: header, then `payload`.
+pub fn encode_file<T: Serialize>(header: &CheckpointHeader, payload: &T) -> Vec<u8> {
+    let mut out = Vec::new();
+    out.extend_from_slice(&CHECKPOINT_MAGIC);
+    out.extend_from_slice(&CHECKPOINT_FORMAT_VERSION.to_le_bytes());
+    out.extend_from_slice(&crate::PROTOCOL_VERSION.to_le_bytes());
+    bincode::serde::encode_into_std_write(header, &mut out, FILE_CONFIG)
+        .expect("a header always encodes into a Vec");
+    bincode::serde::encode_into_std_write(payload, &mut out, FILE_CONFIG)
+        .expect("a payload always encodes into a Vec");
+    out
+}
+
+/// Decodes a checkpoint file's bytes (`path` only names it in errors):
+/// magic, versions, header, then the whole rest as `T`.
+pub fn decode_file<T: DeserializeOwned>(
+    path: &Path,
+    bytes: &[u8],
+) -> Result<(CheckpointHeader, T), CheckpointError> {
+    let path = || path.to_path_buf();
+    if bytes.len() < 16 || bytes[..8] != CHECKPOINT_MAGIC {
+        return Err(CheckpointError::NotACheckpoint { path: path() });
+    }
+    let word = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes"));
+    let (format, protocol) = (word(8), word(12));
+    if format != CHECKPOINT_FORMAT_VERSION {
+        return Err(CheckpointError::FormatVersion {
+            path: path(),
+            file: format,
+            ours: CHECKPOINT_FORMAT_VERSION,
+        });
+    }
+    if protocol != crate::PROTOCOL_VERSION {
+        return Err(CheckpointError::ProtocolVersion {
+            path: path(),
+            file: protocol,
+            ours: crate::PROTOCOL_VERSION,
+        });
+    }
+    let malformed = |e: bincode::error::DecodeError| CheckpointError::Malformed {
+        path: path(),
+        detail: e.to_string(),
+    };
+    let (header, used): (CheckpointHeader, usize) =
+        bincode::serde::decode_from_slice(&bytes[16..], FILE_CONFIG).map_err(malformed)?;
+    let rest = &bytes[16 + used..];
+    let (payload, used): (T, usize) =
+        bincode::serde::decode_from_slice(rest, FILE_CONFIG).map_err(malformed)?;
+    if used != rest.len() {
+        return Err(CheckpointError::Malformed {
+            path: path(),
+            detail: format!("{} trailing bytes", rest.len() - used),
+        });
+    }
+    Ok((header, payload))
+}
+
+/// A solver's state as bytes, in the files' encoding (for
+/// [`crate::server::Solver::save_state`]).
+pub fn encode_payload<T: Serialize>(value: &T) -> Vec<u8> {
+    bincode::serde::encode_to_vec(value, FILE_CONFIG).expect("a payload always encodes into a Vec")
+}
+
+/// The inverse of [`encode_payload`]; trailing bytes are refused.
+pub fn decode_payload<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
+    let (value, used): (T, usize) =
+        bincode::serde::decode_from_slice(bytes, FILE_CONFIG).map_err(|e| e.to_string())?;
+    if used != bytes.len() {
+        return Err(format!("{} trailing bytes", bytes.len() - used));
+    }
+    Ok(value)
+}
+
+/// Reads and decodes a checkpoint file.
+pub fn read_file<T: DeserializeOwned>(
+    path: &Path,
+) -> Result<(CheckpointHeader, T), CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    decode_file(path, &bytes)
+}
+
+/// Writes a checkpoint file atomically; returns its size [bytes].
+pub fn write_file<T: Serialize>(
+    path: &Path,
+    header: &CheckpointHeader,
+    payload: &T,
+) -> Result<u64, CheckpointError> {
+    let bytes = encode_file(header, payload);
+    write_atomically(path, &bytes).map_err(|source| CheckpointError::Write {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    Ok(bytes.len() as u64)
+}
+
+/// Suffix of the temporary file a checkpoint file is written to first.
+pub const TEMPORARY_SUFFIX: &str = ".tmp";
+
+/// Writes `bytes` to `path.tmp`, flushes it to disk, renames it to `path`
+/// and flushes the folder, so `path` holds either its old content or all of
+/// `bytes`, whenever the process is killed.
+pub fn write_atomically(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let mut tmp = path.as_os_str().to_owned();
+    tmp.push(TEMPORARY_SUFFIX);
+    let tmp = PathBuf::from(tmp);
+    {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+    }
+    std::fs::rename(&tmp, path)?;
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::File::open(dir)?.sync_all()?;
+    }
+    Ok(())
+}
+
+impl CheckpointHeader {
+    /// Refuses a header of another owner, step or scene.
+    pub fn expect(
+        &self,
+        path: &Path,
+        owner: &str,
+        step: Option<u64>,
+        scene_digest: &str,
+    ) -> Result<(), CheckpointError> {
+        let path = || path.to_path_buf();
+        if self.owner != owner {
+            return Err(CheckpointError::Owner {
+                path: path(),
+                file: self.owner.clone(),
+                expected: owner.to_string(),
+            });
+        }
+        if let Some(expected) = step.filter(|s| *s != self.step) {
+            return Err(CheckpointError::Step {
+                path: path(),
+                file: self.step,
+                expected,
+            });
+        }
+        if self.scene_digest != scene_digest {
+            return Err(CheckpointError::Digest {
+                path: path(),
+                file: self.scene_digest.clone(),
+                ours: scene_digest.to_string(),
+            });
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn header() -> CheckpointHeader {
+        CheckpointHeader {
+            owner: "dem".into(),
+            step: 12,
+            scene_digest: "abcd".into(),
+        }
+    }
+
+    fn temp(name: &str) -> PathBuf {
+        let dir = std::env::temp_dir().join(format!("cosim-ckpt-unit-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        dir.join(name)
+    }
+
+    #[test]
+    fn a_file_round_trips_and_leaves_no_temporary_file() {
+        let path = temp("round-trip.state");
+        let payload = (vec![1.5f64, -0.0, f64::MIN_POSITIVE], "x".to_string());
+        let size = write_file(&path, &header(), &payload).unwrap();
+        assert_eq!(size, std::fs::metadata(&path).unwrap().len());
+        let (h, back): (CheckpointHeader, (Vec<f64>, String)) = read_file(&path).unwrap();
+        assert_eq!(h, header());
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&back.0), bits(&payload.0));
+        assert_eq!(back.1, payload.1);
+        let mut tmp = path.as_os_str().to_owned();
+        tmp.push(TEMPORARY_SUFFIX);
+        assert!(!PathBuf::from(tmp).exists());
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    #[test]
+    fn another_format_version_is_refused_naming_both_versions() {
+        let mut bytes = encode_file(&header(), &7u64);
+        bytes[8..12].copy_from_slice(&(CHECKPOINT_FORMAT_VERSION + 6).to_le_bytes());
+        let err = decode_file::<u64>(Path::new("x/dem.state"), &bytes).unwrap_err();
+        assert!(matches!(
+            err,
+            CheckpointError::FormatVersion { file, ours, .. }
+                if file == CHECKPOINT_FORMAT_VERSION + 6 && ours == CHECKPOINT_FORMAT_VERSION
+        ));
+        assert_eq!(
+            err.to_string(),
+            format!(
+                "checkpoint x/dem.state has format version {}, this cosim reads format version {} only",
+                CHECKPOINT_FORMAT_VERSION + 6,
+                CHECKPOINT_FORMAT_VERSION
+            )
+        );
+    }
+
+    #[test]
+    fn another_protocol_version_is_refused_naming_both_versions() {
+        let mut bytes = encode_file(&header(), &7u64);
+        bytes[12..16].copy_from_slice(&(crate::PROTOCOL_VERSION + 3).to_le_bytes());
+        let err = decode_file::<u64>(Path::new("x/dem.state"), &bytes).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            format!(
+                "checkpoint x/dem.state was written under protocol version {}, this cosim speaks protocol version {} only",
+                crate::PROTOCOL_VERSION + 3,
+                crate::PROTOCOL_VERSION
+            )
+        );
+    }
+
+    #[test]
+    fn versions_are_checked_before_the_payload_is_decoded() {
+        // A future format may change the payload entirely: its version must
+        // still be reported, not a decoding error.
+        let mut bytes = encode_file(&header(), &7u64);
+        bytes[8..12].copy_from_slice(&(CHECKPOINT_FORMAT_VERSION + 1).to_le_bytes());
+        bytes.truncate(17);
+        assert!(matches!(
+            decode_file::<u64>(Path::new("f"), &bytes),
+            Err(CheckpointError::FormatVersion { .. })
+        ));
+    }
+
+    #[test]
+    fn foreign_truncated_and_padded_files_are_refused() {
+        let bytes = encode_file(&header(), &7u64);
+        assert!(matches!(
+            decode_file::<u64>(Path::new("f"), b"not a checkpoint at all"),
+            Err(CheckpointError::NotACheckpoint { .. })
+        ));
+        assert!(matches!(
+            decode_file::<u64>(Path::new("f"), &bytes[..bytes.len() - 1]),
+            Err(CheckpointError::Malformed { .. })
+        ));
+        let mut padded = bytes.clone();
+        padded.push(0);
+        assert!(matches!(
+            decode_file::<u64>(Path::new("f"), &padded),
+            Err(CheckpointError::Malformed { .. })
+        ));
+    }
+
+    #[test]
+    fn header_of_another_owner_step_or_scene_is_refused() {
+        let h = header();
+        let p = Path::new("f");
+        assert!(h.expect(p, "dem", Some(12), "abcd").is_ok());
+        assert!(h.expect(p, "dem", None, "abcd").is_ok());
+        assert!(matches!(
+            h.expect(p, "multibody", Some(12), "abcd"),
+            Err(CheckpointError::Owner { .. })
+        ));
+        assert!(matches!(
+            h.expect(p, "dem", Some(13), "abcd"),
+            Err(CheckpointError::Step {
+                file: 12,
+                expected: 13,
+                ..
+            })
+        ));
+        let e = h
+            .expect(p, "dem", Some(12), "ffff")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("abcd") && e.contains("ffff"), "{e}");
+    }
+}
