@@ -41,6 +41,9 @@ use nalgebra::Vector3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+mod checkpoint;
+pub use checkpoint::{BodyRecord, BodyStateRecord, SlotState, WorldState};
+
 type V3 = Vector3<f64>;
 
 /// Particles per chunk of parallel work and of every reduction.
