@@ -73,8 +73,9 @@ pub(crate) struct Scratch {
     kal: [Vec<Vector3<f64>>; 4],
     kq: [Vec<Quaternion<f64>>; 4],
     /// Generalized-α: algorithmic acceleration aₙ, u̇ₙ, unknown X = u̇ₙ₊₁, f(X), Newton matrix.
-    a_alg: Vec<f64>,
-    a_valid: bool,
+    /// aₙ and its validity carry over between steps (checkpoints save them).
+    pub(crate) a_alg: Vec<f64>,
+    pub(crate) a_valid: bool,
     udot_n: Vec<f64>,
     x: Vec<f64>,
     fx: Vec<f64>,

@@ -50,9 +50,10 @@
 //!
 //! ## Modules
 //! [`body`], [`joint`], [`constraint`], [`force`], [`driver`], [`system`],
-//! [`integrate`], [`energy`], [`time_function`].
+//! [`integrate`], [`energy`], [`time_function`], [`checkpoint`].
 
 pub mod body;
+pub mod checkpoint;
 pub mod constraint;
 pub mod driver;
 pub mod energy;
@@ -64,6 +65,7 @@ pub mod system;
 pub mod time_function;
 
 pub use body::{BodyDef, BodyId, BodyState};
+pub use checkpoint::SystemState;
 pub use constraint::{Baumgarte, JointReaction, Projection, Stabilization};
 pub use driver::{Driver, JointCoordinate};
 pub use energy::EnergyAudit;
