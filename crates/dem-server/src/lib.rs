@@ -3,7 +3,8 @@
 //! scene's bodies, checks the time step, and each coupling interval moves the
 //! coupled bodies to the pose the multibody side sent (serial) or to the pose
 //! extrapolated from the last one (parallel), steps the particles, and returns
-//! the interval-mean wrench.
+//! the interval-mean wrench. Its checkpoints hold the world's exact state
+//! ([`WorldState`]), so a restored run continues bitwise.
 
 use std::path::{Path, PathBuf};
 
@@ -11,15 +12,18 @@ use cosim_dem::bed::{generate_or_load, Bed, BedSpec, SizeDistribution};
 use cosim_dem::geometry::{Cylinder, HemisphericalShell, SphereShape, Surface, TriMesh};
 use cosim_dem::output::vtp::{write_pvd, write_vtp};
 use cosim_dem::stability::{TimeStepLimits, TimeStepReport};
+use cosim_dem::world::WorldState;
 use cosim_dem::{
     Body, BodyId, BodyMotion, BodyState, Material, NormalModel, PairProperties, Pose, RollingModel,
     World, WorldConfig,
 };
+use cosim_protocol::checkpoint::{decode_payload, encode_payload};
 use cosim_protocol::server::{load_scene, serve, ServerArgs, ServerSetup, Solver};
 use cosim_protocol::{BodyPose, BodyWrench, Diagnostics, Role};
 use cosim_scene::prescribed::PrescribedMotion;
 use cosim_scene::{Motion, Scene, Scheme};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
 
 fn material(scene: &Scene, name: &str) -> Result<Material, String> {
     let m = scene
@@ -457,6 +461,44 @@ impl Solver for DemSolver {
     fn finish(&mut self) -> Result<(), String> {
         Ok(())
     }
+
+    fn supports_checkpoints(&self) -> bool {
+        true
+    }
+
+    fn save_state(&self) -> Result<Vec<u8>, String> {
+        Ok(encode_payload(&DemServerState {
+            world: self.world.save_state(),
+            snapshots: self.snapshots.clone(),
+            particles: self.particles as u64,
+            bed_height: self.bed_height,
+            bed_packing: self.bed_packing,
+        }))
+    }
+
+    fn restore_state(&mut self, state: &[u8]) -> Result<(), String> {
+        let s: DemServerState = decode_payload(state).map_err(|e| format!("DEM state: {e}"))?;
+        self.world
+            .restore_state(&s.world)
+            .map_err(|e| format!("DEM state: {e}"))?;
+        self.snapshots = s.snapshots;
+        self.particles = s.particles as usize;
+        self.bed_height = s.bed_height;
+        self.bed_packing = s.bed_packing;
+        Ok(())
+    }
+}
+
+/// A DEM server's checkpoint: the world's exact state, the snapshot index
+/// written so far, and the bed figures reported every step (so a bed
+/// regenerated since, e.g. by another generator version, changes nothing).
+#[derive(Serialize, Deserialize)]
+struct DemServerState {
+    world: WorldState,
+    snapshots: Vec<(f64, String)>,
+    particles: u64,
+    bed_height: f64,
+    bed_packing: f64,
 }
 
 /// Constant-velocity extrapolation over `dt` [s] (parallel scheme).

@@ -2,12 +2,14 @@
 //! the `cosim-multibody` engine. Each coupling interval it applies the DEM
 //! wrench of the previous interval (zero on the first, or when the scene has
 //! no DEM side) as a constant external wrench, advances, and publishes the
-//! pose at the end of the interval.
+//! pose at the end of the interval. Its checkpoints hold the engine's exact
+//! state ([`SystemState`]).
 
 use cosim_multibody::{
     BodyDef, BodyId, Driver, ForceElement, FunctionValue, Integrator, JointCoordinate, JointDef,
-    JointId, JointKind, JointLimit, System, SystemBuilder, TimeFunction,
+    JointId, JointKind, JointLimit, System, SystemBuilder, SystemState, TimeFunction,
 };
+use cosim_protocol::checkpoint::{decode_payload, encode_payload};
 use cosim_protocol::server::{load_scene, serve, ServerArgs, ServerSetup, Solver};
 use cosim_protocol::{BodyPose, BodyWrench, Diagnostics, Role};
 use cosim_scene::Scene;
@@ -301,6 +303,20 @@ impl Solver for MultibodySolver {
 
     fn finish(&mut self) -> Result<(), String> {
         Ok(())
+    }
+
+    fn supports_checkpoints(&self) -> bool {
+        true
+    }
+
+    fn save_state(&self) -> Result<Vec<u8>, String> {
+        Ok(encode_payload(&self.system.save_state()))
+    }
+
+    fn restore_state(&mut self, state: &[u8]) -> Result<(), String> {
+        let state: SystemState =
+            decode_payload(state).map_err(|e| format!("multibody state: {e}"))?;
+        self.system.restore_state(&state)
     }
 }
 
