@@ -35,6 +35,9 @@ pub struct Scene {
     pub bodies: Vec<Body>,
     #[serde(default)]
     pub output: Output,
+    /// Checkpoints for `cosim resume`; none when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint: Option<Checkpoint>,
 }
 
 fn default_gravity() -> [f64; 3] {
@@ -516,6 +519,20 @@ pub enum Motion {
         #[serde(default)]
         velocity_csv: Option<String>,
     },
+}
+
+/// When a run writes a checkpoint (the last two are kept). A checkpoint is
+/// written after a step when either condition holds, never after the last.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Checkpoint {
+    /// After every this many coupling steps (counted from step 0).
+    #[serde(default)]
+    pub every_steps: Option<u64>,
+    /// After this much wall-clock time [s] since the last checkpoint (or
+    /// since the run, or its resumption, started).
+    #[serde(default)]
+    pub every_seconds: Option<f64>,
 }
 
 /// What a run writes.

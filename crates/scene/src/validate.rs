@@ -147,7 +147,24 @@ pub fn validate(scene: &Scene, base: &Path) -> Vec<Issue> {
     if let Some(g) = scene.output.reference_peak_g {
         c.positive("output.reference_peak_g", g);
     }
+    if let Some(k) = &scene.checkpoint {
+        check_checkpoint(&mut c, k);
+    }
     c.issues
+}
+
+fn check_checkpoint(c: &mut Checker, k: &Checkpoint) {
+    match (k.every_steps, k.every_seconds) {
+        (None, None) => c.push(
+            "checkpoint",
+            "needs every_steps or every_seconds (or leave the section out)",
+        ),
+        (Some(0), _) => c.push("checkpoint.every_steps", "must be >= 1, got 0"),
+        _ => {}
+    }
+    if let Some(s) = k.every_seconds {
+        c.positive("checkpoint.every_seconds", s);
+    }
 }
 
 fn check_coupling(c: &mut Checker, scene: &Scene) {

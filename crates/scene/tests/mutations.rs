@@ -1,6 +1,6 @@
-//! A generator of mutated scenes: every key of the shipped small scene is
-//! deleted, retyped, set to NaN/∞/huge/negative/zero values, and unknown keys
-//! are added. Every mutation must either load or be refused with an error that
+//! A generator of mutated scenes: every key of the shipped small scene (plus
+//! a `[checkpoint]` section) is deleted, retyped, set to NaN/∞/huge/negative/
+//! zero values, and unknown keys are added. Every mutation must either load or be refused with an error that
 //! names the mutated key path; none may panic. The table of outcomes is
 //! printed (`cargo test -p cosim-scene --test mutations -- --nocapture`).
 
@@ -8,10 +8,17 @@ use std::path::Path;
 
 use toml::Value;
 
+/// The small scene, with the optional sections it leaves out added so their
+/// keys are mutated too.
 fn base() -> (String, Value) {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/sphere_drop_small.toml");
     let text = std::fs::read_to_string(path).unwrap();
-    let value: Value = toml::from_str(&text).unwrap();
+    let mut value: Value = toml::from_str(&text).unwrap();
+    let checkpoint: Value = toml::from_str("every_steps = 500\nevery_seconds = 600.0").unwrap();
+    value
+        .as_table_mut()
+        .unwrap()
+        .insert("checkpoint".into(), checkpoint);
     (text, value)
 }
 
