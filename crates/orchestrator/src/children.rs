@@ -2,7 +2,7 @@
 //! shell), in their own process group (Ctrl-C reaches only the orchestrator),
 //! with stdout and stderr captured in the output folder.
 
-use std::fs::File;
+use std::fs::{File, OpenOptions};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -38,14 +38,20 @@ pub fn describe(status: ExitStatus) -> String {
 }
 
 impl ServerProcess {
-    /// Starts `argv` plus the standard server arguments.
+    /// Starts `argv` plus the standard server arguments, its output going
+    /// to `log` (appended to when `append`, e.g. a resumed run; else replaced).
     pub fn spawn(
         role: Role,
         argv: &[String],
         extra: &[String],
         log: &Path,
+        append: bool,
     ) -> std::io::Result<Self> {
-        let out = File::create(log)?;
+        let out = if append {
+            OpenOptions::new().create(true).append(true).open(log)?
+        } else {
+            File::create(log)?
+        };
         let err = out.try_clone()?;
         let mut cmd = Command::new(&argv[0]);
         cmd.args(&argv[1..])

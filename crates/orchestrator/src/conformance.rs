@@ -235,13 +235,12 @@ impl Session {
             "--out".to_string(),
             dir.display().to_string(),
         ];
-        let process =
-            ServerProcess::spawn(role, command, &extra, &dir.join(log)).map_err(|source| {
-                SessionError::Spawn {
-                    program: command[0].clone(),
-                    source,
-                }
-            })?;
+        let process = ServerProcess::spawn(role, command, &extra, &dir.join(log), false).map_err(
+            |source| SessionError::Spawn {
+                program: command[0].clone(),
+                source,
+            },
+        )?;
         let mut s = Self {
             role,
             process,
@@ -919,7 +918,7 @@ fn mb_physics(report: &mut Report, bodies: &[MbBody], poses: &[Vec<BodyPose>]) {
     );
 }
 
-/// A second instance gets `Hello` with protocol version 2: it must answer
+/// A second instance gets `Hello` with the next protocol version: it must answer
 /// `Error` naming both versions and exit non-zero within [`EXIT_S`].
 fn version_refusal(
     report: &mut Report,

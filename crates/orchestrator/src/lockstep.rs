@@ -21,6 +21,7 @@ use cosim_scene::prescribed::PrescribedMotion;
 use cosim_scene::{Motion, Scene, Scheme};
 use tracing::{info, warn};
 
+use crate::checkpoint::{CsvMark, OrchestratorState, Resume};
 use crate::children::{describe, ServerProcess};
 use crate::metrics::{self, Sample};
 use crate::output::CsvWriter;
@@ -68,6 +69,8 @@ pub enum RunError {
     Transport(String),
     #[error("cannot write output: {0}")]
     Output(#[from] std::io::Error),
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
 }
 
 fn at(step: Option<u64>) -> String {
@@ -383,6 +386,74 @@ impl<'a> Lockstep<'a> {
         Ok(())
     }
 
+    /// Asks every server to write its state of `step` completed steps into
+    /// `folder`. `Ok(false)` when a server cannot checkpoint.
+    fn checkpoint_servers(&mut self, step: u64, folder: &Path) -> Result<bool, RunError> {
+        let roles = self.roles();
+        for role in &roles {
+            let path = crate::checkpoint::server_file(folder, *role);
+            self.send(
+                *role,
+                &ControlMessage::Checkpoint {
+                    step,
+                    path: path.display().to_string(),
+                },
+            )?;
+        }
+        let deadline = Duration::from_secs_f64(self.scene.coupling.step_deadline_s);
+        let mut supported = true;
+        for (role, reply) in roles.iter().zip(self.replies(&roles, deadline)?) {
+            match reply {
+                ControlMessage::CheckpointDone { step: s } if s == step => {}
+                ControlMessage::CheckpointUnsupported { reason } => {
+                    warn!(%role, %reason, "the server cannot checkpoint: this run writes no checkpoints");
+                    supported = false;
+                }
+                other => {
+                    return Err(RunError::Protocol {
+                        role: *role,
+                        detail: format!("expected CheckpointDone for step {step}, got {other:?}"),
+                        at: at(Some(step)),
+                    })
+                }
+            }
+        }
+        Ok(supported)
+    }
+
+    /// Has every server load its state from the checkpoint `resume`.
+    fn restore_servers(&mut self, resume: &Resume, within: Duration) -> Result<(), RunError> {
+        let step = resume.state.steps_completed;
+        let roles = self.roles();
+        if roles != resume.state.servers {
+            return Err(RunError::Checkpoint(format!(
+                "it holds the states of {:?}, the scene runs {roles:?}",
+                resume.state.servers
+            )));
+        }
+        for role in &roles {
+            let path = crate::checkpoint::server_file(&resume.folder, *role);
+            self.send(
+                *role,
+                &ControlMessage::Restore {
+                    step,
+                    path: path.display().to_string(),
+                },
+            )?;
+        }
+        for (role, reply) in roles.iter().zip(self.replies(&roles, within)?) {
+            if reply != (ControlMessage::Restored { step }) {
+                return Err(RunError::Protocol {
+                    role: *role,
+                    detail: format!("expected Restored for step {step}, got {reply:?}"),
+                    at: at(None),
+                });
+            }
+        }
+        info!(step, folder = %resume.folder.display(), "servers restored");
+        Ok(())
+    }
+
     fn diagnostics_of(&self, role: Role) -> Option<&Diagnostics> {
         self.links
             .iter()
@@ -447,7 +518,8 @@ fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
-/// Runs a validated scene with its output in `dir`.
+/// Runs a validated scene with its output in `dir`, from its start or from
+/// the checkpoint `resume`.
 pub fn execute(
     scene: &Scene,
     scene_dir: &Path,
@@ -455,13 +527,14 @@ pub fn execute(
     dir: &Path,
     names: &RunNames,
     interrupted: Arc<AtomicBool>,
+    resume: Option<&Resume>,
 ) -> Result<RunOutcome, RunError> {
     let stale = cleanup::remove_stale_runs();
     if !stale.is_empty() {
         info!(runs = ?stale, "removed stale iceoryx2 resources of dead runs");
     }
     info!(run_id = %names.run_id, "starting run");
-    let result = execute_with(scene, scene_dir, digest, dir, names, interrupted);
+    let result = execute_with(scene, scene_dir, digest, dir, names, interrupted, resume);
     let removed = cleanup::remove_all(names);
     if removed > 0 {
         info!(removed, "removed leftover iceoryx2 files of this run");
@@ -480,6 +553,7 @@ fn execute_with(
     dir: &Path,
     names: &RunNames,
     interrupted: Arc<AtomicBool>,
+    resume: Option<&Resume>,
 ) -> Result<RunOutcome, RunError> {
     let wait = match scene.coupling.wait {
         cosim_scene::WaitMode::Block => Wait::Block,
@@ -557,12 +631,13 @@ fn execute_with(
             },
         };
         let log = dir.join(format!("{role}.log"));
-        let p =
-            ServerProcess::spawn(*role, &argv, &extra, &log).map_err(|source| RunError::Spawn {
+        let p = ServerProcess::spawn(*role, &argv, &extra, &log, resume.is_some()).map_err(
+            |source| RunError::Spawn {
                 role: *role,
                 program: argv[0].clone(),
                 source,
-            })?;
+            },
+        )?;
         info!(%role, pid = p.pid(), program = %argv[0], "spawned server");
         processes.push(p);
     }
@@ -586,7 +661,12 @@ fn execute_with(
         particles: None,
         error: None,
     };
-    let result = drive(&mut run, digest, dir, &mut outcome);
+    if let Some(r) = resume {
+        outcome.steps_completed = r.state.steps_completed;
+        outcome.samples = r.state.samples();
+        outcome.particles = r.state.particles;
+    }
+    let result = drive(&mut run, digest, dir, &mut outcome, resume);
     // Stop the servers: a voluntary exit after Shutdown (or after the error the
     // failing side already reported), else killed.
     let grace = if result.is_ok() {
@@ -624,27 +704,73 @@ fn execute_with(
     }
 }
 
+const BODIES_CSV: &str = "bodies.csv";
+const DIAGNOSTICS_CSV: &str = "diagnostics.csv";
+
+fn values_csv_name(role: Role) -> String {
+    format!("{role}_values.csv")
+}
+
+/// A CSV file of the run: new, or cut back to its length at the checkpoint.
+fn csv_writer(
+    dir: &Path,
+    name: &str,
+    header: &[String],
+    resume: Option<&Resume>,
+) -> Result<CsvWriter, RunError> {
+    let path = dir.join(name);
+    Ok(match resume.map(|r| r.state.csv_mark(name)) {
+        None => CsvWriter::create(&path, header)?,
+        Some(Some(mark)) => CsvWriter::resume(&path, mark.bytes)?,
+        Some(None) => {
+            return Err(RunError::Checkpoint(format!(
+                "it records no length of {name}"
+            )))
+        }
+    })
+}
+
 fn drive(
     run: &mut Lockstep,
     digest: &str,
     dir: &Path,
     outcome: &mut RunOutcome,
+    resume: Option<&Resume>,
 ) -> Result<(), RunError> {
+    let session = Instant::now();
     let scene = run.scene;
     let startup = Duration::from_secs_f64(scene.coupling.startup_deadline_s);
     run.attach(startup)?;
     run.handshake(digest, startup)?;
+    if let Some(r) = resume {
+        run.restore_servers(r, startup)?;
+    }
     let n = scene.bodies.len();
     let dt = scene.coupling.interval;
     let steps = scene.coupling_steps();
-    let mut bodies_csv = CsvWriter::create(&dir.join("bodies.csv"), &body_columns(scene))?;
-    let mut diag_csv = CsvWriter::create(
-        &dir.join("diagnostics.csv"),
+    let first = resume.map_or(0, |r| r.state.steps_completed);
+    let earlier_wall = resume.map_or(0.0, |r| r.state.wall_time_s);
+    let mut policy = crate::checkpoint::Policy::of(scene);
+    let mut bodies_csv = csv_writer(dir, BODIES_CSV, &body_columns(scene), resume)?;
+    let mut diag_csv = csv_writer(
+        dir,
+        DIAGNOSTICS_CSV,
         &DIAGNOSTIC_COLUMNS.map(String::from),
+        resume,
     )?;
-    // Each server's named figures (e.g. strut forces), one file per role.
-    let mut values_csv: Vec<Option<(usize, CsvWriter)>> =
-        (0..run.links.len()).map(|_| None).collect();
+    // Each server's named figures (e.g. strut forces), one file per role,
+    // created with the first row that has any.
+    let mut values_csv: Vec<Option<(usize, CsvWriter)>> = Vec::new();
+    for link in &run.links {
+        let name = values_csv_name(link.role);
+        values_csv.push(match resume.and_then(|r| r.state.csv_mark(&name)) {
+            Some(mark) => Some((
+                mark.values as usize,
+                CsvWriter::resume(&dir.join(&name), mark.bytes)?,
+            )),
+            None => None,
+        });
+    }
     let up = up_axis(scene.gravity);
     let impact_body = scene.bodies.iter().position(|b| b.shape.is_some());
     let mut poses = vec![BodyPose::default(); n];
@@ -662,10 +788,22 @@ fn drive(
         };
         wrenches[i].body_id = i as u32;
     }
+    if let Some(r) = resume {
+        if r.state.poses.len() != n || r.state.wrenches.len() != n {
+            return Err(RunError::Checkpoint(format!(
+                "it holds {} poses and {} wrenches, the scene has {n} bodies",
+                r.state.poses.len(),
+                r.state.wrenches.len()
+            )));
+        }
+        poses.copy_from_slice(&r.state.poses);
+        wrenches.copy_from_slice(&r.state.wrenches);
+    }
     let bar = progress_bar(steps);
+    bar.set_position(first);
     let clock = Instant::now();
     let mut row = Vec::with_capacity(2 + 20 * n);
-    for k in 0..steps {
+    for k in first..steps {
         run.advance(k, dt)?;
         let t_end = (k + 1) as f64 * dt;
         if let Some(sub) = &run.poses_in {
@@ -756,8 +894,49 @@ fn drive(
             }
         }
         outcome.steps_completed = k + 1;
+        if policy.as_ref().is_some_and(|p| p.due(k + 1, steps)) {
+            bodies_csv.flush()?;
+            diag_csv.flush()?;
+            let mut csv = vec![
+                CsvMark {
+                    file: BODIES_CSV.into(),
+                    bytes: bodies_csv.bytes_written(),
+                    values: 0,
+                },
+                CsvMark {
+                    file: DIAGNOSTICS_CSV.into(),
+                    bytes: diag_csv.bytes_written(),
+                    values: 0,
+                },
+            ];
+            for (link, slot) in run.links.iter().zip(values_csv.iter_mut()) {
+                if let Some((width, w)) = slot {
+                    w.flush()?;
+                    csv.push(CsvMark {
+                        file: values_csv_name(link.role),
+                        bytes: w.bytes_written(),
+                        values: *width as u64,
+                    });
+                }
+            }
+            let state = OrchestratorState {
+                steps_completed: k + 1,
+                servers: run.roles(),
+                poses: poses.clone(),
+                wrenches: wrenches.clone(),
+                csv,
+                samples: OrchestratorState::samples_from(&outcome.samples),
+                particles: outcome.particles,
+                wall_time_s: earlier_wall + session.elapsed().as_secs_f64(),
+            };
+            if !write_checkpoint(run, dir, digest, &state)? {
+                policy = None;
+            } else if let Some(p) = policy.as_mut() {
+                p.written();
+            }
+        }
         if k % 16 == 0 {
-            let rate = (k + 1) as f64 / clock.elapsed().as_secs_f64().max(1e-9);
+            let rate = (k + 1 - first) as f64 / clock.elapsed().as_secs_f64().max(1e-9);
             bar.set_position(k + 1);
             bar.set_message(format!("t = {t_end:.5} s, {rate:.0} steps/s"));
         }
@@ -770,6 +949,29 @@ fn drive(
         run.send(role, &ControlMessage::Shutdown)?;
     }
     Ok(())
+}
+
+/// Writes the checkpoint of `state.steps_completed` steps: the servers'
+/// files, then the orchestrator's (which completes it), then drops older
+/// ones. `Ok(false)` when a server cannot checkpoint (nothing is kept).
+fn write_checkpoint(
+    run: &mut Lockstep,
+    dir: &Path,
+    digest: &str,
+    state: &OrchestratorState,
+) -> Result<bool, RunError> {
+    let step = state.steps_completed;
+    let folder = crate::checkpoint::step_folder(dir, step);
+    std::fs::create_dir_all(&folder)?;
+    if !run.checkpoint_servers(step, &folder)? {
+        std::fs::remove_dir_all(&folder)?;
+        return Ok(false);
+    }
+    crate::checkpoint::complete(&folder, digest, state)
+        .map_err(|e| RunError::Checkpoint(e.to_string()))?;
+    crate::checkpoint::prune(dir)?;
+    info!(step, folder = %folder.display(), "checkpoint written");
+    Ok(true)
 }
 
 /// The data sample of step `k` a server published before its Done.
@@ -825,34 +1027,15 @@ pub fn run_command(
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("."));
     scene.absolutize_paths(&scene_dir);
-    if let Err(e) = preflight(&scene) {
-        eprintln!("error: {}: {e}", scene_path.display());
-        return ExitCode::from(2);
-    }
-    if scene.needs_dem() {
-        eprintln!("preparing the particle bed (generated once, then cached) ...");
-        match cosim_dem_server::prepare_bed(&scene) {
-            Ok((bed, text)) => {
-                eprintln!("{text}");
-                if let Err(e) =
-                    check_clear_of_bed(&scene, bed.spec.container_min[2] + bed.stats.bed_height)
-                {
-                    eprintln!("error: {}: {e}", scene_path.display());
-                    return ExitCode::from(2);
-                }
-            }
-            Err(e) => {
-                eprintln!("error: {}: {e}", scene_path.display());
-                return ExitCode::FAILURE;
-            }
-        }
+    if let Err(code) = prepare(&scene, scene_path) {
+        return code;
     }
     let dir = output.unwrap_or_else(|| crate::output::default_dir(&scene.name));
     if let Err(e) = std::fs::create_dir_all(&dir) {
         eprintln!("error: cannot create output folder {}: {e}", dir.display());
         return ExitCode::from(2);
     }
-    init_logging(&dir, verbose);
+    init_logging(&dir, verbose, false);
     let resolved = scene.to_resolved_json();
     let digest = cosim_scene::scene_digest(&resolved);
     let wrote = std::fs::write(dir.join("scene.resolved.json"), &resolved)
@@ -861,6 +1044,48 @@ pub fn run_command(
         eprintln!("error: cannot write into {}: {e}", dir.display());
         return ExitCode::from(2);
     }
+    run_and_report(&scene, &scene_dir, &digest, &dir, None)
+}
+
+/// The checks and the bed a run needs before any process is spawned;
+/// `label` names the scene in errors. Err holds the exit code.
+pub(crate) fn prepare(scene: &Scene, label: &Path) -> Result<(), ExitCode> {
+    if let Err(e) = preflight(scene) {
+        eprintln!("error: {}: {e}", label.display());
+        return Err(ExitCode::from(2));
+    }
+    if scene.needs_dem() {
+        eprintln!("preparing the particle bed (generated once, then cached) ...");
+        match cosim_dem_server::prepare_bed(scene) {
+            Ok((bed, text)) => {
+                eprintln!("{text}");
+                if let Err(e) =
+                    check_clear_of_bed(scene, bed.spec.container_min[2] + bed.stats.bed_height)
+                {
+                    eprintln!("error: {}: {e}", label.display());
+                    return Err(ExitCode::from(2));
+                }
+            }
+            Err(e) => {
+                eprintln!("error: {}: {e}", label.display());
+                return Err(ExitCode::FAILURE);
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Runs a prepared scene whose resolved copy is in `dir` (from the start,
+/// or from the checkpoint `resume`), then writes the summary and the plot.
+/// A resumed run's summary covers the whole run (its wall time includes the
+/// earlier sessions up to the checkpoint) and names the step it resumed at.
+pub(crate) fn run_and_report(
+    scene: &Scene,
+    scene_dir: &Path,
+    digest: &str,
+    dir: &Path,
+    resume: Option<&Resume>,
+) -> ExitCode {
     let interrupted = Arc::new(AtomicBool::new(false));
     {
         let flag = interrupted.clone();
@@ -868,8 +1093,8 @@ pub fn run_command(
     }
     let clock = Instant::now();
     let names = RunNames::unique();
-    let outcome = execute(&scene, &scene_dir, &digest, &dir, &names, interrupted);
-    let wall = clock.elapsed().as_secs_f64();
+    let outcome = execute(scene, scene_dir, digest, dir, &names, interrupted, resume);
+    let wall = clock.elapsed().as_secs_f64() + resume.map_or(0.0, |r| r.state.wall_time_s);
     let (outcome, error) = match outcome {
         Ok(mut o) => {
             let e = o.error.take();
@@ -877,14 +1102,17 @@ pub fn run_command(
         }
         Err(e) => (None, Some(e)),
     };
-    let mut summary = summary_json(&scene, outcome.as_ref(), error.as_ref(), wall);
+    let mut summary = summary_json(scene, outcome.as_ref(), error.as_ref(), wall);
     summary["run_id"] = serde_json::json!(names.run_id);
+    if let Some(r) = resume {
+        summary["resumed_from_step"] = serde_json::json!(r.state.steps_completed);
+    }
     let summary_text = serde_json::to_string_pretty(&summary).expect("json");
     if let Err(e) = std::fs::write(dir.join("summary.json"), format!("{summary_text}\n")) {
         eprintln!("error: cannot write summary.json: {e}");
     }
     if error.is_none() {
-        if let Err(e) = crate::plot::run_deceleration_png(&scene, &dir) {
+        if let Err(e) = crate::plot::run_deceleration_png(scene, dir) {
             warn!("cannot plot deceleration.png: {e}");
         }
     }
@@ -979,7 +1207,8 @@ fn summary_json(
     v
 }
 
-fn init_logging(dir: &Path, verbose: u8) {
+/// Console and `run.log` logging (appended to when `append`, e.g. a resumed run).
+pub(crate) fn init_logging(dir: &Path, verbose: u8, append: bool) {
     use tracing_subscriber::prelude::*;
     use tracing_subscriber::EnvFilter;
     let console_level = match verbose {
@@ -995,7 +1224,16 @@ fn init_logging(dir: &Path, verbose: u8) {
             .with_writer(std::io::stderr)
             .with_filter(console_filter),
     );
-    match std::fs::File::create(dir.join("run.log")) {
+    let log = dir.join("run.log");
+    let file = if append {
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log)
+    } else {
+        std::fs::File::create(&log)
+    };
+    match file {
         Ok(f) => {
             let file_layer = tracing_subscriber::fmt::layer()
                 .with_ansi(false)

@@ -5,12 +5,14 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod checkpoint;
 mod children;
 mod conformance;
 mod lockstep;
 mod metrics;
 mod output;
 mod plot;
+mod resume;
 mod study;
 mod sweep;
 
@@ -58,6 +60,12 @@ enum Command {
         /// `--set restitution=0.9` (repeatable; aliases in the README).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+    },
+    /// Continue a killed run from its last checkpoint (its scene needs a
+    /// `[checkpoint]` section); outputs are as if never interrupted.
+    Resume {
+        /// The run's output folder.
+        output: PathBuf,
     },
     /// Sensitivity sweep: run the scene once per value of each parameter
     /// (one parameter at a time), then tabulate and plot the impact metrics.
@@ -123,6 +131,7 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::Resume { output } => resume::resume_command(&output, cli.verbose),
         Command::Sweep {
             scene,
             param,

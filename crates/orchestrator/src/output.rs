@@ -1,8 +1,9 @@
 //! The run's output folder: time histories written line by line in whole
-//! lines, so a run that dies keeps every completed step readable.
+//! lines, so a run that dies keeps every completed step readable, and cut
+//! back to a checkpoint's length when a run resumes.
 
 use std::fs::File;
-use std::io::Write;
+use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
@@ -11,6 +12,8 @@ pub struct CsvWriter {
     file: File,
     buf: Vec<u8>,
     last_flush: Instant,
+    /// Bytes in the file (after the last flush).
+    written: u64,
 }
 
 const FLUSH_BYTES: usize = 64 * 1024;
@@ -19,12 +22,41 @@ const FLUSH_EVERY: Duration = Duration::from_millis(200);
 impl CsvWriter {
     pub fn create(path: &Path, header: &[String]) -> std::io::Result<Self> {
         let mut file = File::create(path)?;
-        file.write_all(format!("{}\n", header.join(",")).as_bytes())?;
+        let line = format!("{}\n", header.join(","));
+        file.write_all(line.as_bytes())?;
         Ok(Self {
             file,
             buf: Vec::with_capacity(FLUSH_BYTES * 2),
             last_flush: Instant::now(),
+            written: line.len() as u64,
         })
+    }
+
+    /// Reopens a file written up to a checkpoint: cuts it to its first
+    /// `bytes` bytes (rows written after the checkpoint go) and appends
+    /// from there.
+    pub fn resume(path: &Path, bytes: u64) -> std::io::Result<Self> {
+        let mut file = std::fs::OpenOptions::new().write(true).open(path)?;
+        let len = file.metadata()?.len();
+        if len < bytes {
+            return Err(std::io::Error::other(format!(
+                "{} holds {len} bytes, fewer than the {bytes} it had at the checkpoint",
+                path.display()
+            )));
+        }
+        file.set_len(bytes)?;
+        file.seek(SeekFrom::End(0))?;
+        Ok(Self {
+            file,
+            buf: Vec::with_capacity(FLUSH_BYTES * 2),
+            last_flush: Instant::now(),
+            written: bytes,
+        })
+    }
+
+    /// Bytes in the file once [`CsvWriter::flush`] has run.
+    pub fn bytes_written(&self) -> u64 {
+        self.written
     }
 
     /// Appends one row of numbers; full lines reach the file within
@@ -46,6 +78,7 @@ impl CsvWriter {
     pub fn flush(&mut self) -> std::io::Result<()> {
         if !self.buf.is_empty() {
             self.file.write_all(&self.buf)?;
+            self.written += self.buf.len() as u64;
             self.buf.clear();
         }
         self.last_flush = Instant::now();
@@ -111,6 +144,32 @@ mod tests {
             w.row(&[0.1, -2.0]).unwrap();
         }
         assert_eq!(std::fs::read_to_string(&p).unwrap(), "t,x\n0,1.5\n0.1,-2\n");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn a_resumed_file_is_cut_to_the_checkpoint_and_appended_to() {
+        let dir = std::env::temp_dir().join(format!("cosim-csv-resume-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("a.csv");
+        let mark = {
+            let mut w = CsvWriter::create(&p, &["t".into()]).unwrap();
+            w.row(&[1.0]).unwrap();
+            w.flush().unwrap();
+            let mark = w.bytes_written();
+            w.row(&[2.0]).unwrap();
+            mark
+        };
+        assert_eq!(mark, 4);
+        {
+            let mut w = CsvWriter::resume(&p, mark).unwrap();
+            w.row(&[3.0]).unwrap();
+            w.flush().unwrap();
+            assert_eq!(w.bytes_written(), 6);
+        }
+        assert_eq!(std::fs::read_to_string(&p).unwrap(), "t\n1\n3\n");
+        let err = CsvWriter::resume(&p, 7).err().unwrap().to_string();
+        assert!(err.contains("6 bytes") && err.contains("7"), "{err}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
