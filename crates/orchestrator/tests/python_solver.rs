@@ -236,3 +236,39 @@ fn python_solver_passes_multibody_conformance() {
         describe("cosim conformance multibody -- <Python solver>", &out)
     );
 }
+
+#[test]
+fn python_solver_answers_checkpoint_unsupported_and_the_run_goes_on_without() {
+    python_env();
+    let dir = out_dir("python-checkpoint");
+    let out = Command::new(COSIM)
+        .args(["run", "configs/sphere_drop_small_python.toml", "-o"])
+        .arg(&dir)
+        .args(["--set", "checkpoint={every_steps=300}"])
+        .current_dir(repo())
+        .output()
+        .expect("start cosim");
+    assert!(out.status.success(), "{}", describe("Python run", &out));
+    let s = summary(&dir);
+    assert_eq!(s["status"], "completed", "{s}");
+    assert_eq!(s["steps_completed"], 1500, "{s}");
+    let log = std::fs::read_to_string(dir.join("run.log")).unwrap();
+    assert_eq!(
+        log.matches("the server cannot checkpoint").count(),
+        1,
+        "asked once, then never again:\n{log}"
+    );
+    assert!(log.contains("role=multibody"), "{log}");
+    let left: Vec<_> = std::fs::read_dir(dir.join("checkpoints"))
+        .map(|d| d.filter_map(|e| e.ok()).map(|e| e.path()).collect())
+        .unwrap_or_default();
+    assert_eq!(left, Vec::<PathBuf>::new(), "checkpoint files were kept");
+    let resume = Command::new(COSIM)
+        .args(["resume"])
+        .arg(&dir)
+        .current_dir(repo())
+        .output()
+        .expect("start cosim");
+    assert_eq!(resume.status.code(), Some(2));
+    no_run_files(&dir);
+}
