@@ -364,6 +364,39 @@ impl Session {
         self.recv(READY_S, "the answer to Hello")
     }
 
+    /// Sends `Checkpoint{step, path}` and waits for the answer.
+    fn checkpoint(&mut self, step: u64, path: &Path) -> Result<CheckpointAnswer, SessionError> {
+        self.send(&ControlMessage::Checkpoint {
+            step,
+            path: path.display().to_string(),
+        })?;
+        match self.recv(STEP_S, &format!("the answer to Checkpoint {step}"))? {
+            ControlMessage::CheckpointDone { step: s } if s == step => Ok(CheckpointAnswer::Done),
+            ControlMessage::CheckpointUnsupported { reason } => {
+                Ok(CheckpointAnswer::Unsupported(reason))
+            }
+            ControlMessage::Error { reason } => Err(SessionError::Remote(reason)),
+            other => Err(SessionError::Protocol(format!(
+                "expected CheckpointDone for step {step} or CheckpointUnsupported, got {other:?}"
+            ))),
+        }
+    }
+
+    /// Sends `Restore{step, path}` and waits for `Restored{step}`.
+    fn restore(&mut self, step: u64, path: &Path) -> Result<(), SessionError> {
+        self.send(&ControlMessage::Restore {
+            step,
+            path: path.display().to_string(),
+        })?;
+        match self.recv(READY_S, &format!("the answer to Restore {step}"))? {
+            ControlMessage::Restored { step: s } if s == step => Ok(()),
+            ControlMessage::Error { reason } => Err(SessionError::Remote(reason)),
+            other => Err(SessionError::Protocol(format!(
+                "expected Restored for step {step}, got {other:?}"
+            ))),
+        }
+    }
+
     /// Sends `Advance{k}` and waits for `Done`; returns the step it named.
     fn advance(&mut self, k: u64, dt: f64) -> Result<(u64, Diagnostics), SessionError> {
         self.send(&ControlMessage::Advance {
@@ -699,7 +732,7 @@ fn merge(mut a: serde_json::Value, b: serde_json::Value) -> serde_json::Value {
     a
 }
 
-const MB_CHECKS: [&str; 10] = [
+const MB_CHECKS: [&str; 11] = [
     "handshake",
     "free_flight",
     "constant_force",
@@ -708,9 +741,22 @@ const MB_CHECKS: [&str; 10] = [
     "torque_free_momentum",
     "step_order",
     "clean_shutdown",
+    "checkpoint_restart",
     "version_refusal",
     "no_leftover_files",
 ];
+
+/// The multibody session is checkpointed after this many steps; a second
+/// instance restored from it must then give the same poses for
+/// [`MB_RESTART_STEPS`] steps.
+const MB_CHECKPOINT_STEP: u64 = 500;
+const MB_RESTART_STEPS: u64 = 20;
+
+/// A solver's answer to `Checkpoint`.
+enum CheckpointAnswer {
+    Done,
+    Unsupported(String),
+}
 
 fn multibody(
     report: &mut Report,
@@ -762,15 +808,28 @@ fn multibody(
         "multibody.log",
         Wait::Block,
     );
+    let checkpoint = dir.join("multibody-checkpoint.state");
+    let mut answer = None;
     match session {
-        Err(e) => report.not_run(&MB_CHECKS[..8], &e.to_string()),
+        Err(e) => report.not_run(&MB_CHECKS[..9], &e.to_string()),
         Ok(mut s) => {
-            let poses = mb_session(report, &mut s, &digest, &bodies);
+            let poses = mb_session(report, &mut s, &digest, &bodies, &checkpoint, &mut answer);
             match poses {
-                Err(e) => report.not_run(&MB_CHECKS[..8], &e.to_string()),
+                Err(e) => report.not_run(&MB_CHECKS[..9], &e.to_string()),
                 Ok(poses) => {
                     mb_physics(report, &bodies, &poses);
                     check_shutdown(report, &mut s);
+                    let restart = RunNames::unique();
+                    runs.push(restart.clone());
+                    let setup = Restart {
+                        command,
+                        names: &restart,
+                        dir,
+                        scene: &scene_path,
+                        digest: &digest,
+                        checkpoint: &checkpoint,
+                    };
+                    checkpoint_restart(report, answer, &setup, &bodies, &poses);
                 }
             }
         }
@@ -783,19 +842,9 @@ fn multibody(
     Ok(())
 }
 
-/// Handshake and every step; returns the poses of steps 0, 1, ….
-fn mb_session(
-    report: &mut Report,
-    s: &mut Session,
-    digest: &str,
-    bodies: &[MbBody],
-) -> Result<Vec<Vec<BodyPose>>, SessionError> {
-    let answer = s.hello(PROTOCOL_VERSION, digest)?;
-    if !check_ready(report, &answer, Role::Multibody, digest) {
-        return Err(SessionError::Protocol("handshake refused".into()));
-    }
-    let n = bodies.len();
-    let wrench: Vec<BodyWrench> = bodies
+/// The constant load of each kit body, published for every step.
+fn mb_wrenches(bodies: &[MbBody]) -> Vec<BodyWrench> {
+    bodies
         .iter()
         .enumerate()
         .map(|(i, b)| BodyWrench {
@@ -805,7 +854,26 @@ fn mb_session(
             torque: b.torque,
             peak_force: norm(b.force),
         })
-        .collect();
+        .collect()
+}
+
+/// Handshake and every step, with a `Checkpoint` after
+/// [`MB_CHECKPOINT_STEP`] steps (its answer goes to `answer`); returns the
+/// poses of steps 0, 1, ….
+fn mb_session(
+    report: &mut Report,
+    s: &mut Session,
+    digest: &str,
+    bodies: &[MbBody],
+    checkpoint: &Path,
+    answer: &mut Option<Result<CheckpointAnswer, String>>,
+) -> Result<Vec<Vec<BodyPose>>, SessionError> {
+    let ready = s.hello(PROTOCOL_VERSION, digest)?;
+    if !check_ready(report, &ready, Role::Multibody, digest) {
+        return Err(SessionError::Protocol("handshake refused".into()));
+    }
+    let n = bodies.len();
+    let wrench = mb_wrenches(bodies);
     let mut poses = Vec::with_capacity(MB_STEPS as usize);
     let mut order_problems = Vec::new();
     let mut buf = Vec::with_capacity(n);
@@ -814,6 +882,15 @@ fn mb_session(
             let out = s.wrenches_out.as_mut().expect("multibody session");
             out.send(k - 1, k as f64 * MB_DT, &wrench)
                 .map_err(transport)?;
+        }
+        if k == MB_CHECKPOINT_STEP {
+            // As in a run: after Done of step k−1 and the wrench of step k−1.
+            let got = s.checkpoint(k, checkpoint);
+            let failed = got.is_err();
+            *answer = Some(got.map_err(|e| e.to_string()));
+            if failed {
+                break;
+            }
         }
         let (done, _) = s.advance(k, MB_DT)?;
         if done != k {
@@ -848,6 +925,118 @@ fn mb_session(
         format!("Done.step = Advance.step = pose step, {n} bodies, {MB_STEPS} steps"),
         "exact",
     );
+    Ok(poses)
+}
+
+/// Where a restarted instance runs and what it restores.
+struct Restart<'a> {
+    command: &'a [String],
+    names: &'a RunNames,
+    dir: &'a Path,
+    scene: &'a Path,
+    digest: &'a str,
+    checkpoint: &'a Path,
+}
+
+/// `checkpoint_restart`: a solver that answered `CheckpointDone` must, in a
+/// new instance given `Restore`, continue with bitwise the poses of the
+/// uninterrupted session, taking the wrench of step k−1 published before
+/// the checkpoint from its file (the kit does not publish it again). A
+/// solver that answered `CheckpointUnsupported` passes (checkpoints are
+/// optional); one that answered anything else fails.
+fn checkpoint_restart(
+    report: &mut Report,
+    answer: Option<Result<CheckpointAnswer, String>>,
+    r: &Restart,
+    bodies: &[MbBody],
+    poses: &[Vec<BodyPose>],
+) {
+    let k0 = MB_CHECKPOINT_STEP;
+    let expected = format!(
+        "CheckpointUnsupported, or CheckpointDone at step {k0} and a restored instance \
+         repeating steps {k0}..{}",
+        k0 + MB_RESTART_STEPS
+    );
+    let answer = match answer {
+        None => Err("the session ended before the checkpoint".to_string()),
+        Some(a) => a,
+    };
+    let (pass, measured) = match answer {
+        Err(e) => (false, e),
+        Ok(CheckpointAnswer::Unsupported(reason)) => {
+            (true, format!("CheckpointUnsupported {reason:?}"))
+        }
+        Ok(CheckpointAnswer::Done) => match restarted_poses(r, bodies) {
+            Err(e) => (false, format!("restored instance: {e}")),
+            Ok(again) => {
+                let differing = again.iter().zip(&poses[k0 as usize..]).position(|(a, b)| {
+                    a.iter().zip(b).any(|(p, q)| {
+                        cosim_protocol::wire::as_bytes(p) != cosim_protocol::wire::as_bytes(q)
+                    })
+                });
+                match differing {
+                    None if again.len() == MB_RESTART_STEPS as usize => {
+                        (true, format!("{} steps bitwise equal", again.len()))
+                    }
+                    None => (false, format!("only {} steps", again.len())),
+                    Some(i) => (false, format!("pose of step {} differs", k0 + i as u64)),
+                }
+            }
+        },
+    };
+    report.add("checkpoint_restart", pass, measured, expected, "bitwise");
+}
+
+/// Starts a second instance, restores the checkpoint and runs
+/// [`MB_RESTART_STEPS`] steps; returns their poses.
+fn restarted_poses(r: &Restart, bodies: &[MbBody]) -> Result<Vec<Vec<BodyPose>>, SessionError> {
+    let n = bodies.len();
+    let mut s = Session::start(
+        Role::Multibody,
+        r.command,
+        r.names,
+        r.dir,
+        r.scene,
+        n,
+        "multibody-restart.log",
+        Wait::Block,
+    )?;
+    let ready = s.hello(PROTOCOL_VERSION, r.digest)?;
+    if !matches!(ready, ControlMessage::Ready { .. }) {
+        return Err(SessionError::Protocol(format!(
+            "expected Ready, got {}",
+            ready.kind()
+        )));
+    }
+    let k0 = MB_CHECKPOINT_STEP;
+    s.restore(k0, r.checkpoint)?;
+    let wrench = mb_wrenches(bodies);
+    let mut poses = Vec::new();
+    let mut buf = Vec::with_capacity(n);
+    for k in k0..k0 + MB_RESTART_STEPS {
+        if k > k0 {
+            let out = s.wrenches_out.as_mut().expect("multibody session");
+            out.send(k - 1, k as f64 * MB_DT, &wrench)
+                .map_err(transport)?;
+        }
+        let (done, _) = s.advance(k, MB_DT)?;
+        if done != k {
+            return Err(SessionError::Protocol(format!(
+                "Done for step {done} answering Advance {k}"
+            )));
+        }
+        let Session {
+            inbox,
+            process,
+            poses_in,
+            ..
+        } = &mut s;
+        let input = poses_in.as_ref().expect("multibody session");
+        recv_data(inbox, process, k, || input.try_recv_step(k, &mut buf))?;
+        poses.push(buf.clone());
+    }
+    s.send(&ControlMessage::Shutdown)?;
+    s.wait_exit(EXIT_S);
     Ok(poses)
 }
 

@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicU32, Ordering};
 
 const COSIM: &str = env!("CARGO_BIN_EXE_cosim");
 
-const MULTIBODY_CHECKS: [&str; 10] = [
+const MULTIBODY_CHECKS: [&str; 11] = [
     "handshake",
     "version_refusal",
     "free_flight",
@@ -18,6 +18,7 @@ const MULTIBODY_CHECKS: [&str; 10] = [
     "torque_free_momentum",
     "step_order",
     "clean_shutdown",
+    "checkpoint_restart",
     "no_leftover_files",
 ];
 
