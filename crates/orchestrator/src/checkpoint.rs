@@ -174,7 +174,7 @@ fn step_folders(out: &Path) -> std::io::Result<Vec<(u64, PathBuf, bool)>> {
             found.push((step, path, complete));
         }
     }
-    found.sort_by(|a, b| b.0.cmp(&a.0));
+    found.sort_by_key(|f| std::cmp::Reverse(f.0));
     Ok(found)
 }
 

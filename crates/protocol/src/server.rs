@@ -75,13 +75,15 @@ pub trait Solver {
     }
 }
 
+/// Peer data published before a checkpoint for the step after it
+/// (multibody: the wrench of step k−1; DEM, parallel: the pose of k−1),
+/// with its step: after a restore nobody publishes it again.
+type InFlight<I> = Option<(u64, Vec<I>)>;
+
 /// What a server's checkpoint file holds after its header.
 #[derive(Serialize, Deserialize)]
 struct ServerState<I> {
-    /// Peer data published before the checkpoint for the step after it
-    /// (multibody: the wrench of step k−1; DEM, parallel: the pose of k−1),
-    /// with its step: after a restore nobody publishes it again.
-    in_flight: Option<(u64, Vec<I>)>,
+    in_flight: InFlight<I>,
     /// [`Solver::save_state`].
     solver: Vec<u8>,
 }
@@ -274,7 +276,7 @@ pub fn serve<S: Solver>(
         // Steps before this one were run by an earlier process (restore).
         let mut first_step = 0u64;
         let mut started = false;
-        let mut in_flight: Option<(u64, Vec<S::Input>)> = None;
+        let mut in_flight: InFlight<S::Input> = None;
         let mut in_buf: Vec<S::Input> = Vec::with_capacity(n);
         let mut out_buf: Vec<S::Output> = Vec::with_capacity(n);
         let receive_input = |input_step: u64, buf: &mut Vec<S::Input>| {
@@ -391,7 +393,7 @@ pub fn serve<S: Solver>(
                         )));
                     }
                     let path = std::path::Path::new(&path);
-                    let mut restore = || -> Result<Option<(u64, Vec<S::Input>)>, String> {
+                    let mut restore = || -> Result<InFlight<S::Input>, String> {
                         let (header, state): (CheckpointHeader, ServerState<S::Input>) =
                             read_file(path).map_err(|e| e.to_string())?;
                         header
