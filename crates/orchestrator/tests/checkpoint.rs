@@ -266,6 +266,20 @@ fn small_scene_killed_and_resumed_writes_the_uninterrupted_outputs() {
 }
 
 #[test]
+fn parallel_scheme_killed_and_resumed_writes_the_uninterrupted_outputs() {
+    // Both servers then need peer data of step k−1 that was in flight at
+    // the checkpoint: the DEM server the pose, the multibody server the
+    // wrench.
+    killed_and_resumed_matches_uninterrupted(
+        "parallel",
+        "configs/sphere_drop_small.toml",
+        &["coupling.scheme=parallel"],
+        300,
+        300,
+    );
+}
+
+#[test]
 fn flagship_killed_during_impact_and_resumed_writes_the_uninterrupted_outputs() {
     // 150 steps: the shell reaches the bed after ~30; checkpoints at 60 and
     // 120 fall inside the impact pulse, with thousands of contacts.
