@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 
 use cosim_dem::bed::{generate_or_load, Bed, BedSpec, SizeDistribution};
 use cosim_dem::geometry::{Cylinder, HemisphericalShell, SphereShape, Surface, TriMesh};
-use cosim_dem::output::vtp::{write_pvd, write_vtp};
+use cosim_dem::output::vtp::{write_bodies_vtp, write_pvd, write_vtp};
 use cosim_dem::stability::{TimeStepLimits, TimeStepReport};
 use cosim_dem::world::WorldState;
 use cosim_dem::{
@@ -343,7 +343,9 @@ impl DemSolver {
             .snapshot_interval
             .map(|s| ((s / scene.coupling.interval).round() as u64).max(1));
         if snapshot_every.is_some() {
-            std::fs::create_dir_all(out.join("particles")).map_err(|e| e.to_string())?;
+            for d in ["particles", "bodies"] {
+                std::fs::create_dir_all(out.join(d)).map_err(|e| e.to_string())?;
+            }
         }
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(dem.threads)
@@ -369,12 +371,24 @@ impl DemSolver {
         })
     }
 
+    /// Writes `particles/particles_<index>.vtp` and `bodies/bodies_<index>.vtp`
+    /// and rewrites their indexes `particles.pvd` and `bodies.pvd`.
     fn snapshot(&mut self, index: u64) -> Result<(), String> {
         let name = format!("particles/particles_{index:06}.vtp");
         write_vtp(&self.world, &self.out.join(&name)).map_err(|e| format!("snapshot: {e}"))?;
+        let bodies = format!("bodies/bodies_{index:06}.vtp");
+        write_bodies_vtp(&self.world, &self.out.join(&bodies))
+            .map_err(|e| format!("body snapshot: {e}"))?;
         self.snapshots.push((self.world.time(), name));
         write_pvd(&self.out.join("particles.pvd"), &self.snapshots)
-            .map_err(|e| format!("snapshot index: {e}"))
+            .map_err(|e| format!("snapshot index: {e}"))?;
+        let body_entries: Vec<(f64, String)> = self
+            .snapshots
+            .iter()
+            .map(|(t, n)| (*t, n.replace("particles", "bodies")))
+            .collect();
+        write_pvd(&self.out.join("bodies.pvd"), &body_entries)
+            .map_err(|e| format!("body snapshot index: {e}"))
     }
 }
 

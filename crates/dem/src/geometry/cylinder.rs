@@ -124,6 +124,10 @@ impl Surface for Cylinder {
             });
         }
     }
+
+    fn display_triangles(&self, out: &mut Vec<[Vector3<f64>; 3]>) {
+        super::tessellate::cylinder(self.radius, self.half_height, out);
+    }
 }
 
 #[cfg(test)]

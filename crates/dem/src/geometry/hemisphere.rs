@@ -158,6 +158,15 @@ impl Surface for HemisphericalShell {
             });
         }
     }
+
+    fn display_triangles(&self, out: &mut Vec<[Vector3<f64>; 3]>) {
+        super::tessellate::spherical_cap(
+            self.radius,
+            std::f64::consts::FRAC_PI_2,
+            super::tessellate::POLE_TO_EQUATOR,
+            out,
+        );
+    }
 }
 
 #[cfg(test)]

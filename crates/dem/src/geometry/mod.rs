@@ -30,6 +30,7 @@ mod hemisphere;
 mod plane;
 mod sphere;
 mod stl;
+pub mod tessellate;
 mod trimesh;
 
 pub use box_container::BoxContainer;
@@ -89,6 +90,9 @@ pub trait Surface: Send + Sync {
         margin: f64,
         emit: &mut dyn FnMut(SurfaceContact),
     );
+    /// Appends display triangles of the surface in the body frame [m] (for
+    /// ParaView output; containers and planes add none).
+    fn display_triangles(&self, _out: &mut Vec<[Vector3<f64>; 3]>) {}
 }
 
 /// Unit vector e_ρ = (x, y, 0)/ρ pointing away from the z axis, and ρ.

@@ -58,6 +58,11 @@ impl Surface for SphereShape {
             });
         }
     }
+
+    fn display_triangles(&self, out: &mut Vec<[Vector3<f64>; 3]>) {
+        let rings = 2 * super::tessellate::POLE_TO_EQUATOR;
+        super::tessellate::spherical_cap(self.radius, std::f64::consts::PI, rings, out);
+    }
 }
 
 #[cfg(test)]

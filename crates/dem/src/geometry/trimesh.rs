@@ -673,6 +673,15 @@ impl Surface for TriMesh {
             self.face_contact(f as usize, c, r, reach, emit);
         });
     }
+
+    fn display_triangles(&self, out: &mut Vec<[Vector3<f64>; 3]>) {
+        let v = &self.vertices;
+        out.extend(
+            self.faces
+                .iter()
+                .map(|f| [v[f[0] as usize], v[f[1] as usize], v[f[2] as usize]]),
+        );
+    }
 }
 
 #[cfg(test)]

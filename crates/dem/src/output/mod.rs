@@ -3,4 +3,4 @@
 
 pub mod vtp;
 
-pub use vtp::{write_pvd, write_vtp};
+pub use vtp::{write_bodies_vtp, write_pvd, write_vtp};

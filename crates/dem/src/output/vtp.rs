@@ -1,9 +1,13 @@
-//! ParaView PolyData (`.vtp`, ASCII) particle snapshots and the `.pvd`
-//! time-series index.
+//! ParaView PolyData (`.vtp`, ASCII) particle and body snapshots and the
+//! `.pvd` time-series index.
 //!
-//! Point data: `id` (Int32), `radius` [m], `velocity` [m/s],
+//! Particles, point data: `id` (Int32), `radius` [m], `velocity` [m/s],
 //! `angular_velocity` [rad/s], `force` [N] (Float64).
+//! Bodies ([`write_bodies_vtp`]): each body's display triangles in the
+//! world; cell data `body` (Int32, the engine's body index), `velocity` of
+//! its reference point [m/s] and its instantaneous contact `force` [N].
 
+use crate::body::BodyId;
 use crate::world::World;
 use std::fmt::Write as _;
 use std::path::Path;
@@ -63,5 +67,66 @@ pub fn write_pvd(path: &Path, entries: &[(f64, String)]) -> std::io::Result<()> 
         let _ = writeln!(s, "<DataSet timestep=\"{t:e}\" part=\"0\" file=\"{f}\"/>");
     }
     s.push_str("</Collection>\n</VTKFile>\n");
+    std::fs::write(path, s)
+}
+
+/// Writes the surfaces of the bodies of `w` (those with display triangles:
+/// not the container) at their current poses to `path` as ASCII `.vtp`.
+pub fn write_bodies_vtp(w: &World, path: &Path) -> std::io::Result<()> {
+    let mut tris = Vec::new();
+    let mut cells: Vec<(usize, usize)> = Vec::new();
+    for b in 0..w.body_count() {
+        let body = w.body(BodyId(b));
+        let before = tris.len();
+        body.surface.display_triangles(&mut tris);
+        let pose = &body.state.pose;
+        for t in &mut tris[before..] {
+            for p in t.iter_mut() {
+                *p = pose.position + pose.orientation * *p;
+            }
+        }
+        cells.push((b, tris.len() - before));
+    }
+    let n = tris.len();
+    let mut s = String::with_capacity(160 * n + 1024);
+    s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n");
+    let _ = writeln!(s, "<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{n}\">", 3 * n);
+    s.push_str(
+        "<Points>\n<DataArray type=\"Float64\" NumberOfComponents=\"3\" format=\"ascii\">\n",
+    );
+    for p in tris.iter().flatten() {
+        let _ = writeln!(s, "{:e} {:e} {:e}", p.x, p.y, p.z);
+    }
+    s.push_str("</DataArray>\n</Points>\n<Polys>\n<DataArray type=\"Int32\" Name=\"connectivity\" format=\"ascii\">\n");
+    for i in 0..n {
+        let _ = writeln!(s, "{} {} {}", 3 * i, 3 * i + 1, 3 * i + 2);
+    }
+    s.push_str("</DataArray>\n<DataArray type=\"Int32\" Name=\"offsets\" format=\"ascii\">\n");
+    for i in 0..n {
+        let _ = writeln!(s, "{}", 3 * (i + 1));
+    }
+    s.push_str("</DataArray>\n</Polys>\n<CellData Scalars=\"body\" Vectors=\"velocity\">\n");
+    s.push_str("<DataArray type=\"Int32\" Name=\"body\" format=\"ascii\">\n");
+    for &(b, k) in &cells {
+        for _ in 0..k {
+            let _ = writeln!(s, "{b}");
+        }
+    }
+    s.push_str("</DataArray>\n");
+    for name in ["velocity", "force"] {
+        let _ = writeln!(s, "<DataArray type=\"Float64\" Name=\"{name}\" NumberOfComponents=\"3\" format=\"ascii\">");
+        for &(b, k) in &cells {
+            let v = if name == "velocity" {
+                w.body(BodyId(b)).state.linear_velocity
+            } else {
+                w.body_instant_wrench(BodyId(b)).0
+            };
+            for _ in 0..k {
+                let _ = writeln!(s, "{:e} {:e} {:e}", v.x, v.y, v.z);
+            }
+        }
+        s.push_str("</DataArray>\n");
+    }
+    s.push_str("</CellData>\n</Piece>\n</PolyData>\n</VTKFile>\n");
     std::fs::write(path, s)
 }
