@@ -43,15 +43,18 @@ pub fn bench_spec(particles: usize) -> BedSpec {
         rolling_friction: 0.25,
         surface_energy: 0.0,
     };
-    // Square box holding ~particles at a loose insertion fraction of 0.3.
-    let side = ((particles as f64).cbrt() * 2.0 * r * 1.6).max(8.0 * r);
+    // A square box whose insertion slab, at the generator's solid fraction
+    // of 0.35, is 0.9 m tall whatever the count (the bed settles to about
+    // 0.55 m, the flagship's depth), so settling takes about the same number
+    // of steps at every size and the cost per particle-step is comparable.
     let vol = particles as f64 * 4.0 / 3.0 * std::f64::consts::PI * r * r * r;
-    let fill_h = vol / (0.3 * side * side) + 2.0 * r;
+    let fill_h = 0.9;
+    let side = ((vol / (0.35 * fill_h)).sqrt() + 2.0 * r).max(8.0 * r);
     BedSpec {
         container_min: [0.0, 0.0, 0.0],
-        container_max: [side, side, fill_h + 0.1],
+        container_max: [side, side, fill_h + 0.15],
         fill_min: [0.0, 0.0, 0.0],
-        fill_max: [side, side, fill_h],
+        fill_max: [side, side, fill_h + 0.05],
         count: particles,
         sizes: SizeDistribution::Monodisperse { radius: r },
         material: soil,
