@@ -297,7 +297,12 @@ impl Inbox {
             let until = Instant::now() + spin;
             loop {
                 if let Some(v) = poll()? {
-                    let _ = self.listener.try_wait(|_| {});
+                    // The wake-up that came with this sample is left
+                    // pending on purpose: while it is, the peer's next
+                    // notify() is a no-op in iceoryx2 (no socket write), and
+                    // draining it here would cost a system call per step.
+                    // The next blocking wait returns at once, drains it and
+                    // polls again (drain–wait–drain), so nothing is missed.
                     return Ok(Some(v));
                 }
                 if Instant::now() >= until {
