@@ -5,31 +5,16 @@
 //! completed run are refused.
 
 use std::path::{Path, PathBuf};
-use std::process::{Child, Command, Output, Stdio};
+use std::process::{Child, Output, Stdio};
 use std::time::{Duration, Instant};
 
 mod common;
-use common::{no_run_files, out_dir, repo, summary, COSIM};
+use common::{cosim, describe, no_run_files, out_dir, summary};
 
 /// The CSV files compared byte for byte; `diagnostics.csv` is compared
 /// without its wall-time column (`dem_step_wall_s`), which no two runs share.
 const EXACT_CSV: [&str; 3] = ["bodies.csv", "dem_values.csv", "multibody_values.csv"];
 const WALL_TIME_COLUMN: &str = "dem_step_wall_s";
-
-fn cosim(args: &[&str]) -> Command {
-    let mut c = Command::new(COSIM);
-    c.args(args).current_dir(repo());
-    c
-}
-
-fn describe(what: &str, out: &Output) -> String {
-    format!(
-        "{what}: {}\n--- stdout\n{}\n--- stderr\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    )
-}
 
 fn run(scene: &str, dir: &Path, set: &[&str]) -> Output {
     let mut args = vec!["run", scene, "-o", dir.to_str().unwrap()];

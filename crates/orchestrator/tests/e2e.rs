@@ -8,16 +8,26 @@ use cosim_protocol::cleanup::remaining_files;
 use cosim_protocol::RunNames;
 
 mod common;
-use common::{alive, no_run_files, out_dir, repo, spawned_pid, summary, COSIM};
+use common::{alive, cosim, no_run_files, out_dir, repo, spawned_pid, summary, COSIM};
 
 fn small_scene() -> PathBuf {
     repo().join("configs/sphere_drop_small.toml")
 }
 
-fn cosim(args: &[&str]) -> Command {
-    let mut c = Command::new(COSIM);
-    c.args(args).current_dir(repo());
-    c
+/// Starts the small scene for [`KILL_DURATION`] into `dir`, output piped.
+fn start_long_small_run(dir: &Path) -> Child {
+    cosim(&[
+        "run",
+        small_scene().to_str().unwrap(),
+        "--set",
+        KILL_DURATION,
+        "-o",
+        dir.to_str().unwrap(),
+    ])
+    .stdout(Stdio::piped())
+    .stderr(Stdio::piped())
+    .spawn()
+    .unwrap()
 }
 
 fn rows(dir: &Path) -> Vec<Vec<f64>> {
@@ -228,18 +238,7 @@ fn kill_trial(victim: Victim, seed: u64) -> Trial {
         delay.as_millis()
     );
     let dir = out_dir(&format!("kill-{}-{seed:x}", victim.name()));
-    let mut child = cosim(&[
-        "run",
-        small_scene().to_str().unwrap(),
-        "--set",
-        KILL_DURATION,
-        "-o",
-        dir.to_str().unwrap(),
-    ])
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped())
-    .spawn()
-    .unwrap();
+    let mut child = start_long_small_run(&dir);
     let orchestrator = child.id();
     let until = Instant::now() + Duration::from_secs(120);
     while csv_rows_now(&dir) < after_rows {
@@ -888,18 +887,7 @@ fn a_live_runs_iceoryx2_resources_are_owner_only_and_carry_its_prefix() {
     use iceoryx2::prelude::*;
 
     let dir = out_dir("owner-only");
-    let child = cosim(&[
-        "run",
-        small_scene().to_str().unwrap(),
-        "--set",
-        KILL_DURATION,
-        "-o",
-        dir.to_str().unwrap(),
-    ])
-    .stdout(Stdio::piped())
-    .stderr(Stdio::piped())
-    .spawn()
-    .unwrap();
+    let child = start_long_small_run(&dir);
     let until = Instant::now() + Duration::from_secs(120);
     while csv_rows_now(&dir) < 50 {
         assert!(Instant::now() < until, "run did not start");

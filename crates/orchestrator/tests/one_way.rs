@@ -3,9 +3,8 @@
 
 mod common;
 
-use common::{no_run_files, out_dir, repo, summary, COSIM};
+use common::{cosim, describe, no_run_files, out_dir, summary};
 use std::path::Path;
-use std::process::Command;
 
 /// `(t, upward contact force)` of the impacting body from impact.csv.
 fn force_history(dir: &Path) -> Vec<(f64, f64)> {
@@ -36,15 +35,11 @@ fn write_velocity_csv(run: &Path, v0: [f64; 3], path: &Path) {
 }
 
 fn run(args: &[&str]) {
-    let out = Command::new(COSIM)
-        .current_dir(repo())
-        .args(args)
-        .output()
-        .unwrap();
+    let out = cosim(args).output().unwrap();
     assert!(
         out.status.success(),
-        "cosim {args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
+        "{}",
+        describe(&format!("cosim {args:?}"), &out)
     );
 }
 

@@ -14,18 +14,9 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 mod common;
-use common::{alive, no_run_files, out_dir, repo, spawned_pid, summary, COSIM};
+use common::{alive, describe, no_run_files, out_dir, repo, spawned_pid, summary, COSIM};
 
 const ICEORYX2_PY: &str = "0.10.0";
-
-fn describe(what: &str, out: &Output) -> String {
-    format!(
-        "{what}: {}\n--- stdout\n{}\n--- stderr\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    )
-}
 
 fn run_checked(cmd: &mut Command, what: &str) -> Result<Output, String> {
     let out = cmd

@@ -1,6 +1,9 @@
 //! Helpers shared by the integration tests that run the real `cosim` binary.
+//! Each test binary uses some of them.
+#![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 use std::sync::atomic::{AtomicU32, Ordering};
 
 use cosim_protocol::cleanup::remaining_files;
@@ -14,6 +17,23 @@ pub fn repo() -> PathBuf {
         .join("../..")
         .canonicalize()
         .expect("repository root")
+}
+
+/// `cosim ARGS...`, run from the repository root.
+pub fn cosim(args: &[&str]) -> Command {
+    let mut c = Command::new(COSIM);
+    c.args(args).current_dir(repo());
+    c
+}
+
+/// A finished command's status and output, for assertion messages.
+pub fn describe(what: &str, out: &Output) -> String {
+    format!(
+        "{what}: {}\n--- stdout\n{}\n--- stderr\n{}",
+        out.status,
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
 }
 
 static N: AtomicU32 = AtomicU32::new(0);
