@@ -110,6 +110,7 @@ pub fn bed_spec(scene: &Scene) -> Result<BedSpec, String> {
         dt: settle_dt,
         seed: bed.seed,
         settle_restitution: bed.settle_restitution,
+        settle_friction: bed.settle_friction,
         ke_per_particle_threshold: bed.settle_ke_per_particle,
         max_settle_steps: 400_000,
     })

@@ -165,6 +165,10 @@ pub struct BedSpec {
     pub seed: u64,
     /// Restitution used while settling (lower = more damping).
     pub settle_restitution: f64,
+    /// Friction used while settling (None: the pair's own); lower gives a
+    /// denser bed. Absent from the cache key when None.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settle_friction: Option<f64>,
     /// Settled when kinetic energy per particle is below this [J].
     pub ke_per_particle_threshold: f64,
     /// Give up after this many settling steps.
@@ -870,10 +874,12 @@ fn settle_with(
 ) -> Result<(Snapshot, usize, f64), BedError> {
     let settle_pair = PairProperties {
         restitution: spec.settle_restitution,
+        friction: spec.settle_friction.unwrap_or(spec.pair.friction),
         ..spec.pair
     };
     let settle_wall = PairProperties {
         restitution: spec.settle_restitution,
+        friction: spec.settle_friction.unwrap_or(spec.wall_pair.friction),
         ..spec.wall_pair
     };
     let mut cfg = spec.world_config();

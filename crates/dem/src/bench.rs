@@ -67,6 +67,7 @@ pub fn bench_spec(particles: usize) -> BedSpec {
         dt: 5e-5,
         seed: 1,
         settle_restitution: 0.3,
+        settle_friction: None,
         ke_per_particle_threshold: 1e-7,
         max_settle_steps: 200_000,
     }

@@ -157,6 +157,7 @@ fn column_spec() -> BedSpec {
         dt: 5e-5,
         seed: 3,
         settle_restitution: 0.2,
+        settle_friction: None,
         ke_per_particle_threshold: 2e-8,
         max_settle_steps: 100_000,
     }
@@ -227,6 +228,32 @@ fn restart_from_snapshot_file_continues_bitwise_identically() {
     }
     assert!(worst < 1e-10, "restart deviates by {worst}");
     let _ = std::fs::remove_file(path);
+}
+
+/// Packing fraction is a preparation knob: the same spheres settled without
+/// friction pack denser than with the scene's μ = 0.6 (frictionless random
+/// packings approach random close packing, ≈0.64; frictional ones stay
+/// near random loose packing, ≈0.55).
+#[test]
+fn a_frictionless_preparation_packs_the_bed_denser() {
+    let dir = std::env::temp_dir().join(format!("cosim-dem-test-prep-{}", std::process::id()));
+    let rough = generate_or_load(&column_spec(), &dir).unwrap();
+    let smooth = generate_or_load(
+        &BedSpec {
+            settle_friction: Some(0.0),
+            ..column_spec()
+        },
+        &dir,
+    )
+    .unwrap();
+    let (a, b) = (
+        rough.stats.interior_packing_fraction,
+        smooth.stats.interior_packing_fraction,
+    );
+    eprintln!("interior packing: μ 0.6 while settling {a:.4}, μ 0 {b:.4}");
+    assert!(b > a + 0.02 && b < 0.66, "{a} then {b}");
+    assert_ne!(column_spec().key(), smooth.spec.key());
+    let _ = std::fs::remove_dir_all(dir);
 }
 
 #[test]

@@ -425,6 +425,13 @@ pub struct Bed {
     /// sooner); the run itself uses the scene's.
     #[serde(default = "default_settle_restitution")]
     pub settle_restitution: f64,
+    /// Friction coefficient of particle–particle and particle–wall contacts
+    /// while settling (default: the scene's). The knob for the bed's packing
+    /// fraction: a lower preparation friction gives a denser bed (≈0.64 at
+    /// 0 for spheres), as in sample preparation by pluviation; the run
+    /// itself uses the scene's friction.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settle_friction: Option<f64>,
     /// Folder holding cached settled beds, relative to the working directory.
     #[serde(default = "default_cache_dir")]
     pub cache_dir: String,

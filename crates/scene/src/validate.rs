@@ -346,6 +346,14 @@ fn check_dem(c: &mut Checker, scene: &Scene, dem: &Dem) {
                     format!("must be in (0, 1], got {}", b.settle_restitution),
                 );
             }
+            if let Some(mu) = b.settle_friction {
+                if c.finite("bed.settle_friction", mu) && !(0.0..=10.0).contains(&mu) {
+                    c.push(
+                        "bed.settle_friction",
+                        format!("must be in [0, 10], got {mu}"),
+                    );
+                }
+            }
             if let Some(p) = &scene.particles {
                 if let Some(r) = max_radius(&p.size) {
                     let width = (0..3)
