@@ -51,6 +51,16 @@ fn extreme_settings_complete_sanely_or_stop_naming_the_cause() {
             Completed,
         ),
         (
+            "DEM step 5e-5 s (at the binding limit: 20 steps per contact)",
+            s(&["dem.dt=5e-5"]),
+            Completed,
+        ),
+        (
+            "DEM step 1.25e-4 s (0.97 of the Rayleigh limit)",
+            s(&["dem.dt=1.25e-4", "coupling.interval=1.25e-4"]),
+            Stopped(&["too large", "steps per Hertz contact", "suggested dt"]),
+        ),
+        (
             "DEM step 1e-3 s (1.6 Rayleigh steps)",
             s(&["dem.dt=1e-3", "coupling.interval=1e-3"]),
             Stopped(&["too large", "suggested dt"]),
