@@ -322,12 +322,13 @@ fn kill_trial(victim: Victim, seed: u64) -> Trial {
                 "{ctx}: {recorded} rows, {role} had answered {n} steps"
             );
         }
-        // The killed orchestrator's node is left behind; the next run on this
-        // machine removes it.
-        assert!(
-            !remaining_files(&names).is_empty(),
-            "{ctx}: nothing left for the following run to remove"
-        );
+        // The killed orchestrator's node is usually left behind, for the next
+        // run on this machine to remove; a server that exits after noticing
+        // the loss may already have removed it as a dead node. Either way
+        // nothing of the run may remain after the following run (checked
+        // below).
+        let stale = remaining_files(&names).len();
+        eprintln!("{ctx}: {stale} iceoryx2 files left for the following run");
         let next = out_dir("after-kill");
         let status = cosim(&[
             "run",
