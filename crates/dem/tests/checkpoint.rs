@@ -11,14 +11,6 @@ use cosim_dem::{
     WorldConfig,
 };
 
-fn soil() -> Material {
-    Material {
-        density: 2203.0,
-        shear_modulus: 1.538e6,
-        poisson: 0.3,
-    }
-}
-
 /// A closed box [0, 0.3]³ m with `n` moving particles and a coupled sphere
 /// above them; EPSD rolling (which keeps a rolling spring per pair) and
 /// energy tracking on.

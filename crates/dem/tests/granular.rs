@@ -10,14 +10,6 @@ use cosim_dem::{
     WorldConfig,
 };
 
-fn soil() -> Material {
-    Material {
-        density: 2203.0,
-        shear_modulus: 1.538e6,
-        poisson: 0.3,
-    }
-}
-
 /// `n` particles with random velocities in a closed box [0, 0.3]³ m.
 fn gas_in_box(n: usize, gravity: f64, rolling: RollingModel, energy: bool) -> World {
     let cfg = WorldConfig {

@@ -7,14 +7,6 @@ use cosim_dem::contact::{
 use cosim_dem::material::{LinearParams, PairCoeffs};
 use cosim_dem::{Material, PairProperties, ParticleInit, RollingModel, World};
 
-fn soil() -> Material {
-    Material {
-        density: 2203.0,
-        shear_modulus: 1.538e6,
-        poisson: 0.3,
-    }
-}
-
 #[test]
 fn jkr_pull_off_force_is_3_pi_gamma_r_star() {
     let gamma = 0.8;

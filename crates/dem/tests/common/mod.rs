@@ -14,6 +14,15 @@ pub fn props(e: f64, mu: f64, mu_r: f64) -> PairProperties {
     }
 }
 
+/// The seed paper's soil (Table 1): ρ 2203 kg/m³, G 1.538 MPa, ν 0.3.
+pub fn soil() -> Material {
+    Material {
+        density: 2203.0,
+        shear_modulus: 1.538e6,
+        poisson: 0.3,
+    }
+}
+
 /// A material stiff enough to act as a rigid plane (E* → E_p/(1−ν_p²)).
 pub fn rigid() -> Material {
     Material::from_youngs(1e30, 0.3, 1e4)
