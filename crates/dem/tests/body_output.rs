@@ -1,23 +1,15 @@
 //! ParaView output of bodies: the shell's display surface sits where the
 //! contact surface is, at the body's pose.
 
+mod common;
+use common::{props, soil};
 use cosim_dem::geometry::HemisphericalShell;
-use cosim_dem::{Body, BodyMotion, BodyState, Material, PairProperties, Pose, World, WorldConfig};
+use cosim_dem::{Body, BodyMotion, BodyState, Pose, World, WorldConfig};
 use nalgebra::{UnitQuaternion, Vector3};
 
 #[test]
 fn a_rotated_shell_is_written_on_its_sphere_and_its_convex_side() {
-    let soil = Material {
-        density: 2203.0,
-        shear_modulus: 1.538e6,
-        poisson: 0.3,
-    };
-    let pair = PairProperties {
-        restitution: 0.5,
-        friction: 0.6,
-        rolling_friction: 0.0,
-        surface_energy: 0.0,
-    };
+    let (soil, pair) = (soil(), props(0.5, 0.6, 0.0));
     let mut w = World::new(WorldConfig::default(), soil, pair);
     let rot = UnitQuaternion::from_scaled_axis(Vector3::new(0.3, -0.2, 0.1));
     let centre = Vector3::new(0.1, -0.2, 1.0);

@@ -43,21 +43,13 @@ fn world(n: usize) -> (World, BodyId) {
     ));
     let mut rng = Rng::new(11);
     let r = 0.01;
-    let mut placed: Vec<V3> = Vec::new();
-    while placed.len() < n {
-        let p = V3::new(
-            rng.range(r, 0.3 - r),
-            rng.range(r, 0.3 - r),
-            rng.range(r, 0.10),
-        );
-        if placed.iter().all(|q| (q - p).norm() > 2.0 * r) {
-            placed.push(p);
-            w.add_particle(ParticleInit {
-                velocity: V3::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), 0.0),
-                ..ParticleInit::at_rest(p, r * rng.range(0.4, 1.0))
-            });
-        }
-    }
+    let (lo, hi) = (V3::new(r, r, r), V3::new(0.3 - r, 0.3 - r, 0.10));
+    place_apart(&mut rng, n, r, lo, hi, |rng, p| {
+        w.add_particle(ParticleInit {
+            velocity: V3::new(rng.range(-0.5, 0.5), rng.range(-0.5, 0.5), 0.0),
+            ..ParticleInit::at_rest(p, r * rng.range(0.4, 1.0))
+        });
+    });
     (w, sphere)
 }
 

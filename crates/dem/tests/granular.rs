@@ -33,26 +33,18 @@ fn gas_in_box(n: usize, gravity: f64, rolling: RollingModel, energy: bool) -> Wo
     ));
     let mut rng = Rng::new(7);
     let r = 0.01;
-    let mut placed: Vec<V3> = Vec::new();
-    while placed.len() < n {
-        let p = V3::new(
-            rng.range(r, 0.3 - r),
-            rng.range(r, 0.3 - r),
-            rng.range(r, 0.3 - r),
-        );
-        if placed.iter().all(|q| (q - p).norm() > 2.0 * r) {
-            placed.push(p);
-            w.add_particle(ParticleInit {
-                velocity: V3::new(
-                    rng.range(-1.0, 1.0),
-                    rng.range(-1.0, 1.0),
-                    rng.range(-1.0, 1.0),
-                ),
-                angular_velocity: V3::new(rng.range(-50.0, 50.0), 0.0, rng.range(-50.0, 50.0)),
-                ..ParticleInit::at_rest(p, r * rng.range(0.8, 1.0))
-            });
-        }
-    }
+    let (lo, hi) = (V3::new(r, r, r), V3::new(0.3 - r, 0.3 - r, 0.3 - r));
+    place_apart(&mut rng, n, r, lo, hi, |rng, p| {
+        w.add_particle(ParticleInit {
+            velocity: V3::new(
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+                rng.range(-1.0, 1.0),
+            ),
+            angular_velocity: V3::new(rng.range(-50.0, 50.0), 0.0, rng.range(-50.0, 50.0)),
+            ..ParticleInit::at_rest(p, r * rng.range(0.8, 1.0))
+        });
+    });
     w
 }
 

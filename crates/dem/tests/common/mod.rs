@@ -1,5 +1,6 @@
 #![allow(dead_code)]
 use cosim_dem::geometry::Plane;
+use cosim_dem::rng::Rng;
 use cosim_dem::{Body, BodyMotion, BodyState, Material, PairProperties, Pose, World, WorldConfig};
 use nalgebra::Vector3;
 
@@ -48,4 +49,29 @@ pub fn config(dt: f64, gravity: f64) -> WorldConfig {
 
 pub fn rel(a: f64, b: f64) -> f64 {
     ((a - b) / b).abs()
+}
+
+/// Draws centres uniformly in the box [lo, hi] [m] until `n` of them lie
+/// more than 2`r` apart, calling `add` with the same generator for each
+/// accepted centre (so a caller may draw its velocities in between).
+pub fn place_apart(
+    rng: &mut Rng,
+    n: usize,
+    r: f64,
+    lo: V3,
+    hi: V3,
+    mut add: impl FnMut(&mut Rng, V3),
+) {
+    let mut placed: Vec<V3> = Vec::new();
+    while placed.len() < n {
+        let p = V3::new(
+            rng.range(lo.x, hi.x),
+            rng.range(lo.y, hi.y),
+            rng.range(lo.z, hi.z),
+        );
+        if placed.iter().all(|q| (q - p).norm() > 2.0 * r) {
+            placed.push(p);
+            add(rng, p);
+        }
+    }
 }
