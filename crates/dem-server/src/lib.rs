@@ -111,6 +111,8 @@ pub fn bed_spec(scene: &Scene) -> Result<BedSpec, String> {
         seed: bed.seed,
         settle_restitution: bed.settle_restitution,
         settle_friction: bed.settle_friction,
+        settle_wall_friction: None,
+        target_packing_fraction: bed.target_packing_fraction,
         ke_per_particle_threshold: bed.settle_ke_per_particle,
         max_settle_steps: 400_000,
     })
@@ -168,7 +170,7 @@ pub fn prepare_bed(scene: &Scene) -> Result<(Bed, String), String> {
     let cache = PathBuf::from(&scene.bed.as_ref().ok_or("no [bed]")?.cache_dir);
     let bed = generate_or_load(&spec, &cache).map_err(|e| format!("bed: {e}"))?;
     let s = bed.stats;
-    let text = format!(
+    let mut text = format!(
         "bed: {} particles, height {:.4} m, packing fraction {:.4} (interior {:.4}), residual KE {:.3e} J/particle, {} ({})",
         s.particles,
         s.bed_height,
@@ -178,6 +180,15 @@ pub fn prepare_bed(scene: &Scene) -> Result<(Bed, String), String> {
         if s.from_cache { "loaded from cache" } else { "generated" },
         bed.path.display()
     );
+    if let Some(c) = &bed.calibration {
+        text.push_str(&format!(
+            "\nbed: target interior packing fraction {}: settle friction {:.4} gave {:.4} on the calibration column ({} columns)",
+            c.target,
+            c.settle_friction,
+            c.column_packing_fraction,
+            c.trials.len()
+        ));
+    }
     Ok((bed, text))
 }
 
@@ -249,6 +260,8 @@ pub struct DemSolver {
     /// Solid fraction of the bed column under the first body (NaN: none).
     bed_zone_packing: f64,
     bed_residual_ke: f64,
+    /// Friction the bed was settled with (calibrated for a target packing).
+    bed_settle_friction: f64,
 }
 
 /// Half-width [m] of the impact zone under a body: the column
@@ -369,6 +382,7 @@ impl DemSolver {
             bed_interior_packing: s.interior_packing_fraction,
             bed_zone_packing,
             bed_residual_ke: s.ke_per_particle,
+            bed_settle_friction: spec.settle_friction.unwrap_or(spec.pair.friction),
         })
     }
 
@@ -507,6 +521,7 @@ impl Solver for DemSolver {
                     "bed_residual_ke_per_particle_j".into(),
                     self.bed_residual_ke,
                 ),
+                ("bed_settle_friction".into(), self.bed_settle_friction),
                 ("stored_elastic_energy".into(), e.stored_elastic),
                 ("work_bodies".into(), e.work_bodies),
                 ("rebuilds".into(), d.rebuilds as f64),

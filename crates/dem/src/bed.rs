@@ -26,6 +26,11 @@
 //!    from rest is below [`BedSpec::ke_per_particle_threshold`] per
 //!    particle (so unbalanced forces are small), checked as soon as it
 //!    happens (no fixed minimum).
+//! 3. **Packing**: the friction used while settling
+//!    ([`BedSpec::settle_friction`]) sets the packing fraction (less
+//!    friction packs denser); a target packing fraction
+//!    ([`BedSpec::target_packing_fraction`]) is met by calibrating that
+//!    friction on a column of the bed's depth ([`calibrate`]).
 //!
 //! The saved state is at rest (kinetic energy per particle below
 //! [`BedSpec::ke_per_particle_threshold`]), so the damping used to get there
@@ -56,6 +61,9 @@ use sha2::{Digest, Sha256};
 use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
+
+pub mod calibrate;
+pub use calibrate::{calibrate_settle_friction, calibration_column, Calibration};
 
 type V3 = Vector3<f64>;
 
@@ -169,6 +177,18 @@ pub struct BedSpec {
     /// denser bed. Absent from the cache key when None.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settle_friction: Option<f64>,
+    /// Friction of particle–wall contacts while settling (None: as
+    /// `settle_friction`). The calibration column sets 0, so its side walls
+    /// carry none of the bed's weight. Absent from the cache key when None.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub settle_wall_friction: Option<f64>,
+    /// Interior packing fraction to prepare (None: settle with
+    /// `settle_friction`). [`generate_or_load`] then finds the settle
+    /// friction that gives it on a calibration column
+    /// ([`calibrate::calibrate_settle_friction`]) and settles the bed with
+    /// that friction. Absent from the cache key when None.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_packing_fraction: Option<f64>,
     /// Settled when kinetic energy per particle is below this [J].
     pub ke_per_particle_threshold: f64,
     /// Give up after this many settling steps.
@@ -242,6 +262,21 @@ pub enum BedError {
     /// Bad snapshot file.
     #[error("snapshot format: {0}")]
     Format(String),
+    /// No settle friction in the calibration range gives the target packing.
+    #[error(
+        "target packing fraction {target} is out of reach: settling with friction {max_friction} \
+         to 0 gives {loosest:.4} to {densest:.4} on the calibration column"
+    )]
+    TargetPacking {
+        /// Requested interior packing fraction.
+        target: f64,
+        /// Column packing at the highest friction tried.
+        loosest: f64,
+        /// Column packing without friction.
+        densest: f64,
+        /// Highest settle friction tried.
+        max_friction: f64,
+    },
 }
 
 /// One particle of a snapshot.
@@ -558,6 +593,9 @@ pub struct Bed {
     pub stats: BedStats,
     /// The cache file.
     pub path: PathBuf,
+    /// How the settle friction was found for a target packing (None: the
+    /// spec gave no target).
+    pub calibration: Option<Calibration>,
 }
 
 impl Bed {
@@ -815,8 +853,26 @@ fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, ke: f64, from_cache:
 }
 
 /// Loads the bed for `spec` from `cache_dir` if present, otherwise generates,
-/// settles and saves it (file `bed-<key>.bin`).
+/// settles and saves it (file `bed-<key>.bin`). With a target packing
+/// fraction the settle friction is calibrated first (its columns are cached
+/// the same way) and the returned bed's spec carries the friction found in
+/// place of the target.
 pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
+    let Some(target) = spec.target_packing_fraction else {
+        return load_or_settle(spec, cache_dir);
+    };
+    let calibration = calibrate_settle_friction(spec, target, cache_dir)?;
+    let calibrated = BedSpec {
+        settle_friction: Some(calibration.settle_friction),
+        target_packing_fraction: None,
+        ..spec.clone()
+    };
+    let mut bed = load_or_settle(&calibrated, cache_dir)?;
+    bed.calibration = Some(calibration);
+    Ok(bed)
+}
+
+fn load_or_settle(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
     std::fs::create_dir_all(cache_dir)?;
     let path = cache_dir.join(format!("bed-{}.bin", spec.key()));
     if path.exists() {
@@ -838,6 +894,7 @@ pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedErro
                 snapshot,
                 stats: st,
                 path,
+                calibration: None,
             });
         }
     }
@@ -849,6 +906,7 @@ pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedErro
         snapshot,
         stats: st,
         path,
+        calibration: None,
     })
 }
 
@@ -879,7 +937,10 @@ fn settle_with(
     };
     let settle_wall = PairProperties {
         restitution: spec.settle_restitution,
-        friction: spec.settle_friction.unwrap_or(spec.wall_pair.friction),
+        friction: spec
+            .settle_wall_friction
+            .or(spec.settle_friction)
+            .unwrap_or(spec.wall_pair.friction),
         ..spec.wall_pair
     };
     let mut cfg = spec.world_config();

@@ -68,6 +68,8 @@ pub fn bench_spec(particles: usize) -> BedSpec {
         seed: 1,
         settle_restitution: 0.3,
         settle_friction: None,
+        settle_wall_friction: None,
+        target_packing_fraction: None,
         ke_per_particle_threshold: 1e-7,
         max_settle_steps: 200_000,
     }

@@ -142,6 +142,8 @@ fn column_spec() -> BedSpec {
         seed: 3,
         settle_restitution: 0.2,
         settle_friction: None,
+        settle_wall_friction: None,
+        target_packing_fraction: None,
         ke_per_particle_threshold: 2e-8,
         max_settle_steps: 100_000,
     }
@@ -238,6 +240,94 @@ fn a_frictionless_preparation_packs_the_bed_denser() {
     assert!(b > a + 0.02 && b < 0.66, "{a} then {b}");
     assert_ne!(column_spec().key(), smooth.spec.key());
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// A target packing fraction is met: the settle friction found on the
+/// calibration column gives the bed the requested interior packing, between
+/// what μ 0.6 (≈0.55) and μ 0 (≈0.65) give, and a second call reuses every
+/// cached column and the bed.
+#[test]
+fn a_target_packing_fraction_is_reached_through_the_calibrated_settle_friction() {
+    let dir = std::env::temp_dir().join(format!("cosim-dem-test-target-{}", std::process::id()));
+    let target = 0.60;
+    let spec = BedSpec {
+        container_max: [0.3, 0.3, 0.5],
+        fill_max: [0.3, 0.3, 0.5],
+        count: 2400,
+        target_packing_fraction: Some(target),
+        ..column_spec()
+    };
+    let bed = generate_or_load(&spec, &dir).unwrap();
+    let cal = bed.calibration.clone().unwrap();
+    eprintln!(
+        "{cal:?}\nbed interior packing {:.4}",
+        bed.stats.interior_packing_fraction
+    );
+    assert!(
+        (cal.column_packing_fraction - target).abs() < 0.005,
+        "{cal:?}"
+    );
+    assert!(
+        cal.settle_friction > 0.0 && cal.settle_friction < 0.6,
+        "{cal:?}"
+    );
+    assert!(
+        (bed.stats.interior_packing_fraction - target).abs() < 0.01,
+        "{:?}",
+        bed.stats
+    );
+    assert_eq!(bed.spec.settle_friction, Some(cal.settle_friction));
+    let again = generate_or_load(&spec, &dir).unwrap();
+    assert!(again.stats.from_cache);
+    assert_eq!(again.calibration, Some(cal));
+    assert_eq!(again.snapshot, bed.snapshot);
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+#[test]
+fn a_target_out_of_reach_is_refused_naming_the_reachable_range() {
+    let dir = std::env::temp_dir().join(format!("cosim-dem-test-reach-{}", std::process::id()));
+    let spec = BedSpec {
+        target_packing_fraction: Some(0.72),
+        ..column_spec()
+    };
+    let err = generate_or_load(&spec, &dir).unwrap_err().to_string();
+    assert!(
+        err.contains("target packing fraction 0.72 is out of reach"),
+        "{err}"
+    );
+    assert!(err.contains("friction 0.6 to 0"), "{err}");
+    let _ = std::fs::remove_dir_all(dir);
+}
+
+/// The calibration column keeps the bed's depth and particles per floor
+/// area on a footprint of 12 largest diameters, and its walls carry no
+/// friction while settling.
+#[test]
+fn the_calibration_column_keeps_the_beds_depth_on_a_narrower_footprint() {
+    let spec = BedSpec {
+        container_min: [-1.2, -1.2, 0.0],
+        container_max: [1.2, 1.2, 1.8],
+        fill_min: [-1.2, -1.2, 0.0],
+        fill_max: [1.2, 1.2, 1.8],
+        count: 85_500,
+        ..column_spec()
+    };
+    let col = cosim_dem::bed::calibration_column(&spec, 0.25);
+    let side = 12.0 * 2.0 * 0.011;
+    for k in 0..2 {
+        assert!((col.container_max[k] - col.container_min[k] - side).abs() < 1e-12);
+        assert!((col.container_min[k] + 0.5 * side).abs() < 1e-12);
+        assert_eq!(col.fill_min[k], col.container_min[k]);
+    }
+    assert_eq!(col.container_min[2], 0.0);
+    assert_eq!(col.container_max[2], 1.8);
+    let expected = 85_500.0 * side * side / (2.4 * 2.4);
+    assert!((col.count as f64 - expected).abs() <= 0.5, "{}", col.count);
+    assert_eq!(col.settle_friction, Some(0.25));
+    assert_eq!(col.settle_wall_friction, Some(0.0));
+    assert_eq!(col.target_packing_fraction, None);
+    assert_ne!(col.key(), spec.key());
 }
 
 #[test]

@@ -432,6 +432,13 @@ pub struct Bed {
     /// itself uses the scene's friction.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settle_friction: Option<f64>,
+    /// Interior packing fraction to prepare (solid volume fraction of the
+    /// bed away from its walls and rough top). The generator finds the
+    /// settle friction that gives it on a calibration column of the bed's
+    /// depth, then settles the bed with that friction; the bed statistics
+    /// report the packing reached. Excludes `settle_friction`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_packing_fraction: Option<f64>,
     /// Folder holding cached settled beds, relative to the working directory.
     #[serde(default = "default_cache_dir")]
     pub cache_dir: String,

@@ -354,6 +354,24 @@ fn check_dem(c: &mut Checker, scene: &Scene, dem: &Dem) {
                     );
                 }
             }
+            if let Some(phi) = b.target_packing_fraction {
+                if c.finite("bed.target_packing_fraction", phi) && !(0.3..=0.74).contains(&phi) {
+                    c.push(
+                        "bed.target_packing_fraction",
+                        format!(
+                            "must be in [0.3, 0.74] (random loose packing of spheres is ≈0.55, \
+                             random close ≈0.64), got {phi}"
+                        ),
+                    );
+                }
+                if b.settle_friction.is_some() {
+                    c.push(
+                        "bed.target_packing_fraction",
+                        "cannot be combined with bed.settle_friction: the target sets the \
+                         settle friction; remove one of them",
+                    );
+                }
+            }
             if let Some(p) = &scene.particles {
                 if let Some(r) = max_radius(&p.size) {
                     let width = (0..3)

@@ -115,9 +115,13 @@ fn check(
     let text = toml::to_string(v).unwrap();
     let dir = std::env::temp_dir().join(format!("cosim-mutations-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
-    let path = dir.join("scene.toml");
+    // Tests run in parallel: one file per check.
+    static NEXT: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let n = NEXT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    let path = dir.join(format!("scene-{n}.toml"));
     std::fs::write(&path, &text).unwrap();
     let result = std::panic::catch_unwind(|| cosim_scene::load(&path));
+    let _ = std::fs::remove_file(&path);
     let result = result.unwrap_or_else(|_| panic!("{name} on {key}: load panicked"));
     match result {
         Ok(_) => {
@@ -229,4 +233,43 @@ fn every_mutated_scene_loads_or_is_refused_naming_its_key() {
         tally.refused > tally.loaded,
         "most mutations must be refused"
     );
+}
+
+#[test]
+fn a_target_packing_is_range_checked_and_excludes_a_settle_friction() {
+    let (_, scene) = base();
+    let mut tally = Tally::default();
+    let mut table = Vec::new();
+    let key = "bed.target_packing_fraction";
+    let with = |phi: f64, keep_friction: bool| {
+        let mut v = scene.clone();
+        let bed = v["bed"].as_table_mut().unwrap();
+        if !keep_friction {
+            bed.remove("settle_friction");
+        }
+        bed.insert("target_packing_fraction".into(), Value::Float(phi));
+        v
+    };
+    check(
+        "in_range",
+        key,
+        &with(0.58, false),
+        false,
+        &mut tally,
+        &mut table,
+    );
+    assert_eq!(tally.loaded, 1, "{table:?}");
+    for (name, phi) in [("too_dense", 0.9), ("too_loose", 0.1), ("nan", f64::NAN)] {
+        check(name, key, &with(phi, false), true, &mut tally, &mut table);
+    }
+    check(
+        "with_friction",
+        key,
+        &with(0.58, true),
+        true,
+        &mut tally,
+        &mut table,
+    );
+    println!("{}", table.join("\n"));
+    assert_eq!(tally.refused, 4);
 }
