@@ -182,11 +182,12 @@ pub fn prepare_bed(scene: &Scene) -> Result<(Bed, String), String> {
     );
     if let Some(c) = &bed.calibration {
         text.push_str(&format!(
-            "\nbed: target interior packing fraction {}: settle friction {:.4} gave {:.4} on the calibration column ({} columns)",
+            "\nbed: target interior packing fraction {}: the scene's friction gives {:.4}; settle friction {:.4} ({} calibration columns, column offset {:+.4})",
             c.target,
+            c.natural_packing_fraction,
             c.settle_friction,
-            c.column_packing_fraction,
-            c.trials.len()
+            c.trials.len(),
+            c.column_offset
         ));
     }
     Ok((bed, text))

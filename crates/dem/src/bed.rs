@@ -265,14 +265,14 @@ pub enum BedError {
     /// No settle friction in the calibration range gives the target packing.
     #[error(
         "target packing fraction {target} is out of reach: settling with friction {max_friction} \
-         to 0 gives {loosest:.4} to {densest:.4} on the calibration column"
+         to 0 gives {loosest:.4} to {densest:.4} (from the calibration column, shifted to the bed)"
     )]
     TargetPacking {
         /// Requested interior packing fraction.
         target: f64,
-        /// Column packing at the highest friction tried.
+        /// Bed packing (estimated from the column) at the highest friction tried.
         loosest: f64,
-        /// Column packing without friction.
+        /// Bed packing (estimated from the column) without friction.
         densest: f64,
         /// Highest settle friction tried.
         max_friction: f64,
@@ -854,20 +854,36 @@ fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, ke: f64, from_cache:
 
 /// Loads the bed for `spec` from `cache_dir` if present, otherwise generates,
 /// settles and saves it (file `bed-<key>.bin`). With a target packing
-/// fraction the settle friction is calibrated first (its columns are cached
-/// the same way) and the returned bed's spec carries the friction found in
-/// place of the target.
+/// fraction, the bed settled with the scene's own friction comes first, then
+/// the settle friction is calibrated ([`calibrate_settle_friction`]; its
+/// columns are cached the same way) and, unless that bed already meets the
+/// target, the bed is settled again with the friction found; the returned
+/// bed's spec carries that friction in place of the target.
 pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
     let Some(target) = spec.target_packing_fraction else {
         return load_or_settle(spec, cache_dir);
     };
-    let calibration = calibrate_settle_friction(spec, target, cache_dir)?;
-    let calibrated = BedSpec {
-        settle_friction: Some(calibration.settle_friction),
+    let natural_spec = BedSpec {
+        settle_friction: None,
         target_packing_fraction: None,
         ..spec.clone()
     };
-    let mut bed = load_or_settle(&calibrated, cache_dir)?;
+    let natural = load_or_settle(&natural_spec, cache_dir)?;
+    let calibration = calibrate_settle_friction(
+        spec,
+        target,
+        natural.stats.interior_packing_fraction,
+        cache_dir,
+    )?;
+    let mut bed = if calibration.settle_friction == spec.pair.friction {
+        natural
+    } else {
+        let calibrated = BedSpec {
+            settle_friction: Some(calibration.settle_friction),
+            ..natural_spec
+        };
+        load_or_settle(&calibrated, cache_dir)?
+    };
     bed.calibration = Some(calibration);
     Ok(bed)
 }

@@ -60,6 +60,10 @@ enum Command {
         /// `--set restitution=0.9` (repeatable; aliases in the README).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         set: Vec<String>,
+        /// Apply the scene's `[presets.NAME]` overrides first (e.g. `fast`,
+        /// `balanced`, `accurate`); `--set` keys win over them.
+        #[arg(long)]
+        preset: Option<String>,
     },
     /// Continue a killed run from its last checkpoint (its scene needs a
     /// `[checkpoint]` section); outputs are as if never interrupted.
@@ -77,6 +81,9 @@ enum Command {
         /// Output folder (default runs/<scene>-sweep-<timestamp>/).
         #[arg(short, long)]
         output: Option<PathBuf>,
+        /// Sweep from the scene with its `[presets.NAME]` applied.
+        #[arg(long)]
+        preset: Option<String>,
     },
     /// Speed–accuracy map: wall time and metric errors against the finest run
     /// for DEM step, coupling interval, radius, contact models and scheme.
@@ -88,6 +95,9 @@ enum Command {
         /// Fewer settings (one or two per knob).
         #[arg(long)]
         quick: bool,
+        /// Study the scene with its `[presets.NAME]` applied.
+        #[arg(long)]
+        preset: Option<String>,
     },
     /// Check a scene without running it.
     Validate { scene: PathBuf },
@@ -115,16 +125,49 @@ enum Command {
     MultibodyServer(cosim_protocol::server::ServerArgs),
 }
 
+use cosim_scene::presets::command_overrides;
+
+/// Applies every preset of a scene file and checks what it gives, printing
+/// one line per preset.
+fn check_presets(scene: &std::path::Path) -> Result<(), String> {
+    let names = cosim_scene::presets::preset_names(scene).map_err(|e| e.to_string())?;
+    for name in names {
+        let o = cosim_scene::presets::preset_overrides(scene, &name).map_err(|e| e.to_string())?;
+        let s = cosim_scene::load_with_overrides(scene, &o)
+            .map_err(|e| format!("preset {name:?}: {e}"))?;
+        lockstep::preflight(&s).map_err(|e| format!("preset {name:?}: {e}"))?;
+        println!(
+            "preset {name}: valid ({})",
+            o.iter()
+                .map(|(k, v)| format!("{k}={v}"))
+                .collect::<Vec<_>>()
+                .join(", ")
+        );
+    }
+    Ok(())
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     match cli.command {
-        Command::Run { scene, output, set } => {
+        Command::Run {
+            scene,
+            output,
+            set,
+            preset,
+        } => {
             match set
                 .iter()
                 .map(|s| cosim_scene::overrides::split_assignment(s))
                 .collect::<Result<Vec<_>, _>>()
             {
-                Ok(overrides) => lockstep::run_command(&scene, &overrides, output, cli.verbose),
+                Ok(set) => match command_overrides(&scene, preset.as_deref(), &set) {
+                    Ok(overrides) => lockstep::run_command(&scene, &overrides, output, cli.verbose),
+                    Err(e) => {
+                        eprintln!("error: {e}");
+                        ExitCode::from(2)
+                    }
+                },
                 Err(e) => {
                     eprintln!("error: --set: {e}");
                     ExitCode::from(2)
@@ -136,19 +179,35 @@ fn main() -> ExitCode {
             scene,
             param,
             output,
-        } => sweep::sweep_command(&scene, &param, output),
+            preset,
+        } => match command_overrides(&scene, preset.as_deref(), &[]) {
+            Ok(base) => sweep::sweep_command(&scene, &base, &param, output),
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
         Command::Study {
             scene,
             output,
             quick,
-        } => study::study_command(&scene, output, quick),
+            preset,
+        } => match command_overrides(&scene, preset.as_deref(), &[]) {
+            Ok(base) => study::study_command(&scene, &base, output, quick),
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
         Command::Validate { scene } => match cosim_scene::load(&scene)
             .map_err(|e| e.to_string())
             .and_then(|s| {
                 if let Ok((report, _)) = cosim_dem_server::time_step_report(&s) {
                     println!("{}", cosim_dem_server::describe_report(&report));
                 }
-                lockstep::preflight(&s).map(|_| s)
+                lockstep::preflight(&s)?;
+                check_presets(&scene)?;
+                Ok(s)
             }) {
             Ok(s) => {
                 println!(

@@ -15,6 +15,10 @@
 //!   the bed keeps its volume);
 //! * contact model: linear spring–dashpot instead of Hertz–Mindlin (see
 //!   [`linear_stiffness`]);
+//! * bed packing: the scene's target packing fraction ± [`PACKING_STEP`]
+//!   (targets [`UNSET_PACKING_TARGETS`] when it sets none; no rows when it
+//!   fixes `bed.settle_friction` instead) — not a
+//!   discretisation knob: its row shows what an uncertain packing costs;
 //! * rolling resistance on/off, JKR cohesion on/off (on uses the scene's
 //!   particle–particle surface energy, or the paper's 0.8 J/m² when the scene
 //!   sets none);
@@ -40,6 +44,12 @@ use crate::sweep::{csv_field, csv_number, run_child, variant_dir_name, VariantRe
 /// The paper's JKR surface energy (Table 1) [J/m²], used to switch cohesion
 /// on in a scene that sets none.
 pub const PAPER_SURFACE_ENERGY: f64 = 0.8;
+
+/// Packing variants: the scene's target packing fraction ± this.
+pub const PACKING_STEP: f64 = 0.02;
+/// Packing targets studied when the scene sets none (its bed then settles
+/// near random loose packing, ≈0.55).
+pub const UNSET_PACKING_TARGETS: [f64; 2] = [0.56, 0.60];
 
 /// One setting of the study.
 #[derive(Clone, Debug)]
@@ -160,6 +170,23 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
                 knob: "particle_radius",
                 label: format!("radius={:.4}m", radius * f),
                 overrides: vec![set("particles.radius", radius * f)],
+            });
+        }
+    }
+    // A scene that fixes its settle friction has no packing target to vary
+    // (the two exclude each other); it gets no packing rows.
+    if let Some(bed) = scene.bed.as_ref().filter(|b| b.settle_friction.is_none()) {
+        let targets: Vec<f64> = match bed.target_packing_fraction {
+            Some(phi) if quick => vec![phi + PACKING_STEP],
+            Some(phi) => vec![phi - PACKING_STEP, phi + PACKING_STEP],
+            None if quick => vec![UNSET_PACKING_TARGETS[1]],
+            None => UNSET_PACKING_TARGETS.to_vec(),
+        };
+        for phi in targets {
+            out.push(Setting {
+                knob: "packing",
+                label: format!("packing={phi:.3}"),
+                overrides: vec![set("bed.target_packing_fraction", format!("{phi:.4}"))],
             });
         }
     }
@@ -288,8 +315,15 @@ fn rel(a: Option<f64>, b: Option<f64>, floor: f64) -> Option<f64> {
 
 /// `cosim study`: exit 0 when the table was written (with the reference
 /// completed), 1 when the reference run failed, 2 when the scene is refused.
-pub fn study_command(scene_path: &Path, output: Option<PathBuf>, quick: bool) -> ExitCode {
-    let scene = match cosim_scene::load(scene_path) {
+///
+/// `base` overrides (a preset's) apply to the scene and every setting.
+pub fn study_command(
+    scene_path: &Path,
+    base: &[(String, String)],
+    output: Option<PathBuf>,
+    quick: bool,
+) -> ExitCode {
+    let scene = match cosim_scene::load_with_overrides(scene_path, base) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
@@ -321,9 +355,10 @@ pub fn study_command(scene_path: &Path, output: Option<PathBuf>, quick: bool) ->
     for (i, s) in settings.iter().enumerate() {
         let vdir = dir.join(variant_dir_name(&s.label, "").trim_end_matches('='));
         eprintln!("[{}/{total}] {} ...", i + 1, s.label);
-        let loaded = cosim_scene::load_with_overrides(scene_path, &s.overrides);
+        let overrides: Vec<(String, String)> = base.iter().chain(&s.overrides).cloned().collect();
+        let loaded = cosim_scene::load_with_overrides(scene_path, &overrides);
         let r = match &loaded {
-            Ok(_) => run_child(scene_path, &s.overrides, &vdir),
+            Ok(_) => run_child(scene_path, &overrides, &vdir),
             Err(e) => VariantResult {
                 dir: vdir.clone(),
                 status: "refused".into(),

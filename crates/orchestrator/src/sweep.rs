@@ -28,6 +28,15 @@ pub const METRICS: [(&str, &str); 5] = [
     ("max_penetration_m", "max penetration [m]"),
 ];
 
+/// The bed figures of a variant tabulated beside the metrics (from
+/// `summary.json`), so a sweep shows whether the packing was held.
+pub const BED_COLUMNS: [&str; 4] = [
+    "particles",
+    "bed_interior_packing_fraction",
+    "bed_impact_zone_packing_fraction",
+    "bed_settle_friction",
+];
+
 /// One swept parameter and its values (value text as given).
 #[derive(Clone, Debug, PartialEq)]
 pub struct Param {
@@ -215,6 +224,10 @@ struct Row {
     rebound_velocity_m_s: Option<f64>,
     impact_duration_s: Option<f64>,
     max_penetration_m: Option<f64>,
+    particles: Option<f64>,
+    bed_interior_packing_fraction: Option<f64>,
+    bed_impact_zone_packing_fraction: Option<f64>,
+    bed_settle_friction: Option<f64>,
     wall_time_s: Option<f64>,
     status: String,
     error: Option<String>,
@@ -224,7 +237,14 @@ struct Row {
 /// `cosim sweep`: exit 0 when the table was written (failed variants are
 /// rows), 2 when a parameter is refused for every value (a bad key) or the
 /// arguments are wrong.
-pub fn sweep_command(scene_path: &Path, params: &[String], output: Option<PathBuf>) -> ExitCode {
+///
+/// `base` overrides (a preset's) apply to the scene and every variant.
+pub fn sweep_command(
+    scene_path: &Path,
+    base: &[(String, String)],
+    params: &[String],
+    output: Option<PathBuf>,
+) -> ExitCode {
     let params: Vec<Param> = match params.iter().map(|p| parse_param(p)).collect() {
         Ok(p) => p,
         Err(e) => {
@@ -232,7 +252,12 @@ pub fn sweep_command(scene_path: &Path, params: &[String], output: Option<PathBu
             return ExitCode::from(2);
         }
     };
-    let base = match cosim_scene::load(scene_path) {
+    let with = |k: &str, v: &str| {
+        let mut o = base.to_vec();
+        o.push((k.to_string(), v.to_string()));
+        o
+    };
+    let base_scene = match cosim_scene::load_with_overrides(scene_path, base) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {e}");
@@ -247,7 +272,7 @@ pub fn sweep_command(scene_path: &Path, params: &[String], output: Option<PathBu
             .values
             .iter()
             .map(|v| {
-                cosim_scene::load_with_overrides(scene_path, &[(p.key.as_str(), v.as_str())])
+                cosim_scene::load_with_overrides(scene_path, &with(&p.key, v))
                     .map_err(|e| e.to_string())
             })
             .collect();
@@ -261,7 +286,8 @@ pub fn sweep_command(scene_path: &Path, params: &[String], output: Option<PathBu
             variants.push((p.key.clone(), v.clone(), s));
         }
     }
-    let dir = output.unwrap_or_else(|| crate::output::default_dir(&format!("{}-sweep", base.name)));
+    let dir =
+        output.unwrap_or_else(|| crate::output::default_dir(&format!("{}-sweep", base_scene.name)));
     if let Err(e) = std::fs::create_dir_all(&dir) {
         eprintln!("error: cannot create output folder {}: {e}", dir.display());
         return ExitCode::from(2);
@@ -273,7 +299,7 @@ pub fn sweep_command(scene_path: &Path, params: &[String], output: Option<PathBu
         let vdir = dir.join(variant_dir_name(key, value));
         eprintln!("[{}/{total}] {key}={value} ...", i + 1);
         let r = match scene {
-            Ok(_) => run_child(scene_path, &[(key.clone(), value.clone())], &vdir),
+            Ok(_) => run_child(scene_path, &with(key, value), &vdir),
             Err(e) => VariantResult {
                 dir: vdir.clone(),
                 status: "refused".into(),
@@ -306,6 +332,10 @@ pub fn sweep_command(scene_path: &Path, params: &[String], output: Option<PathBu
             rebound_velocity_m_s: r.metric("rebound_velocity_m_s"),
             impact_duration_s: r.metric("impact_duration_s"),
             max_penetration_m: r.metric("max_penetration_m"),
+            particles: r.metric(BED_COLUMNS[0]),
+            bed_interior_packing_fraction: r.metric(BED_COLUMNS[1]),
+            bed_impact_zone_packing_fraction: r.metric(BED_COLUMNS[2]),
+            bed_settle_friction: r.metric(BED_COLUMNS[3]),
             wall_time_s: Some(r.wall_time_s).filter(|w| w.is_finite()),
             status: r.status.clone(),
             error: r.error.clone(),
@@ -322,7 +352,7 @@ pub fn sweep_command(scene_path: &Path, params: &[String], output: Option<PathBu
         } else {
             format!("{}.", variant_dir_name(&p.key, "").trim_end_matches('='))
         };
-        if let Err(e) = plot_param(&dir, &prefix, p, &rows, &curves, &base) {
+        if let Err(e) = plot_param(&dir, &prefix, p, &rows, &curves, &base_scene) {
             eprintln!("warning: plots of {}: {e}", p.key);
         }
     }
@@ -341,6 +371,10 @@ fn write_tables(dir: &Path, rows: &[Row]) -> std::io::Result<()> {
         csv.push(',');
         csv.push_str(m);
     }
+    for c in BED_COLUMNS {
+        csv.push(',');
+        csv.push_str(c);
+    }
     csv.push_str(",wall_time_s,status,error\n");
     for r in rows {
         let cells = [
@@ -351,6 +385,10 @@ fn write_tables(dir: &Path, rows: &[Row]) -> std::io::Result<()> {
             csv_number(r.rebound_velocity_m_s),
             csv_number(r.impact_duration_s),
             csv_number(r.max_penetration_m),
+            csv_number(r.particles),
+            csv_number(r.bed_interior_packing_fraction),
+            csv_number(r.bed_impact_zone_packing_fraction),
+            csv_number(r.bed_settle_friction),
             csv_number(r.wall_time_s),
             csv_field(&r.status),
             csv_field(r.error.as_deref().unwrap_or("")),

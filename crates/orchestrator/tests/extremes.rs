@@ -1,6 +1,6 @@
 //! Stability at the extremes: the small scene with one setting pushed to an
 //! extreme either completes with finite output and no energy created at the
-//! body, or stops early with a message naming the cause (and, for a time
+//! body or in the particles, or stops early with a message naming the cause (and, for a time
 //! step past the limit, the step that would be stable). Never NaN output,
 //! never a silent garbage result. The table it prints is the README's.
 
@@ -24,6 +24,54 @@ fn csv_all_finite(dir: &Path) -> bool {
                     .all(|x| x.parse::<f64>().is_ok_and(|v| v.is_finite()))
             })
         })
+}
+
+/// Columns of a run's CSV by header name, one Vec per column.
+fn columns(path: &Path, names: &[&str]) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let idx: Vec<usize> = names
+        .iter()
+        .map(|n| {
+            header
+                .iter()
+                .position(|h| h == n)
+                .unwrap_or_else(|| panic!("no {n}"))
+        })
+        .collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    idx.iter()
+        .map(|&i| rows.iter().map(|r: &Vec<f64>| r[i]).collect())
+        .collect()
+}
+
+/// The largest share, over the run, of the energy the particles could have
+/// been given that they hold: (K + U − U₀) / (W_bodies + m_bed g H_bed), with
+/// K the particles' kinetic energy, U the elastic energy stored in contacts,
+/// W_bodies the work the bodies did on the particles and m_bed g H_bed a bound
+/// on what gravity can release in a bed of height H_bed. Dissipation only
+/// lowers the left side, so a value above 1 means energy was created.
+fn particle_energy_share(dir: &Path, particle_mass: f64) -> f64 {
+    let d = columns(&dir.join("diagnostics.csv"), &["dem_kinetic_energy"]);
+    let v = columns(
+        &dir.join("dem_values.csv"),
+        &[
+            "particles",
+            "bed_height",
+            "stored_elastic_energy",
+            "work_bodies",
+        ],
+    );
+    let (n, h, u, w) = (&v[0], &v[1], &v[2], &v[3]);
+    assert_eq!(d[0].len(), u.len());
+    let gravity = n[0] * particle_mass * 9.81 * h[0];
+    d[0].iter()
+        .zip(u.iter().zip(w))
+        .map(|(k, (u, w))| (k + u - v[2][0]) / (w.max(0.0) + gravity))
+        .fold(0.0, f64::max)
 }
 
 enum Outcome {
@@ -133,8 +181,16 @@ fn extreme_settings_complete_sanely_or_stop_naming_the_cause() {
                     rebound.abs() <= bound,
                     "{name}: rebound {rebound} m/s exceeds the impact speed {bound} m/s"
                 );
+                let share = particle_energy_share(&dir, m_p);
+                assert!(
+                    share <= 1.0,
+                    "{name}: the particles hold {share} times the energy they could have been given"
+                );
                 let peak = sm["peak_deceleration_g"].as_f64().unwrap_or(0.0);
-                format!("completed: peak {peak:.1} g, rebound {rebound:.3} m/s")
+                format!(
+                    "completed: peak {peak:.1} g, rebound {rebound:.3} m/s, particle energy ≤ {:.0} % of its bound",
+                    (100.0 * share).ceil()
+                )
             }
             Stopped(words) => {
                 assert!(!out.status.success(), "{name}: completed, expected a stop");

@@ -81,6 +81,10 @@ fn restitution_sweep(dir: &Path) -> Vec<serde_json::Value> {
         "rebound_velocity_m_s",
         "impact_duration_s",
         "max_penetration_m",
+        "particles",
+        "bed_interior_packing_fraction",
+        "bed_impact_zone_packing_fraction",
+        "bed_settle_friction",
         "wall_time_s",
         "status",
     ] {
@@ -94,6 +98,9 @@ fn restitution_sweep(dir: &Path) -> Vec<serde_json::Value> {
         assert_eq!(r["status"], "completed", "{r}");
         assert!(r["peak_deceleration_g"].as_f64().unwrap() > 0.0, "{r}");
         assert!(r["wall_time_s"].as_f64().unwrap() > 0.0, "{r}");
+        assert_eq!(r["particles"].as_f64(), Some(600.0), "{r}");
+        let phi = r["bed_interior_packing_fraction"].as_f64().unwrap();
+        assert!(phi > 0.4 && phi < 0.7, "{r}");
         assert_png(&Path::new(r["dir"].as_str().unwrap()).join("deceleration.png"));
     }
     assert_eq!(rows[0]["value"], "0.3");

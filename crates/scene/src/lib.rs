@@ -6,12 +6,14 @@
 //! hands servers a resolved JSON copy ([`Scene::to_resolved_json`]) whose
 //! SHA-256 is the scene digest checked in the protocol handshake.
 //! [`load_with_overrides`] edits keys of the file before deserialising (sweeps,
-//! studies, `cosim run --set`).
+//! studies, `cosim run --set`); [`presets`] are named sets of them kept in
+//! the scene file (`cosim run --preset fast`).
 
 pub mod digest;
 pub mod load;
 pub mod overrides;
 pub mod prescribed;
+pub mod presets;
 pub mod schema;
 pub mod validate;
 

@@ -38,6 +38,11 @@ pub struct Scene {
     /// Checkpoints for `cosim resume`; none when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checkpoint: Option<Checkpoint>,
+    /// Named sets of overrides (`[presets.fast]`, `"dem.dt" = 4e-5`), applied
+    /// by `--preset NAME` before the file is read (see [`crate::presets`]);
+    /// left out of the resolved copy servers get.
+    #[serde(default, skip_serializing)]
+    pub presets: std::collections::BTreeMap<String, toml::Table>,
 }
 
 fn default_gravity() -> [f64; 3] {

@@ -4,17 +4,23 @@
 //! Settling with less friction packs denser (φ ≈ 0.55 at μₛ 0.6 for these
 //! spheres, towards random close packing at μₛ 0), so φ(μₛ) falls
 //! monotonically and a root of φ(μₛ) − φ_target can be bracketed on
-//! μₛ ∈ [0, [`MAX_SETTLE_FRICTION`]]. Each evaluation settles a
-//! *calibration column* ([`calibration_column`]): the bed's depth and
-//! particles on a footprint of [`COLUMN_DIAMETERS`] largest diameters at
-//! the bed's centre, with frictionless side walls so that they carry none of
-//! its weight (a narrow column with rough walls holds up part of its
-//! overburden, Janssen's effect, and would settle looser than the wide bed).
-//! The root is found by the Illinois variant of regula falsi in √μₛ, in which
-//! φ is close to linear, starting from the scene's own friction; it stops
-//! when the column is within [`TOLERANCE`] of the target or after
-//! [`MAX_COLUMNS`] columns, keeping the closest. Columns are ordinary beds:
-//! cached under their own keys, so a second run repeats none of them.
+//! μₛ ∈ [0, [`MAX_SETTLE_FRICTION`]]. Settling the whole bed for every trial
+//! would cost minutes each, so trials settle a *calibration column*
+//! ([`calibration_column`]): the bed's depth and particles on a footprint of
+//! [`COLUMN_DIAMETERS`] largest diameters at the bed's centre, with
+//! frictionless side walls so that they carry none of its weight (a narrow
+//! column with rough walls holds up part of its overburden, Janssen's
+//! effect). The column does not pack exactly like the wide bed (measured on
+//! the flagship's bed at μₛ 0.6: column 0.560, bed 0.546), so the column is
+//! aimed at the target shifted by that offset, measured at the scene's own
+//! friction on the bed settled with it: φ_col(μₛ) = φ_target − (φ_bed(μ) −
+//! φ_col(μ)). The root is found by the Illinois variant of regula falsi in
+//! √μₛ, in which φ is close to linear, starting from the scene's friction;
+//! it stops when the column is within [`TOLERANCE`] of its aim or after
+//! [`MAX_COLUMNS`] columns, keeping the closest. A bed within
+//! [`BED_TOLERANCE`] of the target at the scene's friction is kept as it is.
+//! Columns are ordinary beds: cached under their own keys, so a second run
+//! repeats none of them.
 
 use super::{load_or_settle, BedError, BedSpec};
 use std::path::Path;
@@ -25,6 +31,9 @@ pub const COLUMN_DIAMETERS: f64 = 12.0;
 pub const TOLERANCE: f64 = 0.0025;
 /// Most columns settled for one target.
 pub const MAX_COLUMNS: usize = 8;
+/// Accepted distance of the bed settled with the scene's own friction from
+/// the target: such a bed is used without calibration.
+pub const BED_TOLERANCE: f64 = 0.005;
 /// Highest settle friction tried (the loosest preparation).
 pub const MAX_SETTLE_FRICTION: f64 = 2.0;
 
@@ -33,6 +42,12 @@ pub const MAX_SETTLE_FRICTION: f64 = 2.0;
 pub struct Calibration {
     /// Requested interior packing fraction.
     pub target: f64,
+    /// Interior packing fraction of the bed settled with the scene's own
+    /// friction.
+    pub natural_packing_fraction: f64,
+    /// That bed's packing less the column's at the same friction: the
+    /// column is aimed at `target − column_offset`.
+    pub column_offset: f64,
     /// Settle friction chosen.
     pub settle_friction: f64,
     /// Interior packing fraction of the calibration column at that friction.
@@ -67,30 +82,52 @@ pub fn calibration_column(spec: &BedSpec, settle_friction: f64) -> BedSpec {
 }
 
 /// Finds the settle friction that gives `spec`'s bed the interior packing
-/// fraction `target` (see the module documentation). Fails when the target
-/// lies outside what settling with friction 0 to [`MAX_SETTLE_FRICTION`]
-/// gives.
+/// fraction `target`, given the packing `natural` of its bed settled with the
+/// scene's own friction (see the module documentation). Fails when the
+/// target lies outside what settling with friction 0 to
+/// [`MAX_SETTLE_FRICTION`] gives.
 pub fn calibrate_settle_friction(
     spec: &BedSpec,
     target: f64,
+    natural: f64,
     cache_dir: &Path,
 ) -> Result<Calibration, BedError> {
     let mut trials: Vec<(f64, f64)> = Vec::new();
-    // Residual φ(μ) − target of one column.
+    let mu0 = spec.pair.friction.clamp(0.0, MAX_SETTLE_FRICTION);
+    let column0 = load_or_settle(&calibration_column(spec, mu0), cache_dir)?
+        .stats
+        .interior_packing_fraction;
+    trials.push((mu0, column0));
+    let column_offset = natural - column0;
+    let result =
+        |settle_friction: f64, column_packing_fraction: f64, trials: Vec<(f64, f64)>| Calibration {
+            target,
+            natural_packing_fraction: natural,
+            column_offset,
+            settle_friction,
+            column_packing_fraction,
+            trials,
+        };
+    if (natural - target).abs() <= BED_TOLERANCE {
+        return Ok(result(spec.pair.friction, column0, trials));
+    }
+    // The column's aim, and the bed packing a column packing stands for.
+    let aim = target - column_offset;
+    let bed_of = |column: f64| column + column_offset;
+    // Residual φ_col(μ) − aim of one column.
     let residual = |mu: f64, trials: &mut Vec<(f64, f64)>| -> Result<f64, BedError> {
         let bed = load_or_settle(&calibration_column(spec, mu), cache_dir)?;
         let phi = bed.stats.interior_packing_fraction;
         trials.push((mu, phi));
-        Ok(phi - target)
+        Ok(phi - aim)
     };
-    let mu0 = spec.pair.friction.clamp(0.0, MAX_SETTLE_FRICTION);
-    let f0 = residual(mu0, &mut trials)?;
+    let f0 = column0 - aim;
     if f0.abs() > TOLERANCE {
         // φ falls with μ: a bed too loose (f < 0) needs less friction.
         let mu_end = if f0 < 0.0 { 0.0 } else { MAX_SETTLE_FRICTION };
         let f_end = residual(mu_end, &mut trials)?;
         if f_end.abs() > TOLERANCE && f_end.signum() == f0.signum() {
-            let phi = |f: f64| f + target;
+            let phi = |f: f64| bed_of(f + aim);
             let (loosest, densest) = if f0 < 0.0 {
                 (phi(f0), phi(f_end))
             } else {
@@ -146,12 +183,7 @@ pub fn calibrate_settle_friction(
     }
     let &(settle_friction, column_packing_fraction) = trials
         .iter()
-        .min_by(|p, q| (p.1 - target).abs().total_cmp(&(q.1 - target).abs()))
+        .min_by(|p, q| (p.1 - aim).abs().total_cmp(&(q.1 - aim).abs()))
         .expect("at least one column");
-    Ok(Calibration {
-        target,
-        settle_friction,
-        column_packing_fraction,
-        trials,
-    })
+    Ok(result(settle_friction, column_packing_fraction, trials))
 }
