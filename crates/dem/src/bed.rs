@@ -197,13 +197,38 @@ pub struct BedSpec {
 
 impl BedSpec {
     /// Hex SHA-256 of the snapshot format version, the generator version
-    /// and the spec (as JSON).
+    /// and the spec as settling sees it ([`BedSpec::settling_view`], as
+    /// JSON): properties settling does not use leave the key alone, so a
+    /// sweep over restitution reuses one bed.
     pub fn key(&self) -> String {
         let mut h = Sha256::new();
         h.update(SNAPSHOT_VERSION.to_le_bytes());
         h.update(BED_GENERATOR_VERSION.to_le_bytes());
-        h.update(serde_json::to_vec(self).expect("spec serialises"));
+        h.update(serde_json::to_vec(&self.settling_view()).expect("spec serialises"));
         h.finalize().iter().map(|b| format!("{b:02x}")).collect()
+    }
+
+    /// The spec with every property settling does not use set to what it
+    /// uses instead: restitutions to [`BedSpec::settle_restitution`],
+    /// frictions to the settle frictions when those are given, surface
+    /// energies to 0 unless the normal law is JKR.
+    pub fn settling_view(&self) -> BedSpec {
+        let mut v = self.clone();
+        let jkr = self.normal == NormalModel::HertzMindlinJkr;
+        let wall_friction = self.settle_wall_friction.or(self.settle_friction);
+        for (pair, friction) in [
+            (&mut v.pair, self.settle_friction),
+            (&mut v.wall_pair, wall_friction),
+        ] {
+            pair.restitution = self.settle_restitution;
+            if let Some(mu) = friction {
+                pair.friction = mu;
+            }
+            if !jkr {
+                pair.surface_energy = 0.0;
+            }
+        }
+        v
     }
 
     /// World settings for this bed (scene restitution).

@@ -305,6 +305,41 @@ fn a_target_out_of_reach_is_refused_naming_the_reachable_range() {
     let _ = std::fs::remove_dir_all(dir);
 }
 
+/// The cache key follows what settling uses: the run's restitution (settling
+/// uses its own) and, once a settle friction is given, the run's friction do
+/// not change it; the settle friction, the seed and rolling friction do.
+#[test]
+fn bed_keys_ignore_properties_settling_does_not_use() {
+    let base = column_spec();
+    let with = |f: &dyn Fn(&mut BedSpec)| {
+        let mut s = column_spec();
+        f(&mut s);
+        s.key()
+    };
+    assert_eq!(base.key(), with(&|s| s.pair.restitution = 0.3));
+    assert_eq!(base.key(), with(&|s| s.wall_pair.restitution = 0.9));
+    assert_eq!(base.key(), with(&|s| s.pair.surface_energy = 0.8));
+    assert_ne!(base.key(), with(&|s| s.pair.friction = 0.3));
+    assert_ne!(base.key(), with(&|s| s.pair.rolling_friction = 0.1));
+    assert_ne!(base.key(), with(&|s| s.seed = 4));
+    assert_ne!(base.key(), with(&|s| s.settle_restitution = 0.25));
+    let settled_at = |mu: f64| {
+        with(&|s| {
+            s.settle_friction = Some(0.2);
+            s.pair.friction = mu;
+        })
+    };
+    assert_eq!(settled_at(0.6), settled_at(0.9));
+    assert_ne!(settled_at(0.6), base.key());
+    assert_ne!(
+        base.key(),
+        with(&|s| {
+            s.normal = NormalModel::HertzMindlinJkr;
+            s.pair.surface_energy = 0.8;
+        })
+    );
+}
+
 /// The calibration column keeps the bed's depth and particles per floor
 /// area on a footprint of 12 largest diameters, and its walls carry no
 /// friction while settling.
