@@ -22,7 +22,12 @@
 //! * rolling resistance on/off, JKR cohesion on/off (on uses the scene's
 //!   particle–particle surface energy, or the paper's 0.8 J/m² when the scene
 //!   sets none);
-//! * coupling scheme serial/parallel.
+//! * coupling scheme serial/parallel;
+//! * each preset of the scene file (`[presets.NAME]`), all its keys at once.
+//!
+//! A setting whose folder already holds a completed run of the same resolved
+//! scene is not run again, so a study repeated into the same folder (after a
+//! stop, or with presets added to the scene) only runs what is new.
 //!
 //! The reference is the finest discretisation: a DEM step a quarter of the
 //! scene's (half with `--quick`) and a coupling interval of one DEM step,
@@ -260,6 +265,44 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
     Ok(out)
 }
 
+/// One setting per preset of the scene file (`[presets.NAME]`), so the
+/// presets' cost and error sit in the same table as the knobs'.
+fn preset_settings(scene_path: &Path) -> Result<Vec<Setting>, String> {
+    use cosim_scene::presets::{preset_names, preset_overrides};
+    let names = preset_names(scene_path).map_err(|e| e.to_string())?;
+    names
+        .into_iter()
+        .map(|name| {
+            Ok(Setting {
+                knob: "preset",
+                label: format!("preset={name}"),
+                overrides: preset_overrides(scene_path, &name).map_err(|e| e.to_string())?,
+            })
+        })
+        .collect()
+}
+
+/// A completed earlier run of exactly this scene in `dir` (same resolved
+/// scene), so a study run again into the same folder (stopped part-way, or
+/// with presets added) repeats nothing it has.
+fn completed_before(scene: &Scene, scene_path: &Path, dir: &Path) -> Option<VariantResult> {
+    let resolved = std::fs::read(dir.join("scene.resolved.json")).ok()?;
+    let mut scene = scene.clone();
+    scene.absolutize_paths(scene_path.parent().unwrap_or(Path::new(".")));
+    if resolved != scene.to_resolved_json() {
+        return None;
+    }
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).ok()?).ok()?;
+    (summary["status"] == "completed").then(|| VariantResult {
+        dir: dir.to_path_buf(),
+        status: "completed".into(),
+        error: None,
+        wall_time_s: summary["wall_time_s"].as_f64().unwrap_or(f64::NAN),
+        summary: Some(summary),
+    })
+}
+
 /// Relative L2 distance of curve `a` from `reference`, `a` interpolated
 /// linearly at the reference's times (held constant past its ends).
 pub fn waveform_error(a: &[(f64, f64)], reference: &[(f64, f64)]) -> Option<f64> {
@@ -330,7 +373,10 @@ pub fn study_command(
             return ExitCode::from(2);
         }
     };
-    let settings = match settings(&scene, quick) {
+    let settings = match settings(&scene, quick).and_then(|mut s| {
+        s.extend(preset_settings(scene_path)?);
+        Ok(s)
+    }) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("error: {}: {e}", scene_path.display());
@@ -358,7 +404,13 @@ pub fn study_command(
         let overrides: Vec<(String, String)> = base.iter().chain(&s.overrides).cloned().collect();
         let loaded = cosim_scene::load_with_overrides(scene_path, &overrides);
         let r = match &loaded {
-            Ok(_) => run_child(scene_path, &overrides, &vdir),
+            Ok(sc) => match completed_before(sc, scene_path, &vdir) {
+                Some(r) => {
+                    eprintln!("    (completed before in {}: reused)", vdir.display());
+                    r
+                }
+                None => run_child(scene_path, &overrides, &vdir),
+            },
             Err(e) => VariantResult {
                 dir: vdir.clone(),
                 status: "refused".into(),

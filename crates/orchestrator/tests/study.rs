@@ -1,0 +1,95 @@
+//! `cosim study`: the speed–accuracy table on the small scene (`--quick`),
+//! its reuse of completed settings, and the presets' rows.
+
+mod common;
+
+use common::{cosim, describe, out_dir, repo};
+use std::path::{Path, PathBuf};
+
+fn rows(dir: &Path) -> Vec<serde_json::Value> {
+    let text = std::fs::read_to_string(dir.join("study.json")).unwrap();
+    serde_json::from_str::<serde_json::Value>(&text)
+        .unwrap()
+        .as_array()
+        .unwrap()
+        .clone()
+}
+
+fn scene_copy() -> PathBuf {
+    let dir = out_dir("study-scene");
+    std::fs::create_dir_all(&dir).unwrap();
+    let path = dir.join("scene.toml");
+    std::fs::copy(repo().join("configs/sphere_drop_small.toml"), &path).unwrap();
+    path
+}
+
+#[test]
+fn a_quick_study_tabulates_every_knob_reuses_what_it_ran_and_adds_presets() {
+    let dir = out_dir("study");
+    let d = dir.to_str().unwrap();
+    let plain = scene_copy();
+    let out = cosim(&["study", plain.to_str().unwrap(), "--quick", "-o", d])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", describe("study", &out));
+    assert!(std::fs::metadata(dir.join("study.png")).unwrap().len() > 1000);
+    let first = rows(&dir);
+    let knobs: Vec<&str> = first.iter().map(|r| r["knob"].as_str().unwrap()).collect();
+    for k in [
+        "reference",
+        "baseline",
+        "dem_step",
+        "coupling_interval",
+        "particle_radius",
+        "packing",
+        "contact_model",
+        "rolling",
+        "cohesion",
+        "scheme",
+    ] {
+        assert!(knobs.contains(&k), "no {k} row: {knobs:?}");
+    }
+    assert_eq!(first[0]["knob"], "reference");
+    assert_eq!(first[0]["max_error"].as_f64(), Some(0.0));
+    for r in &first {
+        if r["status"] == "completed" {
+            assert!(r["max_error"].as_f64().is_some_and(f64::is_finite), "{r}");
+            assert!(r["wall_time_s"].as_f64().unwrap() > 0.0, "{r}");
+        }
+    }
+    // The scene's own steps against the finer reference: the peak agrees to
+    // a few per cent (it would not with a broken integrator or coupling).
+    let baseline = first.iter().find(|r| r["knob"] == "baseline").unwrap();
+    let e = baseline["err_peak_deceleration"].as_f64().unwrap();
+    assert!(e < 0.05, "baseline peak {e} from the reference");
+
+    // Again into the same folder, now with a preset: every setting is
+    // reused, only the preset runs.
+    let text = std::fs::read_to_string(&plain).unwrap();
+    std::fs::write(
+        &plain,
+        format!("{text}\n[presets.coarse]\n\"coupling.interval\" = 4e-4\n"),
+    )
+    .unwrap();
+    let out = cosim(&["study", plain.to_str().unwrap(), "--quick", "-o", d])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", describe("study again", &out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    let completed = first.iter().filter(|r| r["status"] == "completed").count();
+    assert_eq!(err.matches("reused").count(), completed, "{err}");
+    let second = rows(&dir);
+    assert_eq!(second.len(), first.len() + 1);
+    // Completed rows come back unchanged; failed ones ran again.
+    for (a, b) in first.iter().zip(&second) {
+        if a["status"] == "completed" {
+            assert_eq!(a, b);
+        }
+    }
+    let preset = second.last().unwrap();
+    assert_eq!(preset["knob"], "preset");
+    assert_eq!(preset["setting"], "preset=coarse");
+    assert_eq!(preset["status"], "completed", "{preset}");
+    let _ = std::fs::remove_dir_all(dir);
+    let _ = std::fs::remove_dir_all(plain.parent().unwrap());
+}
