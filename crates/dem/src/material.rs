@@ -96,15 +96,25 @@ pub struct PairCoeffs {
     pub kt_ratio_linear: f64,
     /// EPSD viscous rolling damping ratio ηr [-].
     pub eta_rolling: f64,
+    /// 2E* [Pa] (Hertz Sₙ = 2E* a).
+    pub sn_factor: f64,
+    /// 8G* [Pa] (Mindlin Sₜ = 8G* a).
+    pub st_factor: f64,
+    /// −2√(5/6) β [-] (Hertz–Mindlin damping prefactor).
+    pub hm_damp: f64,
+    /// √(Sₜ/Sₙ) = √(4G*/E*) [-].
+    pub st_sn_root: f64,
 }
 
 impl PairCoeffs {
     /// Precomputes the coefficients of a pair of materials with properties `p`.
     pub fn new(a: &Material, b: &Material, p: &PairProperties, linear: &LinearParams) -> Self {
         let beta = damping_beta(p.restitution);
+        let e_star = effective_youngs(a, b);
+        let g_star = effective_shear(a, b);
         PairCoeffs {
-            e_star: effective_youngs(a, b),
-            g_star: effective_shear(a, b),
+            e_star,
+            g_star,
             beta,
             zeta: -beta,
             mu: p.friction,
@@ -113,6 +123,10 @@ impl PairCoeffs {
             kn_linear: linear.kn,
             kt_ratio_linear: linear.kt_over_kn,
             eta_rolling: linear.eta_rolling,
+            sn_factor: 2.0 * e_star,
+            st_factor: 8.0 * g_star,
+            hm_damp: -crate::contact::HM_DAMPING_PREFACTOR * beta,
+            st_sn_root: (4.0 * g_star / e_star).sqrt(),
         }
     }
 }

@@ -9,7 +9,7 @@
 //! The tangential spring uses kₜ = Sₜ on the incremental history (see
 //! [`crate::contact::resolve`]).
 
-use super::{NormalLaw, NormalResponse, HM_DAMPING_PREFACTOR};
+use super::{NormalLaw, NormalResponse};
 use crate::material::PairCoeffs;
 
 /// Hertz normal spring with Mindlin no-slip tangential stiffness.
@@ -32,25 +32,24 @@ impl NormalLaw for HertzMindlin {
     #[inline(always)]
     fn respond(c: &PairCoeffs, r_eff: f64, m_eff: f64, delta: f64, vn: f64) -> NormalResponse {
         let a = (r_eff * delta).sqrt();
-        let sn = 2.0 * c.e_star * a;
-        let st = 8.0 * c.g_star * a;
-        let damp = -HM_DAMPING_PREFACTOR * c.beta;
+        let sn = c.sn_factor * a;
+        let st = c.st_factor * a;
         // √(Sₜm*) = √(Sₙm*)·√(4G*/E*): one square root per contact (the
-        // constant one is loop-invariant).
+        // constant ones are precomputed in the coefficients).
         let root_n = (sn * m_eff).sqrt();
-        let cn = damp * root_n;
+        let cn = c.hm_damp * root_n;
         NormalResponse {
             elastic: (2.0 / 3.0) * sn * delta,
             damping: cn * vn,
             kt: st,
-            ct: cn * (4.0 * c.g_star / c.e_star).sqrt(),
+            ct: cn * c.st_sn_root,
             kn: sn,
         }
     }
 
     #[inline(always)]
     fn tangential_stiffness(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64 {
-        8.0 * c.g_star * (r_eff * delta.max(0.0)).sqrt()
+        c.st_factor * (r_eff * delta.max(0.0)).sqrt()
     }
 
     /// U = 8/15 E* √R* δ^{5/2} [J].

@@ -14,7 +14,7 @@
 //! Sₜ = 8G*a, which stays real in tension (no square roots of negative δ).
 //! The Coulomb limit uses |Fₙ| of the total (JKR + damping) normal force.
 
-use super::{NormalLaw, NormalResponse, HM_DAMPING_PREFACTOR};
+use super::{NormalLaw, NormalResponse};
 use crate::material::PairCoeffs;
 
 /// Hertz–Mindlin + JKR cohesion.
@@ -89,9 +89,9 @@ impl NormalLaw for HertzMindlinJkr {
     #[inline(always)]
     fn respond(c: &PairCoeffs, r_eff: f64, m_eff: f64, delta: f64, vn: f64) -> NormalResponse {
         let a = contact_radius(c, r_eff, delta);
-        let sn = 2.0 * c.e_star * a;
-        let st = 8.0 * c.g_star * a;
-        let damp = -HM_DAMPING_PREFACTOR * c.beta;
+        let sn = c.sn_factor * a;
+        let st = c.st_factor * a;
+        let damp = c.hm_damp;
         NormalResponse {
             elastic: jkr_force(c, r_eff, a),
             damping: damp * (sn * m_eff).sqrt() * vn,
@@ -102,7 +102,7 @@ impl NormalLaw for HertzMindlinJkr {
     }
 
     fn tangential_stiffness(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64 {
-        8.0 * c.g_star * contact_radius(c, r_eff, delta)
+        c.st_factor * contact_radius(c, r_eff, delta)
     }
 
     /// U(a) = ∫F dδ along the JKR curve from a = 0:
