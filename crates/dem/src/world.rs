@@ -367,6 +367,10 @@ pub struct World {
     kick_pending: bool,
     scratch_ids: Vec<u32>,
     spare_pairs: PairStore,
+    /// (radius, 1/m) when every particle has the same (set at rebuilds).
+    uniform: Option<(f64, f64)>,
+    /// Whether pass 1 may use the uniform-particle kernel.
+    uniform_kernel: bool,
 }
 
 /// Clears `v` and fills it with `n` copies of `x`, growing the allocation
@@ -380,6 +384,233 @@ pub(crate) fn fit<T: Clone>(v: &mut Vec<T>, n: usize, x: T) {
         v.shrink_to(n + n / 8);
     }
     v.resize(n, x);
+}
+
+/// Pair-independent values of a world whose particles all have the same
+/// radius and mass (the same formulas as the per-pair ones, so the values
+/// are identical).
+#[derive(Clone, Copy)]
+struct UniformPair {
+    r: f64,
+    inv_m: f64,
+    cut2: f64,
+    r_eff: f64,
+    m_eff: f64,
+    rolling_inertia: f64,
+    weight: V3,
+}
+
+impl UniformPair {
+    fn new<F: Features>(r: f64, inv_m: f64, g: V3) -> Self {
+        let cut = r + r;
+        UniformPair {
+            r,
+            inv_m,
+            cut2: cut * cut,
+            r_eff: r * r / (r + r),
+            m_eff: 1.0 / (inv_m + inv_m),
+            rolling_inertia: rolling_inertia::<F>(r, r, inv_m, inv_m),
+            weight: g / inv_m,
+        }
+    }
+}
+
+/// Equivalent rolling inertia of a pair (1.4 r²/m of both, harmonic mean).
+#[inline(always)]
+fn rolling_inertia<F: Features>(ri: f64, rj: f64, mi: f64, mj: f64) -> f64 {
+    if F::Rolling::HAS_STATE {
+        let a1 = 1.4 * ri * ri / mi;
+        let a2 = 1.4 * rj * rj / mj;
+        a1 * a2 / (a1 + a2)
+    } else if F::Rolling::ENABLED {
+        // With one division.
+        let (a1, a2) = (ri * ri * mj, rj * rj * mi);
+        1.4 * ri * ri * rj * rj / (a1 + a2)
+    } else {
+        0.0
+    }
+}
+
+/// Everything pass 1 reads and writes.
+struct PairCtx<'a> {
+    n: usize,
+    row_ptr: &'a [u32],
+    partner: &'a [u32],
+    pos: &'a [V3],
+    vel: &'a [V3],
+    omega: &'a [V3],
+    radius: &'a [f64],
+    inv_m: &'a [f64],
+    xi: Ptr<V3>,
+    roll: Ptr<V3>,
+    bonded: Ptr<bool>,
+    fj: Ptr<V3>,
+    tj: Ptr<V3>,
+    on: Ptr<u8>,
+    force: Ptr<V3>,
+    torque: Ptr<V3>,
+    c: PairCoeffs,
+    gap: f64,
+    g: V3,
+    dt: f64,
+    u: UniformPair,
+}
+
+/// Pass 1 over the rows of chunk `ch`: returns (dissipation, largest
+/// δ/r_min, active pairs). With `U` every particle has radius `ctx.u.r` and
+/// inverse mass `ctx.u.inv_m` (same results as `U = false`, with the
+/// pair-independent values taken from `ctx.u`).
+///
+/// # Safety
+/// Array lengths as asserted in [`World::pair_pass`]; partners < n; chunks
+/// run concurrently write disjoint rows.
+#[inline(always)]
+unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f64; 4], f64, u32) {
+    let PairCtx {
+        n,
+        row_ptr,
+        partner,
+        pos,
+        vel,
+        omega,
+        radius,
+        inv_m,
+        xi,
+        roll,
+        bonded,
+        fj,
+        tj,
+        on,
+        force,
+        torque,
+        gap,
+        g,
+        dt,
+        u,
+        ..
+    } = *ctx;
+    let c = &ctx.c;
+    let mut d = [0.0; 4];
+    let (mut mo_num, mut mo_den) = (0.0f64, 1.0f64);
+    let mut active = 0u32;
+    for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
+        // SAFETY: i < n; row_ptr has n + 1 entries; partners < n.
+        let xi_i = *pos.get_unchecked(i);
+        let (ri, mi) = if U {
+            (u.r, u.inv_m)
+        } else {
+            (*radius.get_unchecked(i), *inv_m.get_unchecked(i))
+        };
+        let (vi, wi) = (*vel.get_unchecked(i), *omega.get_unchecked(i));
+        let mut f_i = if U { u.weight } else { g / mi };
+        let mut t_i = V3::zeros();
+        let (k0, k1) = (
+            *row_ptr.get_unchecked(i) as usize,
+            *row_ptr.get_unchecked(i + 1) as usize,
+        );
+        for k in k0..k1 {
+            let j = *partner.get_unchecked(k) as usize;
+            let pj = *pos.get_unchecked(j);
+            let rj = if U { ri } else { *radius.get_unchecked(j) };
+            let dvec = pj - xi_i;
+            let dist2 = dvec.norm_squared();
+            let was_bonded = F::Normal::COHESIVE && *bonded.at(k);
+            let cut2 = if U && !was_bonded {
+                u.cut2
+            } else {
+                let cut = ri + rj + if was_bonded { gap } else { 0.0 };
+                cut * cut
+            };
+            let on_k = on.at(k);
+            if dist2 >= cut2 {
+                if *on_k != 0 {
+                    *on_k = 0;
+                    *xi.at(k) = V3::zeros();
+                    if F::Rolling::HAS_STATE {
+                        *roll.at(k) = V3::zeros();
+                    }
+                    if F::Normal::COHESIVE {
+                        *bonded.at(k) = false;
+                    }
+                }
+                continue;
+            }
+            let (vj, wj) = (*vel.get_unchecked(j), *omega.get_unchecked(j));
+            let mj = if U { mi } else { *inv_m.get_unchecked(j) };
+            let dist = dist2.sqrt();
+            let nrm = dvec * (1.0 / dist);
+            let delta = ri + rj - dist;
+            let (rci, rcj) = (ri - 0.5 * delta, rj - 0.5 * delta);
+            let v_rel = vi - vj + (wi * rci + wj * rcj).cross(&nrm);
+            let geom = ContactGeometry {
+                n: nrm,
+                delta,
+                r_eff: if U { u.r_eff } else { ri * rj / (ri + rj) },
+                m_eff: if U { u.m_eff } else { 1.0 / (mi + mj) },
+                v_rel,
+                w_rel: wi - wj,
+                rolling_inertia: if U {
+                    u.rolling_inertia
+                } else {
+                    rolling_inertia::<F>(ri, rj, mi, mj)
+                },
+            };
+            let mut h = if *on_k != 0 {
+                ContactHistory {
+                    xi: *xi.at(k),
+                    roll: if F::Rolling::HAS_STATE {
+                        *roll.at(k)
+                    } else {
+                        V3::zeros()
+                    },
+                    bonded: was_bonded,
+                }
+            } else {
+                ContactHistory::default()
+            };
+            let out = contact::resolve::<F>(c, &geom, &mut h, dt);
+            *xi.at(k) = h.xi;
+            if F::Rolling::HAS_STATE {
+                *roll.at(k) = h.roll;
+            }
+            if F::Normal::COHESIVE {
+                *bonded.at(k) = h.bonded;
+            }
+            if F::ENERGY {
+                d[0] += out.dissipated_damping;
+                d[1] += out.dissipated_friction;
+                d[2] += out.dissipated_rolling;
+                d[3] += out.dissipated_adhesion;
+            }
+            if !out.active {
+                *on_k = 0;
+                continue;
+            }
+            *on_k = 1;
+            let arm = nrm.cross(&out.tangential);
+            f_i += out.force;
+            t_i += arm * rci + out.rolling_torque;
+            *fj.at(k) = -out.force;
+            *tj.at(k) = arm * rcj - out.rolling_torque;
+            active += 1;
+            if U {
+                // δ/r is largest where δ is.
+                mo_num = mo_num.max(delta);
+            } else {
+                // Largest δ/r_min as a fraction, without a division.
+                let rm = ri.min(rj);
+                if delta * mo_den > mo_num * rm {
+                    (mo_num, mo_den) = (delta, rm);
+                }
+            }
+        }
+        *force.at(i) = f_i;
+        *torque.at(i) = t_i;
+    }
+    if U {
+        mo_den = u.r;
+    }
+    (d, mo_num / mo_den, active)
 }
 
 macro_rules! dispatch {
@@ -449,6 +680,8 @@ impl World {
             kick_pending: false,
             scratch_ids: Vec::new(),
             spare_pairs: PairStore::default(),
+            uniform: None,
+            uniform_kernel: true,
         }
     }
 
@@ -487,6 +720,13 @@ impl World {
     /// Diagnostics of the last step.
     pub fn diagnostics(&self) -> StepDiagnostics {
         self.diag
+    }
+    /// Lets pass 1 use (`true`, the default) or not the kernel specialised
+    /// for particles of one radius and mass; results are the same either
+    /// way (for tests).
+    #[doc(hidden)]
+    pub fn set_uniform_kernel(&mut self, on: bool) {
+        self.uniform_kernel = on;
     }
     /// Seconds spent rebuilding neighbour lists so far.
     pub fn rebuild_seconds(&self) -> f64 {
@@ -792,6 +1032,76 @@ impl World {
         Ok(())
     }
 
+    /// Pass 1 over the pair rows of every chunk (see [`pair_rows`]).
+    fn pair_pass<F: Features>(&mut self) {
+        let n = self.particles.len();
+        let ps = &mut self.particles;
+        let pr = &mut self.pairs;
+        let c = self.pp_coeffs;
+        let g = V3::from(self.config.gravity);
+        let uniform = if self.uniform_kernel {
+            self.uniform
+        } else {
+            None
+        };
+        let u = uniform.unwrap_or((1.0, 1.0));
+        let ctx = PairCtx {
+            n,
+            row_ptr: &pr.list.row_ptr[..],
+            partner: &pr.list.partner[..],
+            pos: &ps.pos[..],
+            vel: &ps.vel[..],
+            omega: &ps.omega[..],
+            radius: &ps.radius[..],
+            inv_m: &ps.inv_mass[..],
+            xi: Ptr(pr.xi.as_mut_ptr()),
+            roll: Ptr(pr.roll.as_mut_ptr()),
+            bonded: Ptr(pr.bonded.as_mut_ptr()),
+            fj: Ptr(pr.fj.as_mut_ptr()),
+            tj: Ptr(pr.tj.as_mut_ptr()),
+            on: Ptr(pr.on.as_mut_ptr()),
+            force: Ptr(ps.force.as_mut_ptr()),
+            torque: Ptr(ps.torque.as_mut_ptr()),
+            c,
+            gap: F::Normal::separation_gap(&c, 0.5 * self.rmax),
+            g,
+            dt: self.config.dt,
+            u: UniformPair::new::<F>(u.0, u.1, g),
+        };
+        assert!(ctx.row_ptr.len() == n + 1 && ctx.pos.len() == n);
+        assert!(
+            ctx.vel.len() == n
+                && ctx.omega.len() == n
+                && ctx.radius.len() == n
+                && ctx.inv_m.len() == n
+                && ps.force.len() == n
+                && ps.torque.len() == n
+        );
+        let np = ctx.partner.len();
+        assert!(pr.xi.len() == np && pr.fj.len() == np && pr.tj.len() == np && pr.on.len() == np);
+        assert!(!F::Rolling::HAS_STATE || pr.roll.len() == np);
+        assert!(!F::Normal::COHESIVE || pr.bonded.len() == np);
+        let acc = Ptr(self.chunk_acc.as_mut_ptr());
+        let nc = self.chunk_acc.len();
+        let is_uniform = uniform.is_some();
+        (0..nc).into_par_iter().for_each(|ch| {
+            // SAFETY: each chunk writes only its own accumulator, the force
+            // and torque of its own rows and the pair slots of its own rows;
+            // all array lengths were checked above.
+            let a = unsafe { acc.at(ch) };
+            let (d, mo, active) = unsafe {
+                if is_uniform {
+                    pair_rows::<F, true>(&ctx, ch)
+                } else {
+                    pair_rows::<F, false>(&ctx, ch)
+                }
+            };
+            a.diss = d;
+            a.max_overlap_ratio = mo;
+            a.active = active;
+        });
+    }
+
     /// Passes 1 and 2 at the current positions/velocities.
     fn compute_forces<F: Features>(&mut self) -> Result<(), StabilityError> {
         let dt = self.config.dt;
@@ -799,170 +1109,10 @@ impl World {
         self.ensure_chunks();
         let nb = self.bodies.len();
         let nc = self.chunk_acc.len();
-        let g = V3::from(self.config.gravity);
         // Pass 1: pairs by rows of i. The force/torque on i goes straight into
         // particle i (gravity first, then the row in order); only active
         // pairs store the reaction on j.
-        {
-            let ps = &mut self.particles;
-            let pr = &mut self.pairs;
-            let row_ptr = &pr.list.row_ptr[..];
-            let partner = &pr.list.partner[..];
-            let xi = Ptr(pr.xi.as_mut_ptr());
-            let roll = Ptr(pr.roll.as_mut_ptr());
-            let bonded = Ptr(pr.bonded.as_mut_ptr());
-            let fj = Ptr(pr.fj.as_mut_ptr());
-            let tj = Ptr(pr.tj.as_mut_ptr());
-            let on = Ptr(pr.on.as_mut_ptr());
-            let force = Ptr(ps.force.as_mut_ptr());
-            let torque = Ptr(ps.torque.as_mut_ptr());
-            let (pos, vel, omega, radius, inv_m) = (
-                &ps.pos[..],
-                &ps.vel[..],
-                &ps.omega[..],
-                &ps.radius[..],
-                &ps.inv_mass[..],
-            );
-            let acc = Ptr(self.chunk_acc.as_mut_ptr());
-            let c = self.pp_coeffs;
-            let gap = F::Normal::separation_gap(&c, 0.5 * self.rmax);
-            debug_assert!(row_ptr.len() == n + 1 && pos.len() == n);
-            (0..nc).into_par_iter().for_each(|ch| {
-                let a = unsafe { acc.at(ch) };
-                let mut d = [0.0; 4];
-                let (mut mo_num, mut mo_den) = (0.0f64, 1.0f64);
-                let mut active = 0u32;
-                for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
-                    // SAFETY: i < n; row_ptr has n + 1 entries; partners < n.
-                    let (xi_i, ri, mi) = unsafe {
-                        (
-                            *pos.get_unchecked(i),
-                            *radius.get_unchecked(i),
-                            *inv_m.get_unchecked(i),
-                        )
-                    };
-                    let (vi, wi) = unsafe { (*vel.get_unchecked(i), *omega.get_unchecked(i)) };
-                    let mut f_i = g / mi;
-                    let mut t_i = V3::zeros();
-                    let (k0, k1) = unsafe {
-                        (
-                            *row_ptr.get_unchecked(i) as usize,
-                            *row_ptr.get_unchecked(i + 1) as usize,
-                        )
-                    };
-                    for k in k0..k1 {
-                        let j = unsafe { *partner.get_unchecked(k) } as usize;
-                        let (pj, rj) = unsafe { (*pos.get_unchecked(j), *radius.get_unchecked(j)) };
-                        let dvec = pj - xi_i;
-                        let dist2 = dvec.norm_squared();
-                        let was_bonded = F::Normal::COHESIVE && unsafe { *bonded.at(k) };
-                        let cut = ri + rj + if was_bonded { gap } else { 0.0 };
-                        let on_k = unsafe { on.at(k) };
-                        if dist2 >= cut * cut {
-                            if *on_k != 0 {
-                                *on_k = 0;
-                                unsafe {
-                                    *xi.at(k) = V3::zeros();
-                                    if F::Rolling::HAS_STATE {
-                                        *roll.at(k) = V3::zeros();
-                                    }
-                                    if F::Normal::COHESIVE {
-                                        *bonded.at(k) = false;
-                                    }
-                                }
-                            }
-                            continue;
-                        }
-                        let (vj, wj, mj) = unsafe {
-                            (
-                                *vel.get_unchecked(j),
-                                *omega.get_unchecked(j),
-                                *inv_m.get_unchecked(j),
-                            )
-                        };
-                        let dist = dist2.sqrt();
-                        let nrm = dvec * (1.0 / dist);
-                        let delta = ri + rj - dist;
-                        let (rci, rcj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-                        let v_rel = vi - vj + (wi * rci + wj * rcj).cross(&nrm);
-                        let rolling_inertia = if F::Rolling::HAS_STATE {
-                            let a1 = 1.4 * ri * ri / mi;
-                            let a2 = 1.4 * rj * rj / mj;
-                            a1 * a2 / (a1 + a2)
-                        } else if F::Rolling::ENABLED {
-                            // 1.4 r²/m of both, harmonic mean, with one division.
-                            let (a1, a2) = (ri * ri * mj, rj * rj * mi);
-                            1.4 * ri * ri * rj * rj / (a1 + a2)
-                        } else {
-                            0.0
-                        };
-                        let geom = ContactGeometry {
-                            n: nrm,
-                            delta,
-                            r_eff: ri * rj / (ri + rj),
-                            m_eff: 1.0 / (mi + mj),
-                            v_rel,
-                            w_rel: wi - wj,
-                            rolling_inertia,
-                        };
-                        let mut h = if *on_k != 0 {
-                            ContactHistory {
-                                xi: unsafe { *xi.at(k) },
-                                roll: if F::Rolling::HAS_STATE {
-                                    unsafe { *roll.at(k) }
-                                } else {
-                                    V3::zeros()
-                                },
-                                bonded: was_bonded,
-                            }
-                        } else {
-                            ContactHistory::default()
-                        };
-                        let out = contact::resolve::<F>(&c, &geom, &mut h, dt);
-                        unsafe {
-                            *xi.at(k) = h.xi;
-                            if F::Rolling::HAS_STATE {
-                                *roll.at(k) = h.roll;
-                            }
-                            if F::Normal::COHESIVE {
-                                *bonded.at(k) = h.bonded;
-                            }
-                        }
-                        if F::ENERGY {
-                            d[0] += out.dissipated_damping;
-                            d[1] += out.dissipated_friction;
-                            d[2] += out.dissipated_rolling;
-                            d[3] += out.dissipated_adhesion;
-                        }
-                        if !out.active {
-                            *on_k = 0;
-                            continue;
-                        }
-                        *on_k = 1;
-                        let arm = nrm.cross(&out.tangential);
-                        f_i += out.force;
-                        t_i += arm * rci + out.rolling_torque;
-                        unsafe {
-                            *fj.at(k) = -out.force;
-                            *tj.at(k) = arm * rcj - out.rolling_torque;
-                        }
-                        active += 1;
-                        // Largest δ/r_min as a fraction, without a division.
-                        let rm = ri.min(rj);
-                        if delta * mo_den > mo_num * rm {
-                            (mo_num, mo_den) = (delta, rm);
-                        }
-                    }
-                    unsafe {
-                        *force.at(i) = f_i;
-                        *torque.at(i) = t_i;
-                    }
-                }
-                a.diss = d;
-                a.max_overlap_ratio = mo_num / mo_den;
-                a.active = active;
-            });
-        }
+        self.pair_pass::<F>();
         // Pass 2: gather reactions, bodies.
         {
             let ps = &mut self.particles;
@@ -1302,6 +1452,17 @@ impl World {
                 }
             });
         }
+        self.uniform = {
+            let ps = &self.particles;
+            match (ps.radius.first(), ps.inv_mass.first()) {
+                (Some(&r), Some(&m))
+                    if ps.radius.iter().all(|&x| x == r) && ps.inv_mass.iter().all(|&x| x == m) =>
+                {
+                    Some((r, m))
+                }
+                _ => None,
+            }
+        };
         self.update_body_culling();
         self.needs_rebuild = false;
         self.rebuilds += 1;

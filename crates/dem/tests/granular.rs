@@ -12,6 +12,17 @@ use cosim_dem::{
 
 /// `n` particles with random velocities in a closed box [0, 0.3]³ m.
 fn gas_in_box(n: usize, gravity: f64, rolling: RollingModel, energy: bool) -> World {
+    gas_in_box_sized(n, gravity, rolling, energy, 0.8)
+}
+
+/// [`gas_in_box`] with radii drawn from [`min_ratio` r, r] (1: one size).
+fn gas_in_box_sized(
+    n: usize,
+    gravity: f64,
+    rolling: RollingModel,
+    energy: bool,
+    min_ratio: f64,
+) -> World {
     let cfg = WorldConfig {
         dt: 2e-5,
         gravity: [0.0, 0.0, -gravity],
@@ -42,7 +53,7 @@ fn gas_in_box(n: usize, gravity: f64, rolling: RollingModel, energy: bool) -> Wo
                 rng.range(-1.0, 1.0),
             ),
             angular_velocity: V3::new(rng.range(-50.0, 50.0), 0.0, rng.range(-50.0, 50.0)),
-            ..ParticleInit::at_rest(p, r * rng.range(0.8, 1.0))
+            ..ParticleInit::at_rest(p, r * rng.range(min_ratio, 1.0))
         });
     });
     w
@@ -118,6 +129,43 @@ fn same_input_gives_bitwise_identical_state_on_one_and_two_threads() {
         ea.dissipated_total().to_bits(),
         eb.dissipated_total().to_bits()
     );
+}
+
+#[test]
+fn one_size_kernel_gives_the_general_kernel_bitwise() {
+    for (rolling, energy) in [
+        (RollingModel::Cdt, false),
+        (RollingModel::Epsd, true),
+        (RollingModel::None, false),
+    ] {
+        let run = |threads: usize, uniform: bool| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut w = gas_in_box_sized(1500, 9.81, rolling, energy, 1.0);
+            w.set_uniform_kernel(uniform);
+            pool.install(|| w.advance(400)).unwrap();
+            (Snapshot::from_world(&w), w.energy(), w.diagnostics())
+        };
+        let (a, ea, da) = run(1, false);
+        let (b, eb, db) = run(2, true);
+        assert!(da.active_contacts > 0);
+        assert_eq!(da, db);
+        for (p, q) in a.particles.iter().zip(&b.particles) {
+            assert_eq!(p.position.map(f64::to_bits), q.position.map(f64::to_bits));
+            assert_eq!(p.velocity.map(f64::to_bits), q.velocity.map(f64::to_bits));
+            assert_eq!(
+                p.angular_velocity.map(f64::to_bits),
+                q.angular_velocity.map(f64::to_bits)
+            );
+        }
+        assert_eq!(a.pairs, b.pairs);
+        assert_eq!(
+            ea.dissipated_total().to_bits(),
+            eb.dissipated_total().to_bits()
+        );
+    }
 }
 
 fn column_spec() -> BedSpec {
