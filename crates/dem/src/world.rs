@@ -371,6 +371,8 @@ pub struct World {
     uniform: Option<(f64, f64)>,
     /// Whether pass 1 may use the uniform-particle kernel.
     uniform_kernel: bool,
+    /// Whether pass 1 may use its AVX copy where the CPU has AVX.
+    simd_kernel: bool,
 }
 
 /// Clears `v` and fills it with `n` copies of `x`, growing the allocation
@@ -429,6 +431,34 @@ fn rolling_inertia<F: Features>(ri: f64, rj: f64, mi: f64, mj: f64) -> f64 {
     } else {
         0.0
     }
+}
+
+/// Whether the CPU runs the AVX copy of pass 1 (checked once, cached).
+#[inline]
+fn avx_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`pair_rows`] compiled for AVX (three-operand SSE forms, fewer register
+/// copies). FMA is not enabled, so every operation rounds as in the
+/// portable copy and results are bitwise the same.
+///
+/// # Safety
+/// As [`pair_rows`]; the CPU supports AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn pair_rows_avx<F: Features, const U: bool>(
+    ctx: &PairCtx,
+    ch: usize,
+) -> ([f64; 4], f64, u32) {
+    pair_rows::<F, U>(ctx, ch)
 }
 
 /// Everything pass 1 reads and writes.
@@ -682,6 +712,7 @@ impl World {
             spare_pairs: PairStore::default(),
             uniform: None,
             uniform_kernel: true,
+            simd_kernel: true,
         }
     }
 
@@ -727,6 +758,12 @@ impl World {
     #[doc(hidden)]
     pub fn set_uniform_kernel(&mut self, on: bool) {
         self.uniform_kernel = on;
+    }
+    /// Lets pass 1 use (`true`, the default) or not its AVX copy on CPUs
+    /// that have AVX; results are the same either way (for tests).
+    #[doc(hidden)]
+    pub fn set_simd_kernel(&mut self, on: bool) {
+        self.simd_kernel = on;
     }
     /// Seconds spent rebuilding neighbour lists so far.
     pub fn rebuild_seconds(&self) -> f64 {
@@ -1084,16 +1121,20 @@ impl World {
         let acc = Ptr(self.chunk_acc.as_mut_ptr());
         let nc = self.chunk_acc.len();
         let is_uniform = uniform.is_some();
+        let avx = self.simd_kernel && avx_available();
         (0..nc).into_par_iter().for_each(|ch| {
             // SAFETY: each chunk writes only its own accumulator, the force
             // and torque of its own rows and the pair slots of its own rows;
             // all array lengths were checked above.
             let a = unsafe { acc.at(ch) };
             let (d, mo, active) = unsafe {
-                if is_uniform {
-                    pair_rows::<F, true>(&ctx, ch)
-                } else {
-                    pair_rows::<F, false>(&ctx, ch)
+                match (is_uniform, avx) {
+                    #[cfg(target_arch = "x86_64")]
+                    (true, true) => pair_rows_avx::<F, true>(&ctx, ch),
+                    #[cfg(target_arch = "x86_64")]
+                    (false, true) => pair_rows_avx::<F, false>(&ctx, ch),
+                    (true, _) => pair_rows::<F, true>(&ctx, ch),
+                    (false, _) => pair_rows::<F, false>(&ctx, ch),
                 }
             };
             a.diss = d;

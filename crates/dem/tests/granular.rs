@@ -132,39 +132,42 @@ fn same_input_gives_bitwise_identical_state_on_one_and_two_threads() {
 }
 
 #[test]
-fn one_size_kernel_gives_the_general_kernel_bitwise() {
+fn one_size_and_simd_kernels_give_the_general_kernel_bitwise() {
     for (rolling, energy) in [
         (RollingModel::Cdt, false),
         (RollingModel::Epsd, true),
         (RollingModel::None, false),
     ] {
-        let run = |threads: usize, uniform: bool| {
+        let run = |threads: usize, uniform: bool, simd: bool| {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap();
             let mut w = gas_in_box_sized(1500, 9.81, rolling, energy, 1.0);
             w.set_uniform_kernel(uniform);
+            w.set_simd_kernel(simd);
             pool.install(|| w.advance(400)).unwrap();
             (Snapshot::from_world(&w), w.energy(), w.diagnostics())
         };
-        let (a, ea, da) = run(1, false);
-        let (b, eb, db) = run(2, true);
+        let (a, ea, da) = run(1, false, false);
         assert!(da.active_contacts > 0);
-        assert_eq!(da, db);
-        for (p, q) in a.particles.iter().zip(&b.particles) {
-            assert_eq!(p.position.map(f64::to_bits), q.position.map(f64::to_bits));
-            assert_eq!(p.velocity.map(f64::to_bits), q.velocity.map(f64::to_bits));
+        for (uniform, simd) in [(true, false), (false, true), (true, true)] {
+            let (b, eb, db) = run(2, uniform, simd);
+            assert_eq!(da, db);
+            for (p, q) in a.particles.iter().zip(&b.particles) {
+                assert_eq!(p.position.map(f64::to_bits), q.position.map(f64::to_bits));
+                assert_eq!(p.velocity.map(f64::to_bits), q.velocity.map(f64::to_bits));
+                assert_eq!(
+                    p.angular_velocity.map(f64::to_bits),
+                    q.angular_velocity.map(f64::to_bits)
+                );
+            }
+            assert_eq!(a.pairs, b.pairs);
             assert_eq!(
-                p.angular_velocity.map(f64::to_bits),
-                q.angular_velocity.map(f64::to_bits)
+                ea.dissipated_total().to_bits(),
+                eb.dissipated_total().to_bits()
             );
         }
-        assert_eq!(a.pairs, b.pairs);
-        assert_eq!(
-            ea.dissipated_total().to_bits(),
-            eb.dissipated_total().to_bits()
-        );
     }
 }
 
