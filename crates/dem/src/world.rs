@@ -461,6 +461,197 @@ unsafe fn pair_rows_avx<F: Features, const U: bool>(
     pair_rows::<F, U>(ctx, ch)
 }
 
+/// Everything pass 2 reads and writes.
+struct GatherCtx<'a> {
+    n: usize,
+    dt: f64,
+    nb: usize,
+    acc: Ptr<ChunkAcc>,
+    cw: Ptr<[V3; 2]>,
+    near: &'a [u64],
+    always: u64,
+    cullable: u64,
+    force: Ptr<V3>,
+    torque: Ptr<V3>,
+    slots: Ptr<[BodySlot; BODY_SLOTS]>,
+    trans_ptr: &'a [u32],
+    trans_pair: &'a [u32],
+    on: &'a [u8],
+    fj: &'a [V3],
+    tj: &'a [V3],
+    pos: &'a [V3],
+    vel: &'a [V3],
+    omega: &'a [V3],
+    radius: &'a [f64],
+    inv_m: &'a [f64],
+    bodies: &'a [Body],
+    body_gap: &'a [f64],
+    bcoef: &'a [PairCoeffs],
+}
+
+/// [`gather_chunk`] compiled for AVX (see [`pair_rows_avx`]).
+///
+/// # Safety
+/// As [`gather_chunk`]; the CPU supports AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn gather_chunk_avx<F: Features>(ctx: &GatherCtx, ch: usize) {
+    gather_chunk::<F>(ctx, ch)
+}
+
+/// Pass 2 over the particles of chunk `ch`: adds the reactions of active
+/// pairs in transposed order and evaluates the body contacts.
+///
+/// # Safety
+/// Array lengths as asserted in [`World::compute_forces`]; chunks run
+/// concurrently write disjoint particles and their own accumulators.
+#[inline(always)]
+unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
+    let GatherCtx {
+        n,
+        dt,
+        nb,
+        acc,
+        cw,
+        near,
+        always,
+        cullable,
+        force,
+        torque,
+        slots,
+        trans_ptr,
+        trans_pair,
+        on,
+        fj,
+        tj,
+        pos,
+        vel,
+        omega,
+        radius,
+        inv_m,
+        bodies,
+        body_gap,
+        bcoef,
+    } = *ctx;
+    let a = acc.at(ch);
+    for b in 0..nb {
+        *cw.at(ch * nb + b) = [V3::zeros(); 2];
+    }
+    let mut d = a.diss;
+    let mut mo = a.max_overlap_ratio;
+    let mut active = a.active;
+    let mut wb = 0.0;
+    let mut nonfinite = false;
+    for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
+        let (mut f, mut t) = (*force.at(i), *torque.at(i));
+        let (q0, q1) = (
+            *trans_ptr.get_unchecked(i) as usize,
+            *trans_ptr.get_unchecked(i + 1) as usize,
+        );
+        for q in q0..q1 {
+            // SAFETY: trans_pair holds pair indices < fj.len().
+            let k = *trans_pair.get_unchecked(q) as usize;
+            if *on.get_unchecked(k) != 0 {
+                f += *fj.get_unchecked(k);
+                t += *tj.get_unchecked(k);
+            }
+        }
+        let mask = always | (near[i] & cullable);
+        // Bodies from index 64 on are never culled.
+        if nb > 0 && (mask != 0 || nb > 64) {
+            let old = *slots.at(i);
+            let mut new = [BodySlot::default(); BODY_SLOTS];
+            let mut used = 0usize;
+            let (x, r) = (pos[i], radius[i]);
+            for (b, body) in bodies.iter().enumerate() {
+                if b < 64 && (mask >> b) & 1 == 0 {
+                    continue;
+                }
+                let st = &body.state;
+                let rel = x - st.pose.position;
+                let bound = body.surface.bounding_radius();
+                if rel.norm_squared() > (bound + r + body_gap[b]).powi(2) {
+                    continue;
+                }
+                let local = st.pose.orientation.inverse_transform_vector(&rel);
+                let mut buf = [None::<SurfaceContact>; MAX_EMIT];
+                let mut ne = 0usize;
+                body.surface
+                    .sphere_contacts(&local, r, body_gap[b], &mut |sc| {
+                        if ne < MAX_EMIT {
+                            buf[ne] = Some(sc);
+                            ne += 1;
+                        }
+                    });
+                for sc in buf.iter().take(ne).flatten() {
+                    let key = ((b as u64) << 32) | sc.feature as u64;
+                    let mut h = old
+                        .iter()
+                        .find(|s| s.key == key)
+                        .map(|s| s.hist)
+                        .unwrap_or_default();
+                    let ns = st.pose.orientation * sc.normal;
+                    let nrm = -ns;
+                    let delta = sc.overlap;
+                    let rc = r - 0.5 * delta;
+                    let pc = x + nrm * rc;
+                    let vb = st.point_velocity(&pc);
+                    let v_rel = vel[i] + (omega[i] * rc).cross(&nrm) - vb;
+                    let geom = ContactGeometry {
+                        n: nrm,
+                        delta,
+                        r_eff: sc.effective_radius(r),
+                        m_eff: 1.0 / inv_m[i],
+                        v_rel,
+                        w_rel: omega[i] - st.angular_velocity,
+                        rolling_inertia: 1.4 * r * r / inv_m[i],
+                    };
+                    let out = contact::resolve::<F>(&bcoef[b], &geom, &mut h, dt);
+                    if !out.active {
+                        continue;
+                    }
+                    active += 1;
+                    mo = mo.max(delta / r);
+                    f += out.force;
+                    t += nrm.cross(&out.tangential) * rc + out.rolling_torque;
+                    let w = cw.at(ch * nb + b);
+                    w[0] -= out.force;
+                    w[1] += (pc - st.pose.position).cross(&(-out.force)) - out.rolling_torque;
+                    if F::ENERGY {
+                        d[0] += out.dissipated_damping;
+                        d[1] += out.dissipated_friction;
+                        d[2] += out.dissipated_rolling;
+                        d[3] += out.dissipated_adhesion;
+                        wb += out.force.dot(&vb) * dt
+                            + out.rolling_torque.dot(&st.angular_velocity) * dt;
+                    }
+                    if used < BODY_SLOTS {
+                        new[used] = BodySlot { key, hist: h };
+                        used += 1;
+                    }
+                }
+            }
+            *slots.at(i) = new;
+        }
+        if !(f.x.is_finite()
+            && f.y.is_finite()
+            && f.z.is_finite()
+            && t.x.is_finite()
+            && t.y.is_finite()
+            && t.z.is_finite())
+        {
+            nonfinite = true;
+        }
+        *force.at(i) = f;
+        *torque.at(i) = t;
+    }
+    a.diss = d;
+    a.max_overlap_ratio = mo;
+    a.active = active;
+    a.work_bodies = wb;
+    a.nonfinite = nonfinite;
+}
+
 /// Everything pass 1 reads and writes.
 struct PairCtx<'a> {
     n: usize,
@@ -1158,13 +1349,18 @@ impl World {
         {
             let ps = &mut self.particles;
             let pr = &self.pairs;
-            let bodies = &self.bodies;
-            let bcoef = &self.body_coeffs;
+            let bodies = &self.bodies[..];
+            let bcoef = &self.body_coeffs[..];
             let force = Ptr(ps.force.as_mut_ptr());
             let torque = Ptr(ps.torque.as_mut_ptr());
             let slots = Ptr(ps.body_slots.as_mut_ptr());
-            let (pos, vel, omega, radius, inv_m) =
-                (&ps.pos, &ps.vel, &ps.omega, &ps.radius, &ps.inv_mass);
+            let (pos, vel, omega, radius, inv_m) = (
+                &ps.pos[..],
+                &ps.vel[..],
+                &ps.omega[..],
+                &ps.radius[..],
+                &ps.inv_mass[..],
+            );
             let near = &self.body_near[..];
             let cullable = self.body_cullable;
             let acc = Ptr(self.chunk_acc.as_mut_ptr());
@@ -1172,135 +1368,50 @@ impl World {
             let trans_ptr = &pr.list.trans_ptr[..];
             let trans_pair = &pr.list.trans_pair[..];
             let (fj, tj, on) = (&pr.fj[..], &pr.tj[..], &pr.on[..]);
-            let body_gap = &self.body_gaps;
+            let body_gap = &self.body_gaps[..];
             let all_bodies: u64 = if nb >= 64 { u64::MAX } else { (1u64 << nb) - 1 };
             let always = all_bodies & !cullable;
-            debug_assert!(trans_ptr.len() == n + 1 && near.len() == n);
+            assert!(trans_ptr.len() == n + 1 && near.len() == n);
+            assert!(ps.force.len() == n && ps.torque.len() == n && ps.body_slots.len() == n);
+            assert!(fj.len() == on.len() && tj.len() == on.len());
+            let gctx = GatherCtx {
+                n,
+                dt,
+                nb,
+                acc,
+                cw,
+                near,
+                always,
+                cullable,
+                force,
+                torque,
+                slots,
+                trans_ptr,
+                trans_pair,
+                on,
+                fj,
+                tj,
+                pos,
+                vel,
+                omega,
+                radius,
+                inv_m,
+                bodies,
+                body_gap,
+                bcoef,
+            };
+            let avx = self.simd_kernel && avx_available();
             (0..nc).into_par_iter().for_each(|ch| {
-                let a = unsafe { acc.at(ch) };
-                for b in 0..nb {
-                    unsafe { *cw.at(ch * nb + b) = [V3::zeros(); 2] };
+                // SAFETY: each chunk writes only its own accumulators, body
+                // wrench slots and particles; lengths as asserted above.
+                unsafe {
+                    #[cfg(target_arch = "x86_64")]
+                    if avx {
+                        gather_chunk_avx::<F>(&gctx, ch);
+                        return;
+                    }
+                    gather_chunk::<F>(&gctx, ch)
                 }
-                let mut d = a.diss;
-                let mut mo = a.max_overlap_ratio;
-                let mut active = a.active;
-                let mut wb = 0.0;
-                let mut nonfinite = false;
-                for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
-                    let (mut f, mut t) = unsafe { (*force.at(i), *torque.at(i)) };
-                    let (q0, q1) = unsafe {
-                        (
-                            *trans_ptr.get_unchecked(i) as usize,
-                            *trans_ptr.get_unchecked(i + 1) as usize,
-                        )
-                    };
-                    for q in q0..q1 {
-                        // SAFETY: trans_pair holds pair indices < fj.len().
-                        let k = unsafe { *trans_pair.get_unchecked(q) } as usize;
-                        if unsafe { *on.get_unchecked(k) } != 0 {
-                            unsafe {
-                                f += *fj.get_unchecked(k);
-                                t += *tj.get_unchecked(k);
-                            }
-                        }
-                    }
-                    let mask = always | (near[i] & cullable);
-                    // Bodies from index 64 on are never culled.
-                    if nb > 0 && (mask != 0 || nb > 64) {
-                        let old = unsafe { *slots.at(i) };
-                        let mut new = [BodySlot::default(); BODY_SLOTS];
-                        let mut used = 0usize;
-                        let (x, r) = (pos[i], radius[i]);
-                        for (b, body) in bodies.iter().enumerate() {
-                            if b < 64 && (mask >> b) & 1 == 0 {
-                                continue;
-                            }
-                            let st = &body.state;
-                            let rel = x - st.pose.position;
-                            let bound = body.surface.bounding_radius();
-                            if rel.norm_squared() > (bound + r + body_gap[b]).powi(2) {
-                                continue;
-                            }
-                            let local = st.pose.orientation.inverse_transform_vector(&rel);
-                            let mut buf = [None::<SurfaceContact>; MAX_EMIT];
-                            let mut ne = 0usize;
-                            body.surface
-                                .sphere_contacts(&local, r, body_gap[b], &mut |sc| {
-                                    if ne < MAX_EMIT {
-                                        buf[ne] = Some(sc);
-                                        ne += 1;
-                                    }
-                                });
-                            for sc in buf.iter().take(ne).flatten() {
-                                let key = ((b as u64) << 32) | sc.feature as u64;
-                                let mut h = old
-                                    .iter()
-                                    .find(|s| s.key == key)
-                                    .map(|s| s.hist)
-                                    .unwrap_or_default();
-                                let ns = st.pose.orientation * sc.normal;
-                                let nrm = -ns;
-                                let delta = sc.overlap;
-                                let rc = r - 0.5 * delta;
-                                let pc = x + nrm * rc;
-                                let vb = st.point_velocity(&pc);
-                                let v_rel = vel[i] + (omega[i] * rc).cross(&nrm) - vb;
-                                let geom = ContactGeometry {
-                                    n: nrm,
-                                    delta,
-                                    r_eff: sc.effective_radius(r),
-                                    m_eff: 1.0 / inv_m[i],
-                                    v_rel,
-                                    w_rel: omega[i] - st.angular_velocity,
-                                    rolling_inertia: 1.4 * r * r / inv_m[i],
-                                };
-                                let out = contact::resolve::<F>(&bcoef[b], &geom, &mut h, dt);
-                                if !out.active {
-                                    continue;
-                                }
-                                active += 1;
-                                mo = mo.max(delta / r);
-                                f += out.force;
-                                t += nrm.cross(&out.tangential) * rc + out.rolling_torque;
-                                let w = unsafe { cw.at(ch * nb + b) };
-                                w[0] -= out.force;
-                                w[1] += (pc - st.pose.position).cross(&(-out.force))
-                                    - out.rolling_torque;
-                                if F::ENERGY {
-                                    d[0] += out.dissipated_damping;
-                                    d[1] += out.dissipated_friction;
-                                    d[2] += out.dissipated_rolling;
-                                    d[3] += out.dissipated_adhesion;
-                                    wb += out.force.dot(&vb) * dt
-                                        + out.rolling_torque.dot(&st.angular_velocity) * dt;
-                                }
-                                if used < BODY_SLOTS {
-                                    new[used] = BodySlot { key, hist: h };
-                                    used += 1;
-                                }
-                            }
-                        }
-                        unsafe { *slots.at(i) = new };
-                    }
-                    if !(f.x.is_finite()
-                        && f.y.is_finite()
-                        && f.z.is_finite()
-                        && t.x.is_finite()
-                        && t.y.is_finite()
-                        && t.z.is_finite())
-                    {
-                        nonfinite = true;
-                    }
-                    unsafe {
-                        *force.at(i) = f;
-                        *torque.at(i) = t;
-                    }
-                }
-                a.diss = d;
-                a.max_overlap_ratio = mo;
-                a.active = active;
-                a.work_bodies = wb;
-                a.nonfinite = nonfinite;
             });
         }
         let mut active = 0usize;
