@@ -461,6 +461,76 @@ unsafe fn pair_rows_avx<F: Features, const U: bool>(
     pair_rows::<F, U>(ctx, ch)
 }
 
+/// Everything the kick–drift pass reads and writes.
+struct KickCtx<'a> {
+    n: usize,
+    dt: f64,
+    g: V3,
+    pos: Ptr<V3>,
+    vel: Ptr<V3>,
+    omega: Ptr<V3>,
+    force: &'a [V3],
+    torque: &'a [V3],
+    inv_m: &'a [f64],
+    inv_i: &'a [f64],
+    pab: &'a [V3],
+}
+
+/// First half kick (after the previous step's deferred second one when
+/// `PENDING`) and drift of the particles of chunk `c`; returns (work of
+/// gravity, largest squared displacement since the last rebuild).
+///
+/// # Safety
+/// Lengths as asserted in `step_impl`; concurrent chunks are disjoint.
+#[inline(always)]
+unsafe fn kick_drift_chunk<F: Features, const PENDING: bool>(k: &KickCtx, c: usize) -> (f64, f64) {
+    let KickCtx {
+        n,
+        dt,
+        g,
+        pos,
+        vel,
+        omega,
+        force,
+        torque,
+        inv_m,
+        inv_i,
+        pab,
+    } = *k;
+    let mut wg = 0.0;
+    let mut md = 0.0f64;
+    for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+        let (x, v, w) = (pos.at(i), vel.at(i), omega.at(i));
+        let (f, t) = (force.get_unchecked(i), torque.get_unchecked(i));
+        let (im, ii) = (*inv_m.get_unchecked(i), *inv_i.get_unchecked(i));
+        if PENDING {
+            half_kick(v, f, im, dt);
+            half_kick(w, t, ii, dt);
+        }
+        half_kick(v, f, im, dt);
+        half_kick(w, t, ii, dt);
+        let dx = drift(x, v, dt);
+        if F::ENERGY {
+            wg += g.dot(&dx) / im;
+        }
+        md = md.max((*x - *pab.get_unchecked(i)).norm_squared());
+    }
+    (wg, md)
+}
+
+/// [`kick_drift_chunk`] compiled for AVX (see [`pair_rows_avx`]).
+///
+/// # Safety
+/// As [`kick_drift_chunk`]; the CPU supports AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn kick_drift_chunk_avx<F: Features, const PENDING: bool>(
+    k: &KickCtx,
+    c: usize,
+) -> (f64, f64) {
+    kick_drift_chunk::<F, PENDING>(k, c)
+}
+
 /// Everything pass 2 reads and writes.
 struct GatherCtx<'a> {
     n: usize,
@@ -1176,25 +1246,46 @@ impl World {
                 &ps.pos_at_build,
             );
             let pending = self.kick_pending;
+            let (force, torque, inv_m, inv_i, pab) =
+                (&force[..], &torque[..], &inv_m[..], &inv_i[..], &pab[..]);
+            assert!(
+                ps.vel.len() == n
+                    && ps.omega.len() == n
+                    && force.len() == n
+                    && torque.len() == n
+                    && inv_m.len() == n
+                    && inv_i.len() == n
+                    && pab.len() == n
+            );
+            let k = KickCtx {
+                n,
+                dt,
+                g,
+                pos,
+                vel,
+                omega,
+                force,
+                torque,
+                inv_m,
+                inv_i,
+                pab,
+            };
+            let avx = self.simd_kernel && avx_available();
             (0..self.chunk_acc.len()).into_par_iter().for_each(|c| {
+                // SAFETY: each chunk writes its own particles and accumulator;
+                // lengths asserted above.
                 let a = unsafe { acc.at(c) };
                 *a = ChunkAcc::default();
-                let mut wg = 0.0;
-                let mut md = 0.0f64;
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let (x, v, w) = unsafe { (pos.at(i), vel.at(i), omega.at(i)) };
-                    if pending {
-                        half_kick(v, &force[i], inv_m[i], dt);
-                        half_kick(w, &torque[i], inv_i[i], dt);
+                let (wg, md) = unsafe {
+                    match (pending, avx) {
+                        #[cfg(target_arch = "x86_64")]
+                        (true, true) => kick_drift_chunk_avx::<F, true>(&k, c),
+                        #[cfg(target_arch = "x86_64")]
+                        (false, true) => kick_drift_chunk_avx::<F, false>(&k, c),
+                        (true, _) => kick_drift_chunk::<F, true>(&k, c),
+                        (false, _) => kick_drift_chunk::<F, false>(&k, c),
                     }
-                    half_kick(v, &force[i], inv_m[i], dt);
-                    half_kick(w, &torque[i], inv_i[i], dt);
-                    let dx = drift(x, v, dt);
-                    if F::ENERGY {
-                        wg += g.dot(&dx) / inv_m[i];
-                    }
-                    md = md.max((*x - pab[i]).norm_squared());
-                }
+                };
                 a.work_gravity = wg;
                 a.max_disp2 = md;
             });
