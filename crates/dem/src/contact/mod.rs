@@ -230,9 +230,11 @@ pub fn resolve<F: Features>(
 
     let vt = g.v_rel - n * vn;
     let xi_rot = project_keep_length(&h.xi, &n);
-    // A fresh contact (ξ = 0) needs kₜ,old only for the energy balance.
-    let fresh = h.xi == V3::zeros();
-    let kt_old = if fresh && !F::ENERGY {
+    // kₜ grows with δ, so kₜ,old < kₜ needs δ − vₙΔt < δ (loading); when
+    // unloading, or for a fresh contact (ξ = 0), kₜ,old is needed only for
+    // the energy balance.
+    let skip_old = vn <= 0.0 || h.xi == V3::zeros();
+    let kt_old = if skip_old && !F::ENERGY {
         resp.kt
     } else {
         F::Normal::tangential_stiffness(c, g.r_eff, g.delta - vn * dt)
