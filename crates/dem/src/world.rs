@@ -611,7 +611,7 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
     let mut mo = a.max_overlap_ratio;
     let mut active = a.active;
     let mut wb = 0.0;
-    let mut nonfinite = false;
+    let mut finite_probe = V3::zeros();
     for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
         let (mut f, mut t) = (*force.at(i), *torque.at(i));
         let (q0, q1) = (
@@ -626,10 +626,10 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
                 t += *tj.get_unchecked(k);
             }
         }
-        let mask = always | (near[i] & cullable);
+        let mask = always | (*near.get_unchecked(i) & cullable);
         // Bodies from index 64 on are never culled.
         if nb > 0 && (mask != 0 || nb > 64) {
-            let old = *slots.at(i);
+            let old: &[BodySlot; BODY_SLOTS] = slots.at(i);
             let mut new = [BodySlot::default(); BODY_SLOTS];
             let mut used = 0usize;
             let (x, r) = (pos[i], radius[i]);
@@ -703,15 +703,8 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
             }
             *slots.at(i) = new;
         }
-        if !(f.x.is_finite()
-            && f.y.is_finite()
-            && f.z.is_finite()
-            && t.x.is_finite()
-            && t.y.is_finite()
-            && t.z.is_finite())
-        {
-            nonfinite = true;
-        }
+        // x − x is 0 for finite x and NaN otherwise, and NaN stays.
+        finite_probe += (f - f) + (t - t);
         *force.at(i) = f;
         *torque.at(i) = t;
     }
@@ -719,7 +712,7 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
     a.max_overlap_ratio = mo;
     a.active = active;
     a.work_bodies = wb;
-    a.nonfinite = nonfinite;
+    a.nonfinite = finite_probe != V3::zeros();
 }
 
 /// Everything pass 1 reads and writes.

@@ -149,3 +149,26 @@ fn sliding_sphere_decelerates_at_mu_g_and_rolls_at_five_sevenths_u0() {
     let w_y = w.particles.omega[i].y;
     assert!(rel(w_y * r, u) < 0.01, "ωR {} vs u {u}", w_y * r);
 }
+
+#[test]
+fn a_non_finite_contact_force_stops_the_step() {
+    for (v, w) in [
+        (f64::NAN, 0.0),
+        (f64::INFINITY, 0.0),
+        (0.0, f64::NEG_INFINITY),
+    ] {
+        let mut world = World::new(config(1e-5, 0.0), soil(), props(0.5, 0.5, 0.0));
+        let r = 0.01;
+        world.add_particle(ParticleInit::at_rest(V3::zeros(), r));
+        world.add_particle(ParticleInit {
+            velocity: V3::new(v, 0.0, 0.0),
+            angular_velocity: V3::new(0.0, w, 0.0),
+            ..ParticleInit::at_rest(V3::new(1.9 * r, 0.0, 0.0), r)
+        });
+        let err = world.advance(2).unwrap_err();
+        assert!(
+            matches!(err, cosim_dem::stability::StabilityError::NonFinite { .. }),
+            "{err:?}"
+        );
+    }
+}
