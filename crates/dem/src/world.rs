@@ -355,6 +355,8 @@ pub struct World {
     diag: StepDiagnostics,
     forces_valid: bool,
     body_gaps: Vec<f64>,
+    /// Bounding radius of each body's surface (at the last rebuild).
+    body_bounds: Vec<f64>,
     /// Largest particle radius at the last rebuild [m].
     rmax: f64,
     /// Per particle: bit b set when static body b (< 64) may touch it before
@@ -556,6 +558,7 @@ struct GatherCtx<'a> {
     inv_m: &'a [f64],
     bodies: &'a [Body],
     body_gap: &'a [f64],
+    body_bound: &'a [f64],
     bcoef: &'a [PairCoeffs],
 }
 
@@ -601,6 +604,7 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
         inv_m,
         bodies,
         body_gap,
+        body_bound,
         bcoef,
     } = *ctx;
     let a = acc.at(ch);
@@ -639,7 +643,7 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
                 }
                 let st = &body.state;
                 let rel = x - st.pose.position;
-                let bound = body.surface.bounding_radius();
+                let bound = body_bound[b];
                 if rel.norm_squared() > (bound + r + body_gap[b]).powi(2) {
                     continue;
                 }
@@ -958,6 +962,7 @@ impl World {
             diag: StepDiagnostics::default(),
             forces_valid: false,
             body_gaps: Vec::new(),
+            body_bounds: Vec::new(),
             rmax: 0.0,
             body_near: Vec::new(),
             body_cullable: 0,
@@ -1453,6 +1458,7 @@ impl World {
             let trans_pair = &pr.list.trans_pair[..];
             let (fj, tj, on) = (&pr.fj[..], &pr.tj[..], &pr.on[..]);
             let body_gap = &self.body_gaps[..];
+            let body_bound = &self.body_bounds[..];
             let all_bodies: u64 = if nb >= 64 { u64::MAX } else { (1u64 << nb) - 1 };
             let always = all_bodies & !cullable;
             assert!(trans_ptr.len() == n + 1 && near.len() == n);
@@ -1482,6 +1488,7 @@ impl World {
                 inv_m,
                 bodies,
                 body_gap,
+                body_bound,
                 bcoef,
             };
             let avx = self.simd_kernel && avx_available();
@@ -1688,6 +1695,20 @@ impl World {
                 }
             });
         }
+        self.refresh_derived();
+        self.update_body_culling();
+        self.needs_rebuild = false;
+        self.rebuilds += 1;
+        self.rebuild_seconds += t0.elapsed().as_secs_f64();
+    }
+
+    /// Values derived from the particles and bodies alone (not saved in
+    /// checkpoints): the bodies' bounding radii and whether all particles
+    /// have one radius and mass.
+    fn refresh_derived(&mut self) {
+        self.body_bounds.clear();
+        self.body_bounds
+            .extend(self.bodies.iter().map(|b| b.surface.bounding_radius()));
         self.uniform = {
             let ps = &self.particles;
             match (ps.radius.first(), ps.inv_mass.first()) {
@@ -1699,10 +1720,6 @@ impl World {
                 _ => None,
             }
         };
-        self.update_body_culling();
-        self.needs_rebuild = false;
-        self.rebuilds += 1;
-        self.rebuild_seconds += t0.elapsed().as_secs_f64();
     }
 
     /// Marks, per particle, the static bodies it may touch before the next

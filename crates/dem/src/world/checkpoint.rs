@@ -349,6 +349,7 @@ impl World {
         self.skin = s.skin;
         self.reach = s.reach;
         self.rmax = s.rmax;
+        self.refresh_derived();
         self.time = s.time;
         self.steps = s.steps;
         self.rebuilds = s.rebuilds;
