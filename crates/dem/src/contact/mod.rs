@@ -231,10 +231,9 @@ pub fn resolve<F: Features>(
     let vt = g.v_rel - n * vn;
     let xi_rot = project_keep_length(&h.xi, &n);
     // kₜ grows with δ, so kₜ,old < kₜ needs δ − vₙΔt < δ (loading); when
-    // unloading, or for a fresh contact (ξ = 0), kₜ,old is needed only for
-    // the energy balance.
-    let skip_old = vn <= 0.0 || h.xi == V3::zeros();
-    let kt_old = if skip_old && !F::ENERGY {
+    // unloading, kₜ,old is needed only for the energy balance (a fresh
+    // contact, ξ = 0, scales a zero vector either way).
+    let kt_old = if vn <= 0.0 && !F::ENERGY {
         resp.kt
     } else {
         F::Normal::tangential_stiffness(c, g.r_eff, g.delta - vn * dt)
