@@ -708,7 +708,10 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
             *slots.at(i) = new;
         }
         // x − x is 0 for finite x and NaN otherwise, and NaN stays.
-        finite_probe += (f - f) + (t - t);
+        #[allow(clippy::eq_op)]
+        {
+            finite_probe += (f - f) + (t - t);
+        }
         *force.at(i) = f;
         *torque.at(i) = t;
     }
