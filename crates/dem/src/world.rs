@@ -355,6 +355,8 @@ pub struct World {
     diag: StepDiagnostics,
     forces_valid: bool,
     body_gaps: Vec<f64>,
+    /// Bounding radius of each body's surface (at the last rebuild).
+    body_bounds: Vec<f64>,
     /// Largest particle radius at the last rebuild [m].
     rmax: f64,
     /// Per particle: bit b set when static body b (< 64) may touch it before
@@ -367,6 +369,12 @@ pub struct World {
     kick_pending: bool,
     scratch_ids: Vec<u32>,
     spare_pairs: PairStore,
+    /// (radius, 1/m) when every particle has the same (set at rebuilds).
+    uniform: Option<(f64, f64)>,
+    /// Whether pass 1 may use the uniform-particle kernel.
+    uniform_kernel: bool,
+    /// Whether pass 1 may use its AVX copy where the CPU has AVX.
+    simd_kernel: bool,
 }
 
 /// Clears `v` and fills it with `n` copies of `x`, growing the allocation
@@ -380,6 +388,520 @@ pub(crate) fn fit<T: Clone>(v: &mut Vec<T>, n: usize, x: T) {
         v.shrink_to(n + n / 8);
     }
     v.resize(n, x);
+}
+
+/// Pair-independent values of a world whose particles all have the same
+/// radius and mass (the same formulas as the per-pair ones, so the values
+/// are identical).
+#[derive(Clone, Copy)]
+struct UniformPair {
+    r: f64,
+    inv_m: f64,
+    cut2: f64,
+    r_eff: f64,
+    m_eff: f64,
+    rolling_inertia: f64,
+    weight: V3,
+}
+
+impl UniformPair {
+    fn new<F: Features>(r: f64, inv_m: f64, g: V3) -> Self {
+        let cut = r + r;
+        UniformPair {
+            r,
+            inv_m,
+            cut2: cut * cut,
+            r_eff: r * r / (r + r),
+            m_eff: 1.0 / (inv_m + inv_m),
+            rolling_inertia: rolling_inertia::<F>(r, r, inv_m, inv_m),
+            weight: g / inv_m,
+        }
+    }
+}
+
+/// Equivalent rolling inertia of a pair (1.4 r²/m of both, harmonic mean).
+#[inline(always)]
+fn rolling_inertia<F: Features>(ri: f64, rj: f64, mi: f64, mj: f64) -> f64 {
+    if F::Rolling::HAS_STATE {
+        let a1 = 1.4 * ri * ri / mi;
+        let a2 = 1.4 * rj * rj / mj;
+        a1 * a2 / (a1 + a2)
+    } else if F::Rolling::ENABLED {
+        // With one division.
+        let (a1, a2) = (ri * ri * mj, rj * rj * mi);
+        1.4 * ri * ri * rj * rj / (a1 + a2)
+    } else {
+        0.0
+    }
+}
+
+/// Whether the CPU runs the AVX copy of pass 1 (checked once, cached).
+#[inline]
+fn avx_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// [`pair_rows`] compiled for AVX (three-operand SSE forms, fewer register
+/// copies). FMA is not enabled, so every operation rounds as in the
+/// portable copy and results are bitwise the same.
+///
+/// # Safety
+/// As [`pair_rows`]; the CPU supports AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn pair_rows_avx<F: Features, const U: bool>(
+    ctx: &PairCtx,
+    ch: usize,
+) -> ([f64; 4], f64, u32) {
+    pair_rows::<F, U>(ctx, ch)
+}
+
+/// Everything the kick–drift pass reads and writes.
+struct KickCtx<'a> {
+    n: usize,
+    dt: f64,
+    g: V3,
+    pos: Ptr<V3>,
+    vel: Ptr<V3>,
+    omega: Ptr<V3>,
+    force: &'a [V3],
+    torque: &'a [V3],
+    inv_m: &'a [f64],
+    inv_i: &'a [f64],
+    pab: &'a [V3],
+}
+
+/// First half kick (after the previous step's deferred second one when
+/// `PENDING`) and drift of the particles of chunk `c`; returns (work of
+/// gravity, largest squared displacement since the last rebuild).
+///
+/// # Safety
+/// Lengths as asserted in `step_impl`; concurrent chunks are disjoint.
+#[inline(always)]
+unsafe fn kick_drift_chunk<F: Features, const PENDING: bool>(k: &KickCtx, c: usize) -> (f64, f64) {
+    let KickCtx {
+        n,
+        dt,
+        g,
+        pos,
+        vel,
+        omega,
+        force,
+        torque,
+        inv_m,
+        inv_i,
+        pab,
+    } = *k;
+    let mut wg = 0.0;
+    let mut md = 0.0f64;
+    for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
+        let (x, v, w) = (pos.at(i), vel.at(i), omega.at(i));
+        let (f, t) = (force.get_unchecked(i), torque.get_unchecked(i));
+        let (im, ii) = (*inv_m.get_unchecked(i), *inv_i.get_unchecked(i));
+        if PENDING {
+            half_kick(v, f, im, dt);
+            half_kick(w, t, ii, dt);
+        }
+        half_kick(v, f, im, dt);
+        half_kick(w, t, ii, dt);
+        let dx = drift(x, v, dt);
+        if F::ENERGY {
+            wg += g.dot(&dx) / im;
+        }
+        md = md.max((*x - *pab.get_unchecked(i)).norm_squared());
+    }
+    (wg, md)
+}
+
+/// [`kick_drift_chunk`] compiled for AVX (see [`pair_rows_avx`]).
+///
+/// # Safety
+/// As [`kick_drift_chunk`]; the CPU supports AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn kick_drift_chunk_avx<F: Features, const PENDING: bool>(
+    k: &KickCtx,
+    c: usize,
+) -> (f64, f64) {
+    kick_drift_chunk::<F, PENDING>(k, c)
+}
+
+/// Everything pass 2 reads and writes.
+struct GatherCtx<'a> {
+    n: usize,
+    dt: f64,
+    nb: usize,
+    acc: Ptr<ChunkAcc>,
+    cw: Ptr<[V3; 2]>,
+    near: &'a [u64],
+    always: u64,
+    cullable: u64,
+    force: Ptr<V3>,
+    torque: Ptr<V3>,
+    slots: Ptr<[BodySlot; BODY_SLOTS]>,
+    trans_ptr: &'a [u32],
+    trans_pair: &'a [u32],
+    on: &'a [u8],
+    fj: &'a [V3],
+    tj: &'a [V3],
+    pos: &'a [V3],
+    vel: &'a [V3],
+    omega: &'a [V3],
+    radius: &'a [f64],
+    inv_m: &'a [f64],
+    bodies: &'a [Body],
+    body_gap: &'a [f64],
+    body_bound: &'a [f64],
+    bcoef: &'a [PairCoeffs],
+}
+
+/// [`gather_chunk`] compiled for AVX (see [`pair_rows_avx`]).
+///
+/// # Safety
+/// As [`gather_chunk`]; the CPU supports AVX.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx")]
+unsafe fn gather_chunk_avx<F: Features>(ctx: &GatherCtx, ch: usize) {
+    gather_chunk::<F>(ctx, ch)
+}
+
+/// Pass 2 over the particles of chunk `ch`: adds the reactions of active
+/// pairs in transposed order and evaluates the body contacts.
+///
+/// # Safety
+/// Array lengths as asserted in [`World::compute_forces`]; chunks run
+/// concurrently write disjoint particles and their own accumulators.
+#[inline(always)]
+unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
+    let GatherCtx {
+        n,
+        dt,
+        nb,
+        acc,
+        cw,
+        near,
+        always,
+        cullable,
+        force,
+        torque,
+        slots,
+        trans_ptr,
+        trans_pair,
+        on,
+        fj,
+        tj,
+        pos,
+        vel,
+        omega,
+        radius,
+        inv_m,
+        bodies,
+        body_gap,
+        body_bound,
+        bcoef,
+    } = *ctx;
+    let a = acc.at(ch);
+    for b in 0..nb {
+        *cw.at(ch * nb + b) = [V3::zeros(); 2];
+    }
+    let mut d = a.diss;
+    let mut mo = a.max_overlap_ratio;
+    let mut active = a.active;
+    let mut wb = 0.0;
+    let mut finite_probe = V3::zeros();
+    for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
+        let (mut f, mut t) = (*force.at(i), *torque.at(i));
+        let (q0, q1) = (
+            *trans_ptr.get_unchecked(i) as usize,
+            *trans_ptr.get_unchecked(i + 1) as usize,
+        );
+        for q in q0..q1 {
+            // SAFETY: trans_pair holds pair indices < fj.len().
+            let k = *trans_pair.get_unchecked(q) as usize;
+            if *on.get_unchecked(k) != 0 {
+                f += *fj.get_unchecked(k);
+                t += *tj.get_unchecked(k);
+            }
+        }
+        let mask = always | (*near.get_unchecked(i) & cullable);
+        // Bodies from index 64 on are never culled.
+        if nb > 0 && (mask != 0 || nb > 64) {
+            let old: &[BodySlot; BODY_SLOTS] = slots.at(i);
+            let mut new = [BodySlot::default(); BODY_SLOTS];
+            let mut used = 0usize;
+            let (x, r) = (pos[i], radius[i]);
+            for (b, body) in bodies.iter().enumerate() {
+                if b < 64 && (mask >> b) & 1 == 0 {
+                    continue;
+                }
+                let st = &body.state;
+                let rel = x - st.pose.position;
+                let bound = body_bound[b];
+                if rel.norm_squared() > (bound + r + body_gap[b]).powi(2) {
+                    continue;
+                }
+                let local = st.pose.orientation.inverse_transform_vector(&rel);
+                let mut buf = [None::<SurfaceContact>; MAX_EMIT];
+                let mut ne = 0usize;
+                body.surface
+                    .sphere_contacts(&local, r, body_gap[b], &mut |sc| {
+                        if ne < MAX_EMIT {
+                            buf[ne] = Some(sc);
+                            ne += 1;
+                        }
+                    });
+                for sc in buf.iter().take(ne).flatten() {
+                    let key = ((b as u64) << 32) | sc.feature as u64;
+                    let mut h = old
+                        .iter()
+                        .find(|s| s.key == key)
+                        .map(|s| s.hist)
+                        .unwrap_or_default();
+                    let ns = st.pose.orientation * sc.normal;
+                    let nrm = -ns;
+                    let delta = sc.overlap;
+                    let rc = r - 0.5 * delta;
+                    let pc = x + nrm * rc;
+                    let vb = st.point_velocity(&pc);
+                    let v_rel = vel[i] + (omega[i] * rc).cross(&nrm) - vb;
+                    let geom = ContactGeometry {
+                        n: nrm,
+                        delta,
+                        r_eff: sc.effective_radius(r),
+                        m_eff: 1.0 / inv_m[i],
+                        v_rel,
+                        w_rel: omega[i] - st.angular_velocity,
+                        rolling_inertia: 1.4 * r * r / inv_m[i],
+                    };
+                    let out = contact::resolve::<F>(&bcoef[b], &geom, &mut h, dt);
+                    if !out.active {
+                        continue;
+                    }
+                    active += 1;
+                    mo = mo.max(delta / r);
+                    f += out.force;
+                    t += nrm.cross(&out.tangential) * rc + out.rolling_torque;
+                    let w = cw.at(ch * nb + b);
+                    w[0] -= out.force;
+                    w[1] += (pc - st.pose.position).cross(&(-out.force)) - out.rolling_torque;
+                    if F::ENERGY {
+                        d[0] += out.dissipated_damping;
+                        d[1] += out.dissipated_friction;
+                        d[2] += out.dissipated_rolling;
+                        d[3] += out.dissipated_adhesion;
+                        wb += out.force.dot(&vb) * dt
+                            + out.rolling_torque.dot(&st.angular_velocity) * dt;
+                    }
+                    if used < BODY_SLOTS {
+                        new[used] = BodySlot { key, hist: h };
+                        used += 1;
+                    }
+                }
+            }
+            *slots.at(i) = new;
+        }
+        // x − x is 0 for finite x and NaN otherwise, and NaN stays.
+        #[allow(clippy::eq_op)]
+        {
+            finite_probe += (f - f) + (t - t);
+        }
+        *force.at(i) = f;
+        *torque.at(i) = t;
+    }
+    a.diss = d;
+    a.max_overlap_ratio = mo;
+    a.active = active;
+    a.work_bodies = wb;
+    a.nonfinite = finite_probe != V3::zeros();
+}
+
+/// Everything pass 1 reads and writes.
+struct PairCtx<'a> {
+    n: usize,
+    row_ptr: &'a [u32],
+    partner: &'a [u32],
+    pos: &'a [V3],
+    vel: &'a [V3],
+    omega: &'a [V3],
+    radius: &'a [f64],
+    inv_m: &'a [f64],
+    xi: Ptr<V3>,
+    roll: Ptr<V3>,
+    bonded: Ptr<bool>,
+    fj: Ptr<V3>,
+    tj: Ptr<V3>,
+    on: Ptr<u8>,
+    force: Ptr<V3>,
+    torque: Ptr<V3>,
+    c: PairCoeffs,
+    gap: f64,
+    g: V3,
+    dt: f64,
+    u: UniformPair,
+}
+
+/// Pass 1 over the rows of chunk `ch`: returns (dissipation, largest
+/// δ/r_min, active pairs). With `U` every particle has radius `ctx.u.r` and
+/// inverse mass `ctx.u.inv_m` (same results as `U = false`, with the
+/// pair-independent values taken from `ctx.u`).
+///
+/// # Safety
+/// Array lengths as asserted in [`World::pair_pass`]; partners < n; chunks
+/// run concurrently write disjoint rows.
+#[inline(always)]
+unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f64; 4], f64, u32) {
+    let PairCtx {
+        n,
+        row_ptr,
+        partner,
+        pos,
+        vel,
+        omega,
+        radius,
+        inv_m,
+        xi,
+        roll,
+        bonded,
+        fj,
+        tj,
+        on,
+        force,
+        torque,
+        gap,
+        g,
+        dt,
+        u,
+        ..
+    } = *ctx;
+    let c = &ctx.c;
+    let mut d = [0.0; 4];
+    let (mut mo_num, mut mo_den) = (0.0f64, 1.0f64);
+    let mut active = 0u32;
+    for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
+        // SAFETY: i < n; row_ptr has n + 1 entries; partners < n.
+        let xi_i = *pos.get_unchecked(i);
+        let (ri, mi) = if U {
+            (u.r, u.inv_m)
+        } else {
+            (*radius.get_unchecked(i), *inv_m.get_unchecked(i))
+        };
+        let (vi, wi) = (*vel.get_unchecked(i), *omega.get_unchecked(i));
+        let mut f_i = if U { u.weight } else { g / mi };
+        let mut t_i = V3::zeros();
+        let (k0, k1) = (
+            *row_ptr.get_unchecked(i) as usize,
+            *row_ptr.get_unchecked(i + 1) as usize,
+        );
+        for k in k0..k1 {
+            let j = *partner.get_unchecked(k) as usize;
+            let pj = *pos.get_unchecked(j);
+            let rj = if U { ri } else { *radius.get_unchecked(j) };
+            let dvec = pj - xi_i;
+            let dist2 = dvec.norm_squared();
+            let was_bonded = F::Normal::COHESIVE && *bonded.at(k);
+            let cut2 = if U && !was_bonded {
+                u.cut2
+            } else {
+                let cut = ri + rj + if was_bonded { gap } else { 0.0 };
+                cut * cut
+            };
+            let on_k = on.at(k);
+            if dist2 >= cut2 {
+                if *on_k != 0 {
+                    *on_k = 0;
+                    *xi.at(k) = V3::zeros();
+                    if F::Rolling::HAS_STATE {
+                        *roll.at(k) = V3::zeros();
+                    }
+                    if F::Normal::COHESIVE {
+                        *bonded.at(k) = false;
+                    }
+                }
+                continue;
+            }
+            let (vj, wj) = (*vel.get_unchecked(j), *omega.get_unchecked(j));
+            let mj = if U { mi } else { *inv_m.get_unchecked(j) };
+            let dist = dist2.sqrt();
+            let nrm = dvec * (1.0 / dist);
+            let delta = ri + rj - dist;
+            let (rci, rcj) = (ri - 0.5 * delta, rj - 0.5 * delta);
+            let v_rel = vi - vj + (wi * rci + wj * rcj).cross(&nrm);
+            let geom = ContactGeometry {
+                n: nrm,
+                delta,
+                r_eff: if U { u.r_eff } else { ri * rj / (ri + rj) },
+                m_eff: if U { u.m_eff } else { 1.0 / (mi + mj) },
+                v_rel,
+                w_rel: wi - wj,
+                rolling_inertia: if U {
+                    u.rolling_inertia
+                } else {
+                    rolling_inertia::<F>(ri, rj, mi, mj)
+                },
+            };
+            let mut h = if *on_k != 0 {
+                ContactHistory {
+                    xi: *xi.at(k),
+                    roll: if F::Rolling::HAS_STATE {
+                        *roll.at(k)
+                    } else {
+                        V3::zeros()
+                    },
+                    bonded: was_bonded,
+                }
+            } else {
+                ContactHistory::default()
+            };
+            let out = contact::resolve::<F>(c, &geom, &mut h, dt);
+            *xi.at(k) = h.xi;
+            if F::Rolling::HAS_STATE {
+                *roll.at(k) = h.roll;
+            }
+            if F::Normal::COHESIVE {
+                *bonded.at(k) = h.bonded;
+            }
+            if F::ENERGY {
+                d[0] += out.dissipated_damping;
+                d[1] += out.dissipated_friction;
+                d[2] += out.dissipated_rolling;
+                d[3] += out.dissipated_adhesion;
+            }
+            if !out.active {
+                *on_k = 0;
+                continue;
+            }
+            *on_k = 1;
+            let arm = nrm.cross(&out.tangential);
+            f_i += out.force;
+            t_i += arm * rci + out.rolling_torque;
+            *fj.at(k) = -out.force;
+            *tj.at(k) = arm * rcj - out.rolling_torque;
+            active += 1;
+            if U {
+                // δ/r is largest where δ is.
+                mo_num = mo_num.max(delta);
+            } else {
+                // Largest δ/r_min as a fraction, without a division.
+                let rm = ri.min(rj);
+                if delta * mo_den > mo_num * rm {
+                    (mo_num, mo_den) = (delta, rm);
+                }
+            }
+        }
+        *force.at(i) = f_i;
+        *torque.at(i) = t_i;
+    }
+    if U {
+        mo_den = u.r;
+    }
+    (d, mo_num / mo_den, active)
 }
 
 macro_rules! dispatch {
@@ -443,12 +965,16 @@ impl World {
             diag: StepDiagnostics::default(),
             forces_valid: false,
             body_gaps: Vec::new(),
+            body_bounds: Vec::new(),
             rmax: 0.0,
             body_near: Vec::new(),
             body_cullable: 0,
             kick_pending: false,
             scratch_ids: Vec::new(),
             spare_pairs: PairStore::default(),
+            uniform: None,
+            uniform_kernel: true,
+            simd_kernel: true,
         }
     }
 
@@ -487,6 +1013,19 @@ impl World {
     /// Diagnostics of the last step.
     pub fn diagnostics(&self) -> StepDiagnostics {
         self.diag
+    }
+    /// Lets pass 1 use (`true`, the default) or not the kernel specialised
+    /// for particles of one radius and mass; results are the same either
+    /// way (for tests).
+    #[doc(hidden)]
+    pub fn set_uniform_kernel(&mut self, on: bool) {
+        self.uniform_kernel = on;
+    }
+    /// Lets pass 1 use (`true`, the default) or not its AVX copy on CPUs
+    /// that have AVX; results are the same either way (for tests).
+    #[doc(hidden)]
+    pub fn set_simd_kernel(&mut self, on: bool) {
+        self.simd_kernel = on;
     }
     /// Seconds spent rebuilding neighbour lists so far.
     pub fn rebuild_seconds(&self) -> f64 {
@@ -708,25 +1247,46 @@ impl World {
                 &ps.pos_at_build,
             );
             let pending = self.kick_pending;
+            let (force, torque, inv_m, inv_i, pab) =
+                (&force[..], &torque[..], &inv_m[..], &inv_i[..], &pab[..]);
+            assert!(
+                ps.vel.len() == n
+                    && ps.omega.len() == n
+                    && force.len() == n
+                    && torque.len() == n
+                    && inv_m.len() == n
+                    && inv_i.len() == n
+                    && pab.len() == n
+            );
+            let k = KickCtx {
+                n,
+                dt,
+                g,
+                pos,
+                vel,
+                omega,
+                force,
+                torque,
+                inv_m,
+                inv_i,
+                pab,
+            };
+            let avx = self.simd_kernel && avx_available();
             (0..self.chunk_acc.len()).into_par_iter().for_each(|c| {
+                // SAFETY: each chunk writes its own particles and accumulator;
+                // lengths asserted above.
                 let a = unsafe { acc.at(c) };
                 *a = ChunkAcc::default();
-                let mut wg = 0.0;
-                let mut md = 0.0f64;
-                for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-                    let (x, v, w) = unsafe { (pos.at(i), vel.at(i), omega.at(i)) };
-                    if pending {
-                        half_kick(v, &force[i], inv_m[i], dt);
-                        half_kick(w, &torque[i], inv_i[i], dt);
+                let (wg, md) = unsafe {
+                    match (pending, avx) {
+                        #[cfg(target_arch = "x86_64")]
+                        (true, true) => kick_drift_chunk_avx::<F, true>(&k, c),
+                        #[cfg(target_arch = "x86_64")]
+                        (false, true) => kick_drift_chunk_avx::<F, false>(&k, c),
+                        (true, _) => kick_drift_chunk::<F, true>(&k, c),
+                        (false, _) => kick_drift_chunk::<F, false>(&k, c),
                     }
-                    half_kick(v, &force[i], inv_m[i], dt);
-                    half_kick(w, &torque[i], inv_i[i], dt);
-                    let dx = drift(x, v, dt);
-                    if F::ENERGY {
-                        wg += g.dot(&dx) / inv_m[i];
-                    }
-                    md = md.max((*x - pab[i]).norm_squared());
-                }
+                };
                 a.work_gravity = wg;
                 a.max_disp2 = md;
             });
@@ -792,6 +1352,80 @@ impl World {
         Ok(())
     }
 
+    /// Pass 1 over the pair rows of every chunk (see [`pair_rows`]).
+    fn pair_pass<F: Features>(&mut self) {
+        let n = self.particles.len();
+        let ps = &mut self.particles;
+        let pr = &mut self.pairs;
+        let c = self.pp_coeffs;
+        let g = V3::from(self.config.gravity);
+        let uniform = if self.uniform_kernel {
+            self.uniform
+        } else {
+            None
+        };
+        let u = uniform.unwrap_or((1.0, 1.0));
+        let ctx = PairCtx {
+            n,
+            row_ptr: &pr.list.row_ptr[..],
+            partner: &pr.list.partner[..],
+            pos: &ps.pos[..],
+            vel: &ps.vel[..],
+            omega: &ps.omega[..],
+            radius: &ps.radius[..],
+            inv_m: &ps.inv_mass[..],
+            xi: Ptr(pr.xi.as_mut_ptr()),
+            roll: Ptr(pr.roll.as_mut_ptr()),
+            bonded: Ptr(pr.bonded.as_mut_ptr()),
+            fj: Ptr(pr.fj.as_mut_ptr()),
+            tj: Ptr(pr.tj.as_mut_ptr()),
+            on: Ptr(pr.on.as_mut_ptr()),
+            force: Ptr(ps.force.as_mut_ptr()),
+            torque: Ptr(ps.torque.as_mut_ptr()),
+            c,
+            gap: F::Normal::separation_gap(&c, 0.5 * self.rmax),
+            g,
+            dt: self.config.dt,
+            u: UniformPair::new::<F>(u.0, u.1, g),
+        };
+        assert!(ctx.row_ptr.len() == n + 1 && ctx.pos.len() == n);
+        assert!(
+            ctx.vel.len() == n
+                && ctx.omega.len() == n
+                && ctx.radius.len() == n
+                && ctx.inv_m.len() == n
+                && ps.force.len() == n
+                && ps.torque.len() == n
+        );
+        let np = ctx.partner.len();
+        assert!(pr.xi.len() == np && pr.fj.len() == np && pr.tj.len() == np && pr.on.len() == np);
+        assert!(!F::Rolling::HAS_STATE || pr.roll.len() == np);
+        assert!(!F::Normal::COHESIVE || pr.bonded.len() == np);
+        let acc = Ptr(self.chunk_acc.as_mut_ptr());
+        let nc = self.chunk_acc.len();
+        let is_uniform = uniform.is_some();
+        let avx = self.simd_kernel && avx_available();
+        (0..nc).into_par_iter().for_each(|ch| {
+            // SAFETY: each chunk writes only its own accumulator, the force
+            // and torque of its own rows and the pair slots of its own rows;
+            // all array lengths were checked above.
+            let a = unsafe { acc.at(ch) };
+            let (d, mo, active) = unsafe {
+                match (is_uniform, avx) {
+                    #[cfg(target_arch = "x86_64")]
+                    (true, true) => pair_rows_avx::<F, true>(&ctx, ch),
+                    #[cfg(target_arch = "x86_64")]
+                    (false, true) => pair_rows_avx::<F, false>(&ctx, ch),
+                    (true, _) => pair_rows::<F, true>(&ctx, ch),
+                    (false, _) => pair_rows::<F, false>(&ctx, ch),
+                }
+            };
+            a.diss = d;
+            a.max_overlap_ratio = mo;
+            a.active = active;
+        });
+    }
+
     /// Passes 1 and 2 at the current positions/velocities.
     fn compute_forces<F: Features>(&mut self) -> Result<(), StabilityError> {
         let dt = self.config.dt;
@@ -799,23 +1433,19 @@ impl World {
         self.ensure_chunks();
         let nb = self.bodies.len();
         let nc = self.chunk_acc.len();
-        let g = V3::from(self.config.gravity);
         // Pass 1: pairs by rows of i. The force/torque on i goes straight into
         // particle i (gravity first, then the row in order); only active
         // pairs store the reaction on j.
+        self.pair_pass::<F>();
+        // Pass 2: gather reactions, bodies.
         {
             let ps = &mut self.particles;
-            let pr = &mut self.pairs;
-            let row_ptr = &pr.list.row_ptr[..];
-            let partner = &pr.list.partner[..];
-            let xi = Ptr(pr.xi.as_mut_ptr());
-            let roll = Ptr(pr.roll.as_mut_ptr());
-            let bonded = Ptr(pr.bonded.as_mut_ptr());
-            let fj = Ptr(pr.fj.as_mut_ptr());
-            let tj = Ptr(pr.tj.as_mut_ptr());
-            let on = Ptr(pr.on.as_mut_ptr());
+            let pr = &self.pairs;
+            let bodies = &self.bodies[..];
+            let bcoef = &self.body_coeffs[..];
             let force = Ptr(ps.force.as_mut_ptr());
             let torque = Ptr(ps.torque.as_mut_ptr());
+            let slots = Ptr(ps.body_slots.as_mut_ptr());
             let (pos, vel, omega, radius, inv_m) = (
                 &ps.pos[..],
                 &ps.vel[..],
@@ -823,157 +1453,6 @@ impl World {
                 &ps.radius[..],
                 &ps.inv_mass[..],
             );
-            let acc = Ptr(self.chunk_acc.as_mut_ptr());
-            let c = self.pp_coeffs;
-            let gap = F::Normal::separation_gap(&c, 0.5 * self.rmax);
-            debug_assert!(row_ptr.len() == n + 1 && pos.len() == n);
-            (0..nc).into_par_iter().for_each(|ch| {
-                let a = unsafe { acc.at(ch) };
-                let mut d = [0.0; 4];
-                let (mut mo_num, mut mo_den) = (0.0f64, 1.0f64);
-                let mut active = 0u32;
-                for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
-                    // SAFETY: i < n; row_ptr has n + 1 entries; partners < n.
-                    let (xi_i, ri, mi) = unsafe {
-                        (
-                            *pos.get_unchecked(i),
-                            *radius.get_unchecked(i),
-                            *inv_m.get_unchecked(i),
-                        )
-                    };
-                    let (vi, wi) = unsafe { (*vel.get_unchecked(i), *omega.get_unchecked(i)) };
-                    let mut f_i = g / mi;
-                    let mut t_i = V3::zeros();
-                    let (k0, k1) = unsafe {
-                        (
-                            *row_ptr.get_unchecked(i) as usize,
-                            *row_ptr.get_unchecked(i + 1) as usize,
-                        )
-                    };
-                    for k in k0..k1 {
-                        let j = unsafe { *partner.get_unchecked(k) } as usize;
-                        let (pj, rj) = unsafe { (*pos.get_unchecked(j), *radius.get_unchecked(j)) };
-                        let dvec = pj - xi_i;
-                        let dist2 = dvec.norm_squared();
-                        let was_bonded = F::Normal::COHESIVE && unsafe { *bonded.at(k) };
-                        let cut = ri + rj + if was_bonded { gap } else { 0.0 };
-                        let on_k = unsafe { on.at(k) };
-                        if dist2 >= cut * cut {
-                            if *on_k != 0 {
-                                *on_k = 0;
-                                unsafe {
-                                    *xi.at(k) = V3::zeros();
-                                    if F::Rolling::HAS_STATE {
-                                        *roll.at(k) = V3::zeros();
-                                    }
-                                    if F::Normal::COHESIVE {
-                                        *bonded.at(k) = false;
-                                    }
-                                }
-                            }
-                            continue;
-                        }
-                        let (vj, wj, mj) = unsafe {
-                            (
-                                *vel.get_unchecked(j),
-                                *omega.get_unchecked(j),
-                                *inv_m.get_unchecked(j),
-                            )
-                        };
-                        let dist = dist2.sqrt();
-                        let nrm = dvec * (1.0 / dist);
-                        let delta = ri + rj - dist;
-                        let (rci, rcj) = (ri - 0.5 * delta, rj - 0.5 * delta);
-                        let v_rel = vi - vj + (wi * rci + wj * rcj).cross(&nrm);
-                        let rolling_inertia = if F::Rolling::HAS_STATE {
-                            let a1 = 1.4 * ri * ri / mi;
-                            let a2 = 1.4 * rj * rj / mj;
-                            a1 * a2 / (a1 + a2)
-                        } else if F::Rolling::ENABLED {
-                            // 1.4 r²/m of both, harmonic mean, with one division.
-                            let (a1, a2) = (ri * ri * mj, rj * rj * mi);
-                            1.4 * ri * ri * rj * rj / (a1 + a2)
-                        } else {
-                            0.0
-                        };
-                        let geom = ContactGeometry {
-                            n: nrm,
-                            delta,
-                            r_eff: ri * rj / (ri + rj),
-                            m_eff: 1.0 / (mi + mj),
-                            v_rel,
-                            w_rel: wi - wj,
-                            rolling_inertia,
-                        };
-                        let mut h = if *on_k != 0 {
-                            ContactHistory {
-                                xi: unsafe { *xi.at(k) },
-                                roll: if F::Rolling::HAS_STATE {
-                                    unsafe { *roll.at(k) }
-                                } else {
-                                    V3::zeros()
-                                },
-                                bonded: was_bonded,
-                            }
-                        } else {
-                            ContactHistory::default()
-                        };
-                        let out = contact::resolve::<F>(&c, &geom, &mut h, dt);
-                        unsafe {
-                            *xi.at(k) = h.xi;
-                            if F::Rolling::HAS_STATE {
-                                *roll.at(k) = h.roll;
-                            }
-                            if F::Normal::COHESIVE {
-                                *bonded.at(k) = h.bonded;
-                            }
-                        }
-                        if F::ENERGY {
-                            d[0] += out.dissipated_damping;
-                            d[1] += out.dissipated_friction;
-                            d[2] += out.dissipated_rolling;
-                            d[3] += out.dissipated_adhesion;
-                        }
-                        if !out.active {
-                            *on_k = 0;
-                            continue;
-                        }
-                        *on_k = 1;
-                        let arm = nrm.cross(&out.tangential);
-                        f_i += out.force;
-                        t_i += arm * rci + out.rolling_torque;
-                        unsafe {
-                            *fj.at(k) = -out.force;
-                            *tj.at(k) = arm * rcj - out.rolling_torque;
-                        }
-                        active += 1;
-                        // Largest δ/r_min as a fraction, without a division.
-                        let rm = ri.min(rj);
-                        if delta * mo_den > mo_num * rm {
-                            (mo_num, mo_den) = (delta, rm);
-                        }
-                    }
-                    unsafe {
-                        *force.at(i) = f_i;
-                        *torque.at(i) = t_i;
-                    }
-                }
-                a.diss = d;
-                a.max_overlap_ratio = mo_num / mo_den;
-                a.active = active;
-            });
-        }
-        // Pass 2: gather reactions, bodies.
-        {
-            let ps = &mut self.particles;
-            let pr = &self.pairs;
-            let bodies = &self.bodies;
-            let bcoef = &self.body_coeffs;
-            let force = Ptr(ps.force.as_mut_ptr());
-            let torque = Ptr(ps.torque.as_mut_ptr());
-            let slots = Ptr(ps.body_slots.as_mut_ptr());
-            let (pos, vel, omega, radius, inv_m) =
-                (&ps.pos, &ps.vel, &ps.omega, &ps.radius, &ps.inv_mass);
             let near = &self.body_near[..];
             let cullable = self.body_cullable;
             let acc = Ptr(self.chunk_acc.as_mut_ptr());
@@ -981,135 +1460,52 @@ impl World {
             let trans_ptr = &pr.list.trans_ptr[..];
             let trans_pair = &pr.list.trans_pair[..];
             let (fj, tj, on) = (&pr.fj[..], &pr.tj[..], &pr.on[..]);
-            let body_gap = &self.body_gaps;
+            let body_gap = &self.body_gaps[..];
+            let body_bound = &self.body_bounds[..];
             let all_bodies: u64 = if nb >= 64 { u64::MAX } else { (1u64 << nb) - 1 };
             let always = all_bodies & !cullable;
-            debug_assert!(trans_ptr.len() == n + 1 && near.len() == n);
+            assert!(trans_ptr.len() == n + 1 && near.len() == n);
+            assert!(ps.force.len() == n && ps.torque.len() == n && ps.body_slots.len() == n);
+            assert!(fj.len() == on.len() && tj.len() == on.len());
+            let gctx = GatherCtx {
+                n,
+                dt,
+                nb,
+                acc,
+                cw,
+                near,
+                always,
+                cullable,
+                force,
+                torque,
+                slots,
+                trans_ptr,
+                trans_pair,
+                on,
+                fj,
+                tj,
+                pos,
+                vel,
+                omega,
+                radius,
+                inv_m,
+                bodies,
+                body_gap,
+                body_bound,
+                bcoef,
+            };
+            let avx = self.simd_kernel && avx_available();
             (0..nc).into_par_iter().for_each(|ch| {
-                let a = unsafe { acc.at(ch) };
-                for b in 0..nb {
-                    unsafe { *cw.at(ch * nb + b) = [V3::zeros(); 2] };
+                // SAFETY: each chunk writes only its own accumulators, body
+                // wrench slots and particles; lengths as asserted above.
+                unsafe {
+                    #[cfg(target_arch = "x86_64")]
+                    if avx {
+                        gather_chunk_avx::<F>(&gctx, ch);
+                        return;
+                    }
+                    gather_chunk::<F>(&gctx, ch)
                 }
-                let mut d = a.diss;
-                let mut mo = a.max_overlap_ratio;
-                let mut active = a.active;
-                let mut wb = 0.0;
-                let mut nonfinite = false;
-                for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
-                    let (mut f, mut t) = unsafe { (*force.at(i), *torque.at(i)) };
-                    let (q0, q1) = unsafe {
-                        (
-                            *trans_ptr.get_unchecked(i) as usize,
-                            *trans_ptr.get_unchecked(i + 1) as usize,
-                        )
-                    };
-                    for q in q0..q1 {
-                        // SAFETY: trans_pair holds pair indices < fj.len().
-                        let k = unsafe { *trans_pair.get_unchecked(q) } as usize;
-                        if unsafe { *on.get_unchecked(k) } != 0 {
-                            unsafe {
-                                f += *fj.get_unchecked(k);
-                                t += *tj.get_unchecked(k);
-                            }
-                        }
-                    }
-                    let mask = always | (near[i] & cullable);
-                    // Bodies from index 64 on are never culled.
-                    if nb > 0 && (mask != 0 || nb > 64) {
-                        let old = unsafe { *slots.at(i) };
-                        let mut new = [BodySlot::default(); BODY_SLOTS];
-                        let mut used = 0usize;
-                        let (x, r) = (pos[i], radius[i]);
-                        for (b, body) in bodies.iter().enumerate() {
-                            if b < 64 && (mask >> b) & 1 == 0 {
-                                continue;
-                            }
-                            let st = &body.state;
-                            let rel = x - st.pose.position;
-                            let bound = body.surface.bounding_radius();
-                            if rel.norm_squared() > (bound + r + body_gap[b]).powi(2) {
-                                continue;
-                            }
-                            let local = st.pose.orientation.inverse_transform_vector(&rel);
-                            let mut buf = [None::<SurfaceContact>; MAX_EMIT];
-                            let mut ne = 0usize;
-                            body.surface
-                                .sphere_contacts(&local, r, body_gap[b], &mut |sc| {
-                                    if ne < MAX_EMIT {
-                                        buf[ne] = Some(sc);
-                                        ne += 1;
-                                    }
-                                });
-                            for sc in buf.iter().take(ne).flatten() {
-                                let key = ((b as u64) << 32) | sc.feature as u64;
-                                let mut h = old
-                                    .iter()
-                                    .find(|s| s.key == key)
-                                    .map(|s| s.hist)
-                                    .unwrap_or_default();
-                                let ns = st.pose.orientation * sc.normal;
-                                let nrm = -ns;
-                                let delta = sc.overlap;
-                                let rc = r - 0.5 * delta;
-                                let pc = x + nrm * rc;
-                                let vb = st.point_velocity(&pc);
-                                let v_rel = vel[i] + (omega[i] * rc).cross(&nrm) - vb;
-                                let geom = ContactGeometry {
-                                    n: nrm,
-                                    delta,
-                                    r_eff: sc.effective_radius(r),
-                                    m_eff: 1.0 / inv_m[i],
-                                    v_rel,
-                                    w_rel: omega[i] - st.angular_velocity,
-                                    rolling_inertia: 1.4 * r * r / inv_m[i],
-                                };
-                                let out = contact::resolve::<F>(&bcoef[b], &geom, &mut h, dt);
-                                if !out.active {
-                                    continue;
-                                }
-                                active += 1;
-                                mo = mo.max(delta / r);
-                                f += out.force;
-                                t += nrm.cross(&out.tangential) * rc + out.rolling_torque;
-                                let w = unsafe { cw.at(ch * nb + b) };
-                                w[0] -= out.force;
-                                w[1] += (pc - st.pose.position).cross(&(-out.force))
-                                    - out.rolling_torque;
-                                if F::ENERGY {
-                                    d[0] += out.dissipated_damping;
-                                    d[1] += out.dissipated_friction;
-                                    d[2] += out.dissipated_rolling;
-                                    d[3] += out.dissipated_adhesion;
-                                    wb += out.force.dot(&vb) * dt
-                                        + out.rolling_torque.dot(&st.angular_velocity) * dt;
-                                }
-                                if used < BODY_SLOTS {
-                                    new[used] = BodySlot { key, hist: h };
-                                    used += 1;
-                                }
-                            }
-                        }
-                        unsafe { *slots.at(i) = new };
-                    }
-                    if !(f.x.is_finite()
-                        && f.y.is_finite()
-                        && f.z.is_finite()
-                        && t.x.is_finite()
-                        && t.y.is_finite()
-                        && t.z.is_finite())
-                    {
-                        nonfinite = true;
-                    }
-                    unsafe {
-                        *force.at(i) = f;
-                        *torque.at(i) = t;
-                    }
-                }
-                a.diss = d;
-                a.max_overlap_ratio = mo;
-                a.active = active;
-                a.work_bodies = wb;
-                a.nonfinite = nonfinite;
             });
         }
         let mut active = 0usize;
@@ -1302,10 +1698,31 @@ impl World {
                 }
             });
         }
+        self.refresh_derived();
         self.update_body_culling();
         self.needs_rebuild = false;
         self.rebuilds += 1;
         self.rebuild_seconds += t0.elapsed().as_secs_f64();
+    }
+
+    /// Values derived from the particles and bodies alone (not saved in
+    /// checkpoints): the bodies' bounding radii and whether all particles
+    /// have one radius and mass.
+    fn refresh_derived(&mut self) {
+        self.body_bounds.clear();
+        self.body_bounds
+            .extend(self.bodies.iter().map(|b| b.surface.bounding_radius()));
+        self.uniform = {
+            let ps = &self.particles;
+            match (ps.radius.first(), ps.inv_mass.first()) {
+                (Some(&r), Some(&m))
+                    if ps.radius.iter().all(|&x| x == r) && ps.inv_mass.iter().all(|&x| x == m) =>
+                {
+                    Some((r, m))
+                }
+                _ => None,
+            }
+        };
     }
 
     /// Marks, per particle, the static bodies it may touch before the next
