@@ -95,6 +95,10 @@ enum Command {
         /// Fewer settings (one or two per knob).
         #[arg(long)]
         quick: bool,
+        /// Only the reference and the scene's presets (e.g. after editing
+        /// the presets; settings already run in the folder are reused).
+        #[arg(long)]
+        presets_only: bool,
         /// Study the scene with its `[presets.NAME]` applied.
         #[arg(long)]
         preset: Option<String>,
@@ -191,9 +195,10 @@ fn main() -> ExitCode {
             scene,
             output,
             quick,
+            presets_only,
             preset,
         } => match command_overrides(&scene, preset.as_deref(), &[]) {
-            Ok(base) => study::study_command(&scene, &base, output, quick),
+            Ok(base) => study::study_command(&scene, &base, output, quick, presets_only),
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::from(2)

@@ -27,7 +27,8 @@
 //!
 //! A setting whose folder already holds a completed run of the same resolved
 //! scene is not run again, so a study repeated into the same folder (after a
-//! stop, or with presets added to the scene) only runs what is new.
+//! stop, or with presets added to the scene) only runs what is new;
+//! `--presets-only` keeps just the reference and the presets.
 //!
 //! The reference is the finest discretisation: a DEM step a quarter of the
 //! scene's (half with `--quick`) and a coupling interval of one DEM step,
@@ -365,6 +366,7 @@ pub fn study_command(
     base: &[(String, String)],
     output: Option<PathBuf>,
     quick: bool,
+    presets_only: bool,
 ) -> ExitCode {
     let scene = match cosim_scene::load_with_overrides(scene_path, base) {
         Ok(s) => s,
@@ -374,6 +376,9 @@ pub fn study_command(
         }
     };
     let settings = match settings(&scene, quick).and_then(|mut s| {
+        if presets_only {
+            s.retain(|x| x.knob == "reference");
+        }
         s.extend(preset_settings(scene_path)?);
         Ok(s)
     }) {

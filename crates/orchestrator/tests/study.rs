@@ -90,6 +90,24 @@ fn a_quick_study_tabulates_every_knob_reuses_what_it_ran_and_adds_presets() {
     assert_eq!(preset["knob"], "preset");
     assert_eq!(preset["setting"], "preset=coarse");
     assert_eq!(preset["status"], "completed", "{preset}");
+    // Only the reference and the presets, both reused.
+    let out = cosim(&[
+        "study",
+        plain.to_str().unwrap(),
+        "--quick",
+        "--presets-only",
+        "-o",
+        d,
+    ])
+    .output()
+    .unwrap();
+    assert!(out.status.success(), "{}", describe("presets only", &out));
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("reused").count(), 2, "{err}");
+    let third = rows(&dir);
+    assert_eq!(third.len(), 2);
+    assert_eq!(third[0], second[0]);
+    assert_eq!(&third[1], preset);
     let _ = std::fs::remove_dir_all(dir);
     let _ = std::fs::remove_dir_all(plain.parent().unwrap());
 }
