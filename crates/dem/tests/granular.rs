@@ -116,19 +116,7 @@ fn same_input_gives_bitwise_identical_state_on_one_and_two_threads() {
     let (a, ea) = run(1);
     let (b, eb) = run(2);
     assert_eq!(a.particles.len(), 1500);
-    for (p, q) in a.particles.iter().zip(&b.particles) {
-        assert_eq!(p.position.map(f64::to_bits), q.position.map(f64::to_bits));
-        assert_eq!(p.velocity.map(f64::to_bits), q.velocity.map(f64::to_bits));
-        assert_eq!(
-            p.angular_velocity.map(f64::to_bits),
-            q.angular_velocity.map(f64::to_bits)
-        );
-    }
-    assert_eq!(a.pairs, b.pairs);
-    assert_eq!(
-        ea.dissipated_total().to_bits(),
-        eb.dissipated_total().to_bits()
-    );
+    assert_bitwise_equal((&a, &ea), (&b, &eb));
 }
 
 #[test]
@@ -154,21 +142,30 @@ fn one_size_and_simd_kernels_give_the_general_kernel_bitwise() {
         for (uniform, simd) in [(true, false), (false, true), (true, true)] {
             let (b, eb, db) = run(2, uniform, simd);
             assert_eq!(da, db);
-            for (p, q) in a.particles.iter().zip(&b.particles) {
-                assert_eq!(p.position.map(f64::to_bits), q.position.map(f64::to_bits));
-                assert_eq!(p.velocity.map(f64::to_bits), q.velocity.map(f64::to_bits));
-                assert_eq!(
-                    p.angular_velocity.map(f64::to_bits),
-                    q.angular_velocity.map(f64::to_bits)
-                );
-            }
-            assert_eq!(a.pairs, b.pairs);
-            assert_eq!(
-                ea.dissipated_total().to_bits(),
-                eb.dissipated_total().to_bits()
-            );
+            assert_bitwise_equal((&a, &ea), (&b, &eb));
         }
     }
+}
+
+/// Two runs' particles, contact history and dissipated energy agree bit for
+/// bit.
+fn assert_bitwise_equal(
+    (a, ea): (&Snapshot, &cosim_dem::energy::EnergyReport),
+    (b, eb): (&Snapshot, &cosim_dem::energy::EnergyReport),
+) {
+    for (p, q) in a.particles.iter().zip(&b.particles) {
+        assert_eq!(p.position.map(f64::to_bits), q.position.map(f64::to_bits));
+        assert_eq!(p.velocity.map(f64::to_bits), q.velocity.map(f64::to_bits));
+        assert_eq!(
+            p.angular_velocity.map(f64::to_bits),
+            q.angular_velocity.map(f64::to_bits)
+        );
+    }
+    assert_eq!(a.pairs, b.pairs);
+    assert_eq!(
+        ea.dissipated_total().to_bits(),
+        eb.dissipated_total().to_bits()
+    );
 }
 
 fn column_spec() -> BedSpec {

@@ -35,6 +35,19 @@ pub fn load(path: &Path) -> Result<Scene, LoadError> {
     check(path, scene)
 }
 
+/// Reads a scene file as a TOML table (for edits before deserialising).
+pub fn read_table(path: &Path) -> Result<toml::Table, LoadError> {
+    let text = std::fs::read_to_string(path).map_err(|source| LoadError::Read {
+        path: path.to_owned(),
+        source,
+    })?;
+    text.parse()
+        .map_err(|e: toml::de::Error| LoadError::Syntax {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })
+}
+
 /// Parses scene TOML text without validating it.
 pub fn parse_toml(path: &Path, text: &str) -> Result<Scene, LoadError> {
     let de = toml::Deserializer::new(text);

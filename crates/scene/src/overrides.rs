@@ -55,19 +55,10 @@ pub fn load_with_overrides<K: AsRef<str>, V: AsRef<str>>(
     path: &Path,
     overrides: &[(K, V)],
 ) -> Result<Scene, LoadError> {
-    let text = std::fs::read_to_string(path).map_err(|source| LoadError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
     if overrides.is_empty() {
         return crate::load::load(path);
     }
-    let mut table: Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| LoadError::Syntax {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
+    let mut table = crate::load::read_table(path)?;
     for (key, value) in overrides {
         apply_override(&mut table, key.as_ref(), value.as_ref()).map_err(|message| {
             LoadError::Schema {

@@ -20,16 +20,7 @@ use toml::{Table, Value};
 use crate::load::LoadError;
 
 fn presets_table(path: &Path) -> Result<Table, LoadError> {
-    let text = std::fs::read_to_string(path).map_err(|source| LoadError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
-    let mut table: Table = text
-        .parse()
-        .map_err(|e: toml::de::Error| LoadError::Syntax {
-            path: path.to_owned(),
-            message: e.to_string(),
-        })?;
+    let mut table = crate::load::read_table(path)?;
     match table.remove("presets") {
         None => Ok(Table::new()),
         Some(Value::Table(t)) => Ok(t),
