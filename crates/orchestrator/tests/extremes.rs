@@ -6,7 +6,7 @@
 
 mod common;
 
-use common::{cosim, describe, out_dir, summary};
+use common::{cosim, csv_columns, describe, out_dir, summary};
 use std::path::Path;
 
 /// Every value in every time-history CSV of a run folder parses as a finite
@@ -26,28 +26,6 @@ fn csv_all_finite(dir: &Path) -> bool {
         })
 }
 
-/// Columns of a run's CSV by header name, one Vec per column.
-fn columns(path: &Path, names: &[&str]) -> Vec<Vec<f64>> {
-    let text = std::fs::read_to_string(path).unwrap();
-    let mut lines = text.lines();
-    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
-    let idx: Vec<usize> = names
-        .iter()
-        .map(|n| {
-            header
-                .iter()
-                .position(|h| h == n)
-                .unwrap_or_else(|| panic!("no {n}"))
-        })
-        .collect();
-    let rows: Vec<Vec<f64>> = lines
-        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
-        .collect();
-    idx.iter()
-        .map(|&i| rows.iter().map(|r: &Vec<f64>| r[i]).collect())
-        .collect()
-}
-
 /// The largest share, over the run, of the energy the particles could have
 /// been given that they hold: (K + U − U₀) / (W_bodies + m_bed g H_bed), with
 /// K the particles' kinetic energy, U the elastic energy stored in contacts,
@@ -55,8 +33,8 @@ fn columns(path: &Path, names: &[&str]) -> Vec<Vec<f64>> {
 /// on what gravity can release in a bed of height H_bed. Dissipation only
 /// lowers the left side, so a value above 1 means energy was created.
 fn particle_energy_share(dir: &Path, particle_mass: f64) -> f64 {
-    let d = columns(&dir.join("diagnostics.csv"), &["dem_kinetic_energy"]);
-    let v = columns(
+    let d = csv_columns(&dir.join("diagnostics.csv"), &["dem_kinetic_energy"]);
+    let v = csv_columns(
         &dir.join("dem_values.csv"),
         &[
             "particles",

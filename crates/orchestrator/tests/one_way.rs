@@ -3,19 +3,13 @@
 
 mod common;
 
-use common::{cosim, describe, no_run_files, out_dir, summary};
+use common::{csv_columns, no_run_files, out_dir, run_ok, summary};
 use std::path::Path;
 
 /// `(t, upward contact force)` of the impacting body from impact.csv.
 fn force_history(dir: &Path) -> Vec<(f64, f64)> {
-    let text = std::fs::read_to_string(dir.join("impact.csv")).unwrap();
-    text.lines()
-        .skip(1)
-        .map(|l| {
-            let v: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
-            (v[0], v[4])
-        })
-        .collect()
+    let c = csv_columns(&dir.join("impact.csv"), &["t_s", "contact_force_n"]);
+    c[0].iter().copied().zip(c[1].iter().copied()).collect()
 }
 
 /// Writes `t, vx, vy, vz` of body 0 from a run's bodies.csv, starting with
@@ -34,20 +28,11 @@ fn write_velocity_csv(run: &Path, v0: [f64; 3], path: &Path) {
     std::fs::write(path, out).unwrap();
 }
 
-fn run(args: &[&str]) {
-    let out = cosim(args).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        describe(&format!("cosim {args:?}"), &out)
-    );
-}
-
 #[test]
 fn the_prescribed_shell_feels_the_two_way_force_history() {
     let duration = "duration=0.014";
     let two_way = out_dir("two-way");
-    run(&[
+    run_ok(&[
         "run",
         "configs/hemisphere_drop.toml",
         "-o",
@@ -58,7 +43,7 @@ fn the_prescribed_shell_feels_the_two_way_force_history() {
     let csv = two_way.join("velocity.csv");
     write_velocity_csv(&two_way, [0.0, 0.0, -34.97], &csv);
     let one_way = out_dir("one-way");
-    run(&[
+    run_ok(&[
         "run",
         "configs/hemisphere_prescribed.toml",
         "-o",

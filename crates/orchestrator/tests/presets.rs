@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{cosim, describe, out_dir, repo, summary};
+use common::{cosim, describe, out_dir, repo, run_ok, summary};
 use std::path::PathBuf;
 
 /// The small scene with presets appended, written to a fresh folder.
@@ -22,24 +22,20 @@ const QUICK: &str = "[presets.quick]\n\"coupling.interval\" = 4e-4\nduration = 0
 fn a_preset_sets_its_keys_and_an_explicit_set_wins() {
     let scene = scene_with(QUICK);
     let s = scene.to_str().unwrap();
-    let out = cosim(&["validate", s]).output().unwrap();
-    assert!(out.status.success(), "{}", describe("validate", &out));
+    let out = run_ok(&["validate", s]);
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(text.contains("preset quick: valid"), "{text}");
 
     let dir = out_dir("preset-run");
     let d = dir.to_str().unwrap();
-    let out = cosim(&["run", s, "--preset", "quick", "-o", d])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", describe("run", &out));
+    run_ok(&["run", s, "--preset", "quick", "-o", d]);
     let sm = summary(&dir);
     assert_eq!(sm["coupling_interval_s"].as_f64(), Some(4e-4), "{sm}");
     assert_eq!(sm["steps_total"].as_u64(), Some(125), "{sm}");
 
     let dir2 = out_dir("preset-set");
     let d2 = dir2.to_str().unwrap();
-    let out = cosim(&[
+    run_ok(&[
         "run",
         s,
         "--preset",
@@ -48,10 +44,7 @@ fn a_preset_sets_its_keys_and_an_explicit_set_wins() {
         "coupling.interval=2e-4",
         "-o",
         d2,
-    ])
-    .output()
-    .unwrap();
-    assert!(out.status.success(), "{}", describe("run --set", &out));
+    ]);
     let sm = summary(&dir2);
     assert_eq!(sm["coupling_interval_s"].as_f64(), Some(2e-4), "{sm}");
     assert_eq!(sm["steps_total"].as_u64(), Some(250), "{sm}");

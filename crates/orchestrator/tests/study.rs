@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::{cosim, describe, out_dir, repo};
+use common::{out_dir, repo, run_ok};
 use std::path::{Path, PathBuf};
 
 fn rows(dir: &Path) -> Vec<serde_json::Value> {
@@ -28,10 +28,7 @@ fn a_quick_study_tabulates_every_knob_reuses_what_it_ran_and_adds_presets() {
     let dir = out_dir("study");
     let d = dir.to_str().unwrap();
     let plain = scene_copy();
-    let out = cosim(&["study", plain.to_str().unwrap(), "--quick", "-o", d])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", describe("study", &out));
+    run_ok(&["study", plain.to_str().unwrap(), "--quick", "-o", d]);
     assert!(std::fs::metadata(dir.join("study.png")).unwrap().len() > 1000);
     let first = rows(&dir);
     let knobs: Vec<&str> = first.iter().map(|r| r["knob"].as_str().unwrap()).collect();
@@ -71,10 +68,7 @@ fn a_quick_study_tabulates_every_knob_reuses_what_it_ran_and_adds_presets() {
         format!("{text}\n[presets.coarse]\n\"coupling.interval\" = 4e-4\n"),
     )
     .unwrap();
-    let out = cosim(&["study", plain.to_str().unwrap(), "--quick", "-o", d])
-        .output()
-        .unwrap();
-    assert!(out.status.success(), "{}", describe("study again", &out));
+    let out = run_ok(&["study", plain.to_str().unwrap(), "--quick", "-o", d]);
     let err = String::from_utf8_lossy(&out.stderr);
     let completed = first.iter().filter(|r| r["status"] == "completed").count();
     assert_eq!(err.matches("reused").count(), completed, "{err}");
@@ -91,17 +85,14 @@ fn a_quick_study_tabulates_every_knob_reuses_what_it_ran_and_adds_presets() {
     assert_eq!(preset["setting"], "preset=coarse");
     assert_eq!(preset["status"], "completed", "{preset}");
     // Only the reference and the presets, both reused.
-    let out = cosim(&[
+    let out = run_ok(&[
         "study",
         plain.to_str().unwrap(),
         "--quick",
         "--presets-only",
         "-o",
         d,
-    ])
-    .output()
-    .unwrap();
-    assert!(out.status.success(), "{}", describe("presets only", &out));
+    ]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert_eq!(err.matches("reused").count(), 2, "{err}");
     let third = rows(&dir);

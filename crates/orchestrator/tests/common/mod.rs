@@ -49,6 +49,39 @@ pub fn out_dir(tag: &str) -> PathBuf {
     d
 }
 
+/// Runs `cosim ARGS...` and asserts it succeeded; returns its output.
+pub fn run_ok(args: &[&str]) -> Output {
+    let out = cosim(args).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        describe(&format!("cosim {args:?}"), &out)
+    );
+    out
+}
+
+/// Columns of a run's CSV file by header name, one Vec per column.
+pub fn csv_columns(path: &Path, names: &[&str]) -> Vec<Vec<f64>> {
+    let text = std::fs::read_to_string(path).unwrap();
+    let mut lines = text.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let idx: Vec<usize> = names
+        .iter()
+        .map(|n| {
+            header
+                .iter()
+                .position(|h| h == n)
+                .unwrap_or_else(|| panic!("no {n} in {}", path.display()))
+        })
+        .collect();
+    let rows: Vec<Vec<f64>> = lines
+        .map(|l| l.split(',').map(|x| x.parse().unwrap()).collect())
+        .collect();
+    idx.iter()
+        .map(|&i| rows.iter().map(|r| r[i]).collect())
+        .collect()
+}
+
 /// A run's summary.json.
 pub fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(dir.join("summary.json")).unwrap()).unwrap()
