@@ -103,7 +103,10 @@ pub fn bed_spec(scene: &Scene) -> Result<BedSpec, String> {
         material: mat,
         pair: pp,
         wall_material: mat,
-        wall_pair: pp,
+        wall_pair: PairProperties {
+            friction: bed.wall_friction.unwrap_or(pp.friction),
+            ..pp
+        },
         normal,
         rolling,
         gravity: g,
@@ -181,13 +184,18 @@ pub fn prepare_bed(scene: &Scene) -> Result<(Bed, String), String> {
         bed.path.display()
     );
     if let Some(c) = &bed.calibration {
+        let beds: Vec<String> = c
+            .beds
+            .iter()
+            .map(|(mu, phi)| format!("{phi:.4} at {mu:.4}"))
+            .collect();
         text.push_str(&format!(
-            "\nbed: target interior packing fraction {}: the scene's friction gives {:.4}; settle friction {:.4} ({} calibration columns, column offset {:+.4})",
+            "\nbed: target interior packing fraction {}: settle friction {:.4} ({} calibration columns, column offset {:+.4}); beds settled: {}",
             c.target,
-            c.natural_packing_fraction,
             c.settle_friction,
             c.trials.len(),
-            c.column_offset
+            c.column_offset,
+            beds.join(", ")
         ));
     }
     Ok((bed, text))

@@ -177,9 +177,11 @@ pub struct BedSpec {
     /// denser bed. Absent from the cache key when None.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settle_friction: Option<f64>,
-    /// Friction of particle–wall contacts while settling (None: as
-    /// `settle_friction`). The calibration column sets 0, so its side walls
-    /// carry none of the bed's weight. Absent from the cache key when None.
+    /// Friction of particle–wall contacts while settling (None: the lower
+    /// of `settle_friction` and the wall's own, see
+    /// [`BedSpec::settling_wall_friction`]). The calibration column sets 0,
+    /// so its side walls carry none of the bed's weight. Absent from the
+    /// cache key when None.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub settle_wall_friction: Option<f64>,
     /// Interior packing fraction to prepare (None: settle with
@@ -215,20 +217,35 @@ impl BedSpec {
     pub fn settling_view(&self) -> BedSpec {
         let mut v = self.clone();
         let jkr = self.normal == NormalModel::HertzMindlinJkr;
-        let wall_friction = self.settle_wall_friction.or(self.settle_friction);
         for (pair, friction) in [
-            (&mut v.pair, self.settle_friction),
-            (&mut v.wall_pair, wall_friction),
+            (&mut v.pair, self.settling_particle_friction()),
+            (&mut v.wall_pair, self.settling_wall_friction()),
         ] {
             pair.restitution = self.settle_restitution;
-            if let Some(mu) = friction {
-                pair.friction = mu;
-            }
+            pair.friction = friction;
             if !jkr {
                 pair.surface_energy = 0.0;
             }
         }
         v
+    }
+
+    /// Particle–particle friction while settling: `settle_friction`, else
+    /// the pair's own.
+    pub fn settling_particle_friction(&self) -> f64 {
+        self.settle_friction.unwrap_or(self.pair.friction)
+    }
+
+    /// Particle–wall friction while settling: `settle_wall_friction` when
+    /// given, else the lower of `settle_friction` and the wall's own
+    /// friction (a lower preparation friction lowers the walls' too, but
+    /// never roughens a smooth wall).
+    pub fn settling_wall_friction(&self) -> f64 {
+        self.settle_wall_friction.unwrap_or_else(|| {
+            self.settle_friction.map_or(self.wall_pair.friction, |mu| {
+                mu.min(self.wall_pair.friction)
+            })
+        })
     }
 
     /// World settings for this bed (scene restitution).
@@ -846,7 +863,23 @@ fn interior(spec: &BedSpec, s: &Snapshot) -> ([f64; 3], [f64; 3]) {
     )
 }
 
-fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, ke: f64, from_cache: bool) -> BedStats {
+/// Kinetic energy per particle of the saved velocities, translational and
+/// rotational (solid spheres) [J]: the same figure for a bed just settled
+/// and for one loaded from the cache.
+fn residual_ke_per_particle(spec: &BedSpec, s: &Snapshot) -> f64 {
+    let ke: f64 = s
+        .particles
+        .iter()
+        .map(|p| {
+            let m = spec.material.density * 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3);
+            0.5 * m * p.velocity.norm_squared()
+                + 0.2 * m * p.radius * p.radius * p.angular_velocity.norm_squared()
+        })
+        .sum();
+    ke / s.particles.len().max(1) as f64
+}
+
+fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, from_cache: bool) -> BedStats {
     let floor = spec.container_min[2];
     let height = bed_top(spec, s) - floor;
     let (lo, hi) = interior(spec, s);
@@ -872,43 +905,59 @@ fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, ke: f64, from_cache:
         },
         interior_packing_fraction,
         settle_steps,
-        ke_per_particle: ke,
+        ke_per_particle: residual_ke_per_particle(spec, s),
         from_cache,
     }
 }
 
 /// Loads the bed for `spec` from `cache_dir` if present, otherwise generates,
 /// settles and saves it (file `bed-<key>.bin`). With a target packing
-/// fraction, the bed settled with the scene's own friction comes first, then
-/// the settle friction is calibrated ([`calibrate_settle_friction`]; its
-/// columns are cached the same way) and, unless that bed already meets the
-/// target, the bed is settled again with the friction found; the returned
-/// bed's spec carries that friction in place of the target.
+/// fraction, the settle friction is calibrated on columns
+/// ([`calibrate_settle_friction`], all cached the same way) and the bed is
+/// settled with it, a second time with a corrected aim if the first bed
+/// misses the target by more than [`calibrate::BED_TOLERANCE`] (see the
+/// [`calibrate`] module); the returned bed's spec carries that friction in
+/// place of the target.
 pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
     let Some(target) = spec.target_packing_fraction else {
         return load_or_settle(spec, cache_dir);
     };
-    let natural_spec = BedSpec {
+    let base = BedSpec {
         settle_friction: None,
         target_packing_fraction: None,
         ..spec.clone()
     };
-    let natural = load_or_settle(&natural_spec, cache_dir)?;
-    let calibration = calibrate_settle_friction(
-        spec,
-        target,
-        natural.stats.interior_packing_fraction,
-        cache_dir,
-    )?;
-    let mut bed = if calibration.settle_friction == spec.pair.friction {
-        natural
-    } else {
-        let calibrated = BedSpec {
-            settle_friction: Some(calibration.settle_friction),
-            ..natural_spec
+    let settled_with = |mu: f64| {
+        let s = if mu == spec.pair.friction {
+            base.clone()
+        } else {
+            BedSpec {
+                settle_friction: Some(mu),
+                ..base.clone()
+            }
         };
-        load_or_settle(&calibrated, cache_dir)?
+        load_or_settle(&s, cache_dir)
     };
+    let mut calibration = calibrate_settle_friction(spec, target, 0.0, cache_dir)?;
+    let mut bed = settled_with(calibration.settle_friction)?;
+    let mut beds = vec![(
+        calibration.settle_friction,
+        bed.stats.interior_packing_fraction,
+    )];
+    let first = bed.stats.interior_packing_fraction;
+    if (first - target).abs() > calibrate::BED_TOLERANCE {
+        let offset = first - calibration.column_packing_fraction;
+        let corrected = calibrate_settle_friction(spec, target, offset, cache_dir)?;
+        if corrected.settle_friction != calibration.settle_friction {
+            bed = settled_with(corrected.settle_friction)?;
+            beds.push((
+                corrected.settle_friction,
+                bed.stats.interior_packing_fraction,
+            ));
+        }
+        calibration = corrected;
+    }
+    calibration.beds = beds;
     bed.calibration = Some(calibration);
     Ok(bed)
 }
@@ -918,18 +967,7 @@ fn load_or_settle(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
     let path = cache_dir.join(format!("bed-{}.bin", spec.key()));
     if path.exists() {
         if let Ok(snapshot) = Snapshot::read(&path) {
-            let ke = snapshot
-                .particles
-                .iter()
-                .map(|p| {
-                    0.5 * spec.material.density * 4.0 / 3.0
-                        * std::f64::consts::PI
-                        * p.radius.powi(3)
-                        * p.velocity.norm_squared()
-                })
-                .sum::<f64>()
-                / snapshot.particles.len().max(1) as f64;
-            let st = stats(spec, &snapshot, 0, ke, true);
+            let st = stats(spec, &snapshot, 0, true);
             return Ok(Bed {
                 spec: spec.clone(),
                 snapshot,
@@ -939,9 +977,9 @@ fn load_or_settle(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
             });
         }
     }
-    let (snapshot, steps, ke) = settle(spec)?;
+    let (snapshot, steps, _) = settle(spec)?;
     snapshot.write(&path)?;
-    let st = stats(spec, &snapshot, steps, ke, false);
+    let st = stats(spec, &snapshot, steps, false);
     Ok(Bed {
         spec: spec.clone(),
         snapshot,
@@ -973,15 +1011,12 @@ fn settle_with(
 ) -> Result<(Snapshot, usize, f64), BedError> {
     let settle_pair = PairProperties {
         restitution: spec.settle_restitution,
-        friction: spec.settle_friction.unwrap_or(spec.pair.friction),
+        friction: spec.settling_particle_friction(),
         ..spec.pair
     };
     let settle_wall = PairProperties {
         restitution: spec.settle_restitution,
-        friction: spec
-            .settle_wall_friction
-            .or(spec.settle_friction)
-            .unwrap_or(spec.wall_pair.friction),
+        friction: spec.settling_wall_friction(),
         ..spec.wall_pair
     };
     let mut cfg = spec.world_config();

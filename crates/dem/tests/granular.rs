@@ -311,10 +311,11 @@ fn a_target_packing_fraction_is_reached_through_the_calibrated_settle_friction()
         "{cal:?}\nbed interior packing {:.4}",
         bed.stats.interior_packing_fraction
     );
-    // The scene's friction leaves the bed far too loose, so calibration is
-    // needed; the column meets its aim (the target shifted by the measured
-    // column–bed offset).
-    assert!(target - cal.natural_packing_fraction > 0.04, "{cal:?}");
+    // The scene's friction leaves the column far too loose, so calibration
+    // is needed; the column meets its aim (the target, shifted by the
+    // measured column–bed offset when the first bed missed it).
+    assert_eq!(cal.trials[0].0, 0.6);
+    assert!(target - cal.trials[0].1 > 0.04, "{cal:?}");
     let aim = target - cal.column_offset;
     assert!((cal.column_packing_fraction - aim).abs() < 0.005, "{cal:?}");
     assert!(
@@ -330,6 +331,11 @@ fn a_target_packing_fraction_is_reached_through_the_calibrated_settle_friction()
         bed.stats
     );
     assert_eq!(bed.spec.settle_friction, Some(cal.settle_friction));
+    assert!((1..=2).contains(&cal.beds.len()), "{cal:?}");
+    assert_eq!(
+        cal.beds.last().copied(),
+        Some((cal.settle_friction, bed.stats.interior_packing_fraction))
+    );
     let again = generate_or_load(&spec, &dir).unwrap();
     assert!(again.stats.from_cache);
     assert_eq!(again.calibration, Some(cal));
@@ -386,6 +392,28 @@ fn bed_keys_ignore_properties_settling_does_not_use() {
             s.pair.surface_energy = 0.8;
         })
     );
+}
+
+/// While settling, the container's walls take the lower of the settle
+/// friction and their own: a lower preparation friction smooths rough walls,
+/// but never roughens frictionless ones (symmetry planes of a wider bed).
+#[test]
+fn settling_walls_take_the_lower_of_the_settle_and_wall_frictions() {
+    let with = |settle: Option<f64>, wall: f64| {
+        let mut s = column_spec();
+        s.settle_friction = settle;
+        s.wall_pair.friction = wall;
+        s
+    };
+    assert_eq!(with(None, 0.5).settling_wall_friction(), 0.5);
+    assert_eq!(with(Some(0.2), 0.5).settling_wall_friction(), 0.2);
+    assert_eq!(with(Some(0.2), 0.0).settling_wall_friction(), 0.0);
+    assert_eq!(with(Some(0.9), 0.5).settling_wall_friction(), 0.5);
+    assert_eq!(with(Some(0.9), 0.5).settling_particle_friction(), 0.9);
+    let column = cosim_dem::bed::calibration_column(&with(None, 0.5), 0.3);
+    assert_eq!(column.settling_wall_friction(), 0.0);
+    assert_ne!(with(None, 0.0).key(), with(None, 0.5).key());
+    assert_eq!(with(Some(0.2), 0.3).key(), with(Some(0.2), 0.6).key());
 }
 
 /// The calibration column keeps the bed's depth and particles per floor

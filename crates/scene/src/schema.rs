@@ -444,6 +444,14 @@ pub struct Bed {
     /// report the packing reached. Excludes `settle_friction`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_packing_fraction: Option<f64>,
+    /// Friction coefficient of particle–container contacts, while settling
+    /// and in the run (default: the particle–particle friction). 0 makes
+    /// the side walls symmetry planes of a wider bed: they carry none of its
+    /// weight (no Janssen arching) and exert no shear on the soil the body
+    /// pushes aside. While settling, the walls take the lower of this and
+    /// `settle_friction`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wall_friction: Option<f64>,
     /// Folder holding cached settled beds, relative to the working directory.
     #[serde(default = "default_cache_dir")]
     pub cache_dir: String,

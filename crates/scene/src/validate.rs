@@ -354,6 +354,11 @@ fn check_dem(c: &mut Checker, scene: &Scene, dem: &Dem) {
                     );
                 }
             }
+            if let Some(mu) = b.wall_friction {
+                if c.finite("bed.wall_friction", mu) && !(0.0..=10.0).contains(&mu) {
+                    c.push("bed.wall_friction", format!("must be in [0, 10], got {mu}"));
+                }
+            }
             if let Some(phi) = b.target_packing_fraction {
                 if c.finite("bed.target_packing_fraction", phi) && !(0.3..=0.74).contains(&phi) {
                     c.push(

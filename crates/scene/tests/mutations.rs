@@ -1,5 +1,5 @@
 //! A generator of mutated scenes: every key of the shipped small scene (plus
-//! a `[checkpoint]` section and `bed.settle_friction`) is deleted, retyped, set to NaN/∞/huge/negative/
+//! a `[checkpoint]` section, `bed.settle_friction` and `bed.wall_friction`) is deleted, retyped, set to NaN/∞/huge/negative/
 //! zero values, and unknown keys are added. Every mutation must either load or be refused with an error that
 //! names the mutated key path; none may panic. The table of outcomes is
 //! printed (`cargo test -p cosim-scene --test mutations -- --nocapture`).
@@ -23,6 +23,10 @@ fn base() -> (String, Value) {
         .as_table_mut()
         .unwrap()
         .insert("settle_friction".into(), Value::Float(0.3));
+    value["bed"]
+        .as_table_mut()
+        .unwrap()
+        .insert("wall_friction".into(), Value::Float(0.0));
     (text, value)
 }
 

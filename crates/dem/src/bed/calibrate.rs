@@ -10,17 +10,21 @@
 //! [`COLUMN_DIAMETERS`] largest diameters at the bed's centre, with
 //! frictionless side walls so that they carry none of its weight (a narrow
 //! column with rough walls holds up part of its overburden, Janssen's
-//! effect). The column does not pack exactly like the wide bed (measured on
-//! the flagship's bed at μₛ 0.6: column 0.560, bed 0.546), so the column is
-//! aimed at the target shifted by that offset, measured at the scene's own
-//! friction on the bed settled with it: φ_col(μₛ) = φ_target − (φ_bed(μ) −
-//! φ_col(μ)). The root is found by the Illinois variant of regula falsi in
+//! effect). The root is found by the Illinois variant of regula falsi in
 //! √μₛ, in which φ is close to linear, starting from the scene's friction;
 //! it stops when the column is within [`TOLERANCE`] of its aim or after
-//! [`MAX_COLUMNS`] columns, keeping the closest. A bed within
-//! [`BED_TOLERANCE`] of the target at the scene's friction is kept as it is.
-//! Columns are ordinary beds: cached under their own keys, so a second run
-//! repeats none of them.
+//! [`MAX_COLUMNS`] columns, keeping the closest.
+//!
+//! A column does not always pack like the wide bed: a bed with rough walls
+//! packs looser (measured on the flagship's 2.4 m bed at μₛ 0.6: column
+//! 0.560, bed 0.546 with walls of μ 0.6, 0.562 with frictionless walls).
+//! So [`generate_or_load`](super::generate_or_load) aims the column at the
+//! target itself, settles the bed with the friction found, and only if that
+//! bed misses the target by more than [`BED_TOLERANCE`] aims the columns
+//! again at the target shifted by the measured column-to-bed offset,
+//! φ_col(μₛ) = φ_target − (φ_bed(μ₁) − φ_col(μ₁)), and settles the bed a
+//! second time. Columns are ordinary beds: cached under their own keys, so
+//! the second search and a second run repeat none of them.
 
 use super::{load_or_settle, BedError, BedSpec};
 use std::path::Path;
@@ -31,8 +35,8 @@ pub const COLUMN_DIAMETERS: f64 = 12.0;
 pub const TOLERANCE: f64 = 0.0025;
 /// Most columns settled for one target.
 pub const MAX_COLUMNS: usize = 8;
-/// Accepted distance of the bed settled with the scene's own friction from
-/// the target: such a bed is used without calibration.
+/// Accepted distance of a settled bed's interior packing from the target:
+/// a bed this close is not settled again with a corrected column aim.
 pub const BED_TOLERANCE: f64 = 0.005;
 /// Highest settle friction tried (the loosest preparation).
 pub const MAX_SETTLE_FRICTION: f64 = 2.0;
@@ -42,19 +46,21 @@ pub const MAX_SETTLE_FRICTION: f64 = 2.0;
 pub struct Calibration {
     /// Requested interior packing fraction.
     pub target: f64,
-    /// Interior packing fraction of the bed settled with the scene's own
-    /// friction.
-    pub natural_packing_fraction: f64,
-    /// That bed's packing less the column's at the same friction: the
-    /// column is aimed at `target − column_offset`.
+    /// Bed packing less column packing assumed by the search: the column is
+    /// aimed at `target − column_offset` (0 in the first search, measured
+    /// on the first bed in the second).
     pub column_offset: f64,
     /// Settle friction chosen.
     pub settle_friction: f64,
     /// Interior packing fraction of the calibration column at that friction.
     pub column_packing_fraction: f64,
-    /// (settle friction, column interior packing fraction) of every column,
-    /// in the order settled.
+    /// (settle friction, column interior packing fraction) of every column
+    /// of the last search, in the order tried.
     pub trials: Vec<(f64, f64)>,
+    /// (settle friction, bed interior packing fraction) of every full bed
+    /// settled for the target, in order: one, or two when the first missed
+    /// by more than [`BED_TOLERANCE`]. The last is the bed returned.
+    pub beds: Vec<(f64, f64)>,
 }
 
 /// The calibration column of `spec` settled with friction `settle_friction`
@@ -81,15 +87,14 @@ pub fn calibration_column(spec: &BedSpec, settle_friction: f64) -> BedSpec {
     col
 }
 
-/// Finds the settle friction that gives `spec`'s bed the interior packing
-/// fraction `target`, given the packing `natural` of its bed settled with the
-/// scene's own friction (see the module documentation). Fails when the
-/// target lies outside what settling with friction 0 to
-/// [`MAX_SETTLE_FRICTION`] gives.
+/// Finds the settle friction whose calibration column packs to
+/// `target − column_offset` (see the module documentation); `beds` of the
+/// result is left empty for the caller. Fails when the target lies outside
+/// what settling with friction 0 to [`MAX_SETTLE_FRICTION`] gives.
 pub fn calibrate_settle_friction(
     spec: &BedSpec,
     target: f64,
-    natural: f64,
+    column_offset: f64,
     cache_dir: &Path,
 ) -> Result<Calibration, BedError> {
     let mut trials: Vec<(f64, f64)> = Vec::new();
@@ -98,19 +103,6 @@ pub fn calibrate_settle_friction(
         .stats
         .interior_packing_fraction;
     trials.push((mu0, column0));
-    let column_offset = natural - column0;
-    let result =
-        |settle_friction: f64, column_packing_fraction: f64, trials: Vec<(f64, f64)>| Calibration {
-            target,
-            natural_packing_fraction: natural,
-            column_offset,
-            settle_friction,
-            column_packing_fraction,
-            trials,
-        };
-    if (natural - target).abs() <= BED_TOLERANCE {
-        return Ok(result(spec.pair.friction, column0, trials));
-    }
     // The column's aim, and the bed packing a column packing stands for.
     let aim = target - column_offset;
     let bed_of = |column: f64| column + column_offset;
@@ -185,5 +177,12 @@ pub fn calibrate_settle_friction(
         .iter()
         .min_by(|p, q| (p.1 - aim).abs().total_cmp(&(q.1 - aim).abs()))
         .expect("at least one column");
-    Ok(result(settle_friction, column_packing_fraction, trials))
+    Ok(Calibration {
+        target,
+        column_offset,
+        settle_friction,
+        column_packing_fraction,
+        trials,
+        beds: Vec::new(),
+    })
 }
