@@ -190,9 +190,10 @@ pub fn prepare_bed(scene: &Scene) -> Result<(Bed, String), String> {
             .map(|(mu, phi)| format!("{phi:.4} at {mu:.4}"))
             .collect();
         text.push_str(&format!(
-            "\nbed: target interior packing fraction {}: settle friction {:.4} ({} calibration columns, column offset {:+.4}); beds settled: {}",
+            "\nbed: target interior packing fraction {}: settle friction {:.4} (calibration column {:.4} after {} columns, aimed at the target less a column-to-bed offset of {:+.4}); beds settled: {}",
             c.target,
             c.settle_friction,
+            c.column_packing_fraction,
             c.trials.len(),
             c.column_offset,
             beds.join(", ")
