@@ -22,6 +22,7 @@ pub mod material;
 pub mod neighbour;
 pub mod output;
 pub mod rng;
+mod simd;
 pub mod stability;
 pub mod world;
 

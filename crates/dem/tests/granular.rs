@@ -121,17 +121,19 @@ fn same_input_gives_bitwise_identical_state_on_one_and_two_threads() {
 
 #[test]
 fn one_size_and_simd_kernels_give_the_general_kernel_bitwise() {
-    for (rolling, energy) in [
-        (RollingModel::Cdt, false),
-        (RollingModel::Epsd, true),
-        (RollingModel::None, false),
+    for (rolling, energy, min_ratio) in [
+        (RollingModel::Cdt, false, 1.0),
+        (RollingModel::Cdt, false, 0.7),
+        (RollingModel::Epsd, true, 1.0),
+        (RollingModel::None, false, 1.0),
+        (RollingModel::None, false, 0.7),
     ] {
         let run = |threads: usize, uniform: bool, simd: bool| {
             let pool = rayon::ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            let mut w = gas_in_box_sized(1500, 9.81, rolling, energy, 1.0);
+            let mut w = gas_in_box_sized(1500, 9.81, rolling, energy, min_ratio);
             w.set_uniform_kernel(uniform);
             w.set_simd_kernel(simd);
             pool.install(|| w.advance(400)).unwrap();

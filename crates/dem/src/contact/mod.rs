@@ -24,6 +24,8 @@
 
 pub mod hertz_mindlin;
 pub mod jkr;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod lanes;
 pub mod linear;
 pub mod rolling;
 
