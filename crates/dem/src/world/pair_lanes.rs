@@ -161,19 +161,31 @@ pub(super) unsafe fn pair_rows_lanes<const U: bool, const ROLL: bool>(
             *b.row.get_unchecked_mut(c) = i as u32;
             b.len = c + 1;
             if b.len == BATCH {
-                evaluate::<U, ROLL>(&mut b, ctx, &coeffs);
-                apply::<U>(&mut b, ctx, &mut acc);
+                flush::<U, ROLL>(&mut b, ctx, &coeffs, &mut acc);
             }
         }
     }
     if b.len > 0 {
-        evaluate::<U, ROLL>(&mut b, ctx, &coeffs);
-        apply::<U>(&mut b, ctx, &mut acc);
+        flush::<U, ROLL>(&mut b, ctx, &coeffs, &mut acc);
     }
     if U {
         acc.mo_den = u.r;
     }
     ([0.0; 4], acc.mo_num / acc.mo_den, acc.active)
+}
+
+/// Stages 2 and 3 (one copy, out of line: the collecting loop keeps its
+/// registers).
+#[target_feature(enable = "avx")]
+#[inline(never)]
+unsafe fn flush<const U: bool, const ROLL: bool>(
+    b: &mut Batch,
+    ctx: &PairCtx,
+    c: &Coeffs4,
+    acc: &mut Acc,
+) {
+    evaluate::<U, ROLL>(b, ctx, c);
+    apply::<U>(b, ctx, acc);
 }
 
 /// Stage 2: the contact law over the batch's lanes (the lanes past `len`
@@ -250,6 +262,9 @@ unsafe fn apply<const U: bool>(b: &mut Batch, ctx: &PairCtx, acc: &mut Acc) {
             *a[2].get_unchecked(c),
         )
     };
+    // The sums of the row in hand (rows come in ascending order).
+    let mut row = usize::MAX;
+    let (mut f_i, mut t_i) = (V3::zeros(), V3::zeros());
     for c in 0..b.len {
         let k = *b.pair.get_unchecked(c) as usize;
         if (b.active >> c) & 1 == 0 {
@@ -258,9 +273,17 @@ unsafe fn apply<const U: bool>(b: &mut Batch, ctx: &PairCtx, acc: &mut Acc) {
             continue;
         }
         let i = *b.row.get_unchecked(c) as usize;
+        if i != row {
+            if row != usize::MAX {
+                *force.at(row) = f_i;
+                *torque.at(row) = t_i;
+            }
+            row = i;
+            (f_i, t_i) = (*force.at(i), *torque.at(i));
+        }
         let f = col(&b.force, c);
-        *force.at(i) += f;
-        *torque.at(i) += col(&b.torque_i, c);
+        f_i += f;
+        t_i += col(&b.torque_i, c);
         *fj.at(k) = -f;
         *tj.at(k) = col(&b.torque_j, c);
         *xi.at(k) = col(&b.xi_new, c);
@@ -275,6 +298,10 @@ unsafe fn apply<const U: bool>(b: &mut Batch, ctx: &PairCtx, acc: &mut Acc) {
                 (acc.mo_num, acc.mo_den) = (delta, rm);
             }
         }
+    }
+    if row != usize::MAX {
+        *force.at(row) = f_i;
+        *torque.at(row) = t_i;
     }
     b.len = 0;
 }
