@@ -15,7 +15,7 @@
 #![cfg(target_arch = "x86_64")]
 
 use std::arch::x86_64::*;
-use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 
 /// Four f64 lanes.
 #[derive(Clone, Copy)]
@@ -36,22 +36,6 @@ impl F4 {
     pub fn zero() -> F4 {
         unsafe { F4(_mm256_setzero_pd()) }
     }
-    /// Loads four lanes from `p[0..4]`.
-    ///
-    /// # Safety
-    /// `p` is valid for reading four f64 and 32-byte aligned.
-    #[inline(always)]
-    pub unsafe fn load(p: *const f64) -> F4 {
-        F4(_mm256_load_pd(p))
-    }
-    /// Stores the lanes to `p[0..4]`.
-    ///
-    /// # Safety
-    /// `p` is valid for writing four f64 and 32-byte aligned.
-    #[inline(always)]
-    pub unsafe fn store(self, p: *mut f64) {
-        _mm256_store_pd(p, self.0)
-    }
     /// √x per lane.
     #[inline(always)]
     pub fn sqrt(self) -> F4 {
@@ -61,6 +45,88 @@ impl F4 {
     #[inline(always)]
     pub fn abs(self) -> F4 {
         unsafe { F4(_mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0)) }
+    }
+    /// Four values `p[o[l]]`.
+    ///
+    /// # Safety
+    /// `p.add(o[l])` is valid for reading an f64 for every lane l.
+    #[inline(always)]
+    pub unsafe fn gather(p: *const f64, o: [usize; 4]) -> F4 {
+        let lo = _mm_loadh_pd(_mm_load_sd(p.add(o[0])), p.add(o[1]));
+        let hi = _mm_loadh_pd(_mm_load_sd(p.add(o[2])), p.add(o[3]));
+        F4(_mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(lo), hi))
+    }
+    /// Loads `p[0..3]` into lanes 0–2 (lane 3 is 0).
+    ///
+    /// # Safety
+    /// `p` is valid for reading three f64.
+    #[inline(always)]
+    pub unsafe fn load3(p: *const f64) -> F4 {
+        let hi = _mm_load_sd(p.add(2));
+        F4(_mm256_insertf128_pd::<1>(
+            _mm256_castpd128_pd256(_mm_loadu_pd(p)),
+            hi,
+        ))
+    }
+    /// Stores lanes 0–2 to `p[0..3]`.
+    ///
+    /// # Safety
+    /// `p` is valid for writing three f64.
+    #[inline(always)]
+    pub unsafe fn store3(self, p: *mut f64) {
+        _mm_storeu_pd(p, _mm256_castpd256_pd128(self.0));
+        _mm_store_sd(p.add(2), _mm256_extractf128_pd::<1>(self.0));
+    }
+    /// Mask set in lane l where bit l of `bits` is (`bits` < 16).
+    #[inline(always)]
+    pub fn lane_mask(bits: u32) -> M4 {
+        /// Lane l all ones where bit l of the index is set.
+        static MASKS: [[u64; 4]; 16] = {
+            let mut m = [[0; 4]; 16];
+            let mut b = 0;
+            while b < 16 {
+                let mut l = 0;
+                while l < 4 {
+                    if (b >> l) & 1 != 0 {
+                        m[b][l] = u64::MAX;
+                    }
+                    l += 1;
+                }
+                b += 1;
+            }
+            m
+        };
+        unsafe {
+            M4(_mm256_loadu_pd(
+                MASKS[bits as usize & 15].as_ptr() as *const f64
+            ))
+        }
+    }
+    /// `f64::max(self, b)` per lane for lanes that are not NaN.
+    #[inline(always)]
+    pub fn max(self, b: F4) -> F4 {
+        unsafe { F4(_mm256_max_pd(self.0, b.0)) }
+    }
+    /// `f64::min(self, b)` per lane for lanes that are not NaN.
+    #[inline(always)]
+    pub fn min(self, b: F4) -> F4 {
+        unsafe { F4(_mm256_min_pd(self.0, b.0)) }
+    }
+    /// Largest lane (lanes not NaN).
+    #[inline(always)]
+    pub fn max_lane(self) -> f64 {
+        unsafe {
+            let m = _mm_max_pd(
+                _mm256_castpd256_pd128(self.0),
+                _mm256_extractf128_pd::<1>(self.0),
+            );
+            _mm_cvtsd_f64(_mm_max_sd(m, _mm_unpackhi_pd(m, m)))
+        }
+    }
+    /// The lanes as an array.
+    #[inline(always)]
+    pub fn to_array(self) -> [f64; 4] {
+        unsafe { std::mem::transmute(self.0) }
     }
     /// `f64::max(self, 0.0)` per lane (0 for a NaN lane).
     #[inline(always)]
@@ -119,6 +185,13 @@ binop!(Sub, sub, _mm256_sub_pd);
 binop!(Mul, mul, _mm256_mul_pd);
 binop!(Div, div, _mm256_div_pd);
 
+impl AddAssign for F4 {
+    #[inline(always)]
+    fn add_assign(&mut self, b: F4) {
+        *self = *self + b;
+    }
+}
+
 impl Neg for F4 {
     type Output = F4;
     #[inline(always)]
@@ -139,6 +212,15 @@ pub struct V4 {
 }
 
 impl V4 {
+    /// (x, x, x) in every lane.
+    #[inline(always)]
+    pub fn splat(x: f64) -> V4 {
+        V4 {
+            x: F4::splat(x),
+            y: F4::splat(x),
+            z: F4::splat(x),
+        }
+    }
     /// The zero vector in every lane.
     #[inline(always)]
     pub fn zero() -> V4 {
@@ -148,27 +230,52 @@ impl V4 {
             z: F4::zero(),
         }
     }
-    /// Loads lanes from three component arrays at the same offset.
+    /// The 3-vectors at `p[3 o[l]..3 o[l] + 3]` (an array of `[f64; 3]`).
     ///
     /// # Safety
-    /// As [`F4::load`] for each of `c[0..3]` at `at`.
+    /// Those elements are valid for reading.
     #[inline(always)]
-    pub unsafe fn load<const B: usize>(c: &[[f64; B]; 3], at: usize) -> V4 {
+    pub unsafe fn gather(p: *const f64, o: [usize; 4]) -> V4 {
+        let at = |l: usize| p.add(3 * o[l]);
+        let xy = |a: usize, b: usize| {
+            _mm256_insertf128_pd::<1>(
+                _mm256_castpd128_pd256(_mm_loadu_pd(at(a))),
+                _mm_loadu_pd(at(b)),
+            )
+        };
+        // (x0 y0 x2 y2) and (x1 y1 x3 y3).
+        let (a, b) = (xy(0, 2), xy(1, 3));
         V4 {
-            x: F4::load(c[0].as_ptr().add(at)),
-            y: F4::load(c[1].as_ptr().add(at)),
-            z: F4::load(c[2].as_ptr().add(at)),
+            x: F4(_mm256_unpacklo_pd(a, b)),
+            y: F4(_mm256_unpackhi_pd(a, b)),
+            z: F4::gather(p.add(2), [3 * o[0], 3 * o[1], 3 * o[2], 3 * o[3]]),
         }
     }
-    /// Stores lanes to three component arrays at the same offset.
+    /// Stores lane l to `p[3 o[l]..3 o[l] + 3]`, lanes in order.
     ///
     /// # Safety
-    /// As [`F4::store`] for each of `c[0..3]` at `at`.
+    /// Those elements are valid for writing.
     #[inline(always)]
-    pub unsafe fn store<const B: usize>(self, c: &mut [[f64; B]; 3], at: usize) {
-        self.x.store(c[0].as_mut_ptr().add(at));
-        self.y.store(c[1].as_mut_ptr().add(at));
-        self.z.store(c[2].as_mut_ptr().add(at));
+    pub unsafe fn scatter(self, p: *mut f64, o: [usize; 4]) {
+        let l = self.lanes();
+        for (v, &o) in l.iter().zip(&o) {
+            v.store3(p.add(3 * o));
+        }
+    }
+    /// Lane l as (x, y, z, 0), for l = 0..4.
+    #[inline(always)]
+    pub fn lanes(self) -> [F4; 4] {
+        unsafe {
+            let (x, y, z, o) = (self.x.0, self.y.0, self.z.0, _mm256_setzero_pd());
+            let (xy02, xy13) = (_mm256_unpacklo_pd(x, y), _mm256_unpackhi_pd(x, y));
+            let (z02, z13) = (_mm256_unpacklo_pd(z, o), _mm256_unpackhi_pd(z, o));
+            [
+                F4(_mm256_permute2f128_pd::<0x20>(xy02, z02)),
+                F4(_mm256_permute2f128_pd::<0x20>(xy13, z13)),
+                F4(_mm256_permute2f128_pd::<0x31>(xy02, z02)),
+                F4(_mm256_permute2f128_pd::<0x31>(xy13, z13)),
+            ]
+        }
     }
     /// self · b = (x·x + y·y) + z·z, as nalgebra sums it.
     #[inline(always)]

@@ -1,51 +1,25 @@
 //! Pass 1 with four contacts per AVX instruction (Hertz–Mindlin with
 //! tangential history, CDT rolling or none, no energy tracking).
 //!
-//! Three stages per batch of up to [`BATCH`] touching pairs of consecutive
-//! rows, with the same results as [`super::pair_rows`]:
-//! 1. scalar, over the listed pairs in row order: the distance test (a pair
-//!    that does not touch is reset as in `pair_rows`), and the inputs of a
-//!    touching pair copied into lane arrays (x_j − x_i, |x_j − x_i|²,
-//!    v_i − v_j, ω_i, ω_j, ξ, radii and 1/m); each row's force starts at its
-//!    weight;
-//! 2. [`resolve4`] over the batch, four contacts per instruction;
-//! 3. scalar, in pair order: each active pair's force and torque added to
-//!    its row (so every row sums gravity, then its pairs in order, as
-//!    `pair_rows` does), its reaction and history stored.
+//! Two stages per batch of up to [`BATCH`] touching pairs, with the same
+//! results as [`super::pair_rows`]:
+//! 1. the listed pairs of the chunk four consecutive ones at a time (a
+//!    group may span rows): positions gathered, |x_j − x_i|² against
+//!    (r_i + r_j)² per lane; a pair that does not touch is reset as in
+//!    `pair_rows`, a touching one appends its slot and row to the batch;
+//! 2. [`resolve4`] over the batch, four touching pairs per instruction (the
+//!    states of both particles gathered again, ξ loaded as is: it is zero
+//!    where `on == 0`, the `PairStore` invariant), each pair's reaction,
+//!    history and flag stored, and each lane's force and torque added to its
+//!    row in pair order, so every row sums gravity, then its pairs in order.
+//!    A lane that is not active adds −0, which leaves a sum bitwise
+//!    unchanged (x + (−0) = x, also for x = ±0): no branch on activity.
 
 use super::{PairCtx, CHUNK, V3};
 use crate::contact::lanes::{resolve4, Coeffs4, Geometry4};
 use crate::contact::{ConstantDirectionalTorque, Features, HertzMindlin, NoRolling};
 use crate::simd::{F4, V4};
 use std::any::TypeId;
-
-/// Touching pairs per batch (a multiple of 4).
-const BATCH: usize = 64;
-
-/// Lane arrays of one batch.
-#[repr(C, align(32))]
-struct Batch {
-    d: [[f64; BATCH]; 3],
-    d2: [f64; BATCH],
-    dv: [[f64; BATCH]; 3],
-    wi: [[f64; BATCH]; 3],
-    wj: [[f64; BATCH]; 3],
-    xi: [[f64; BATCH]; 3],
-    ri: [f64; BATCH],
-    rj: [f64; BATCH],
-    mi: [f64; BATCH],
-    mj: [f64; BATCH],
-    force: [[f64; BATCH]; 3],
-    torque_i: [[f64; BATCH]; 3],
-    torque_j: [[f64; BATCH]; 3],
-    xi_new: [[f64; BATCH]; 3],
-    delta: [f64; BATCH],
-    pair: [u32; BATCH],
-    row: [u32; BATCH],
-    /// Bit c set when contact c is active.
-    active: u64,
-    len: usize,
-}
 
 /// Whether `F` has a lane kernel, and with rolling (`Some(true)`) or not.
 pub(super) fn lane_rolling<F: Features>() -> Option<bool> {
@@ -62,11 +36,25 @@ pub(super) fn lane_rolling<F: Features>() -> Option<bool> {
     }
 }
 
-/// Running reductions of one chunk (as in `pair_rows`).
+/// Touching pairs per batch (a multiple of 4).
+const BATCH: usize = 64;
+
+/// The touching pairs of one batch: pair slot and row, in pair order.
+struct Batch {
+    k: [u32; BATCH],
+    row: [u32; BATCH],
+    len: usize,
+}
+
+/// Running results of one chunk (as in `pair_rows`).
 struct Acc {
+    /// Largest active δ per lane (one size).
+    mo_u: F4,
+    /// Largest δ/r_min as mo_num / mo_den (general radii).
     mo_num: f64,
     mo_den: f64,
     active: u32,
+    sums: RowSums,
 }
 
 /// [`super::pair_rows`] for the feature sets of [`lane_rolling`]: `ROLL`
@@ -84,8 +72,6 @@ pub(super) unsafe fn pair_rows_lanes<const U: bool, const ROLL: bool>(
         row_ptr,
         partner,
         pos,
-        vel,
-        omega,
         radius,
         inv_m,
         xi,
@@ -96,124 +82,155 @@ pub(super) unsafe fn pair_rows_lanes<const U: bool, const ROLL: bool>(
         u,
         ..
     } = *ctx;
-    let coeffs = Coeffs4::new(&ctx.c, ctx.dt);
-    // SAFETY: every field is a number; zero is valid.
-    let mut b: Batch = std::mem::zeroed();
+    let c = Coeffs4::new(&ctx.c, ctx.dt);
+    let (r0, r1) = (ch * CHUNK, ((ch + 1) * CHUNK).min(n));
+    // SAFETY (whole function): rows r0..r1 < n are this chunk's; row_ptr
+    // has n + 1 entries; partners < n; pair slots kb..ke are this chunk's.
+    for i in r0..r1 {
+        *force.at(i) = if U {
+            u.weight
+        } else {
+            g / *inv_m.get_unchecked(i)
+        };
+        *torque.at(i) = V3::zeros();
+    }
+    let (kb, ke) = (
+        *row_ptr.get_unchecked(r0) as usize,
+        *row_ptr.get_unchecked(r1) as usize,
+    );
+    let pos = pos.as_ptr() as *const f64;
+    let mut b = Batch {
+        k: [0; BATCH],
+        row: [0; BATCH],
+        len: 0,
+    };
     let mut acc = Acc {
+        mo_u: F4::zero(),
         mo_num: 0.0,
         mo_den: 1.0,
         active: 0,
+        sums: RowSums {
+            row: usize::MAX,
+            f: F4::zero(),
+            t: F4::zero(),
+        },
     };
-    for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
-        // SAFETY: i < n; row_ptr has n + 1 entries; partners < n.
-        let xi_i = *pos.get_unchecked(i);
-        let (ri, mi) = if U {
-            (u.r, u.inv_m)
+    // Row of the pair in hand, and where the next row starts.
+    let (mut row, mut next) = (r0, *row_ptr.get_unchecked(r0 + 1) as usize);
+    for k in (kb..ke).step_by(4) {
+        let lanes = (ke - k).min(4);
+        // Rows and partners of the lanes (lanes past `ke` repeat the last pair).
+        let (mut li, mut lj) = ([0usize; 4], [0usize; 4]);
+        for l in 0..4 {
+            let kk = (k + l).min(ke - 1);
+            while kk >= next {
+                row += 1;
+                next = *row_ptr.get_unchecked(row + 1) as usize;
+            }
+            li[l] = row;
+            lj[l] = *partner.get_unchecked(kk) as usize;
+        }
+        let d = V4::gather(pos, lj) - V4::gather(pos, li);
+        let cut2 = if U {
+            F4::splat(u.cut2)
         } else {
-            (*radius.get_unchecked(i), *inv_m.get_unchecked(i))
+            let cut = F4::gather(radius.as_ptr(), li) + F4::gather(radius.as_ptr(), lj);
+            cut * cut
         };
-        let (vi, wi) = (*vel.get_unchecked(i), *omega.get_unchecked(i));
-        *force.at(i) = if U { u.weight } else { g / mi };
-        *torque.at(i) = V3::zeros();
-        let (k0, k1) = (
-            *row_ptr.get_unchecked(i) as usize,
-            *row_ptr.get_unchecked(i + 1) as usize,
-        );
-        for k in k0..k1 {
-            let j = *partner.get_unchecked(k) as usize;
-            let pj = *pos.get_unchecked(j);
-            let rj = if U { ri } else { *radius.get_unchecked(j) };
-            let dvec = pj - xi_i;
-            let dist2 = dvec.norm_squared();
-            let cut2 = if U {
-                u.cut2
-            } else {
-                let cut = ri + rj;
-                cut * cut
-            };
-            let on_k = on.at(k);
-            if dist2 >= cut2 {
-                if *on_k != 0 {
-                    *on_k = 0;
-                    *xi.at(k) = V3::zeros();
-                }
-                continue;
+        let all = (1u32 << lanes) - 1;
+        let touching = d.norm_squared().lt(cut2).bits() & all;
+        let mut apart = !touching & all;
+        while apart != 0 {
+            let kk = k + apart.trailing_zeros() as usize;
+            if *on.at(kk) != 0 {
+                *on.at(kk) = 0;
+                *xi.at(kk) = V3::zeros();
             }
-            let c = b.len;
-            let dv = vi - *vel.get_unchecked(j);
-            let wj = *omega.get_unchecked(j);
-            let h = if *on_k != 0 { *xi.at(k) } else { V3::zeros() };
-            for a in 0..3 {
-                *b.d[a].get_unchecked_mut(c) = dvec[a];
-                *b.dv[a].get_unchecked_mut(c) = dv[a];
-                *b.wi[a].get_unchecked_mut(c) = wi[a];
-                *b.wj[a].get_unchecked_mut(c) = wj[a];
-                *b.xi[a].get_unchecked_mut(c) = h[a];
-            }
-            *b.d2.get_unchecked_mut(c) = dist2;
-            if !U {
-                *b.ri.get_unchecked_mut(c) = ri;
-                *b.rj.get_unchecked_mut(c) = rj;
-                *b.mi.get_unchecked_mut(c) = mi;
-                *b.mj.get_unchecked_mut(c) = *inv_m.get_unchecked(j);
-            }
-            *b.pair.get_unchecked_mut(c) = k as u32;
-            *b.row.get_unchecked_mut(c) = i as u32;
-            b.len = c + 1;
-            if b.len == BATCH {
-                flush::<U, ROLL>(&mut b, ctx, &coeffs, &mut acc);
-            }
+            apart &= apart - 1;
+        }
+        let mut len = b.len;
+        for l in 0..4 {
+            *b.k.get_unchecked_mut(len) = (k + l) as u32;
+            *b.row.get_unchecked_mut(len) = li[l] as u32;
+            len += (touching >> l) as usize & 1;
+        }
+        b.len = len;
+        if len > BATCH - 4 {
+            evaluate::<U, ROLL>(&mut b, ctx, &c, &mut acc);
         }
     }
     if b.len > 0 {
-        flush::<U, ROLL>(&mut b, ctx, &coeffs, &mut acc);
+        evaluate::<U, ROLL>(&mut b, ctx, &c, &mut acc);
     }
-    if U {
-        acc.mo_den = u.r;
-    }
-    ([0.0; 4], acc.mo_num / acc.mo_den, acc.active)
+    acc.sums.flush(ctx);
+    let mo = if U {
+        acc.mo_u.max_lane() / u.r
+    } else {
+        acc.mo_num / acc.mo_den
+    };
+    ([0.0; 4], mo, acc.active)
 }
 
-/// Stages 2 and 3 (one copy, out of line: the collecting loop keeps its
-/// registers).
+/// Stage 2 over the batch, four pairs at a time (a last group of fewer
+/// repeats its last pair; the repeats store the same values to the same
+/// slot and add nothing); empties the batch.
 #[target_feature(enable = "avx")]
 #[inline(never)]
-unsafe fn flush<const U: bool, const ROLL: bool>(
+unsafe fn evaluate<const U: bool, const ROLL: bool>(
     b: &mut Batch,
     ctx: &PairCtx,
     c: &Coeffs4,
     acc: &mut Acc,
 ) {
-    evaluate::<U, ROLL>(b, ctx, c);
-    apply::<U>(b, ctx, acc);
-}
-
-/// Stage 2: the contact law over the batch's lanes (the lanes past `len`
-/// hold stale or zero inputs; their results are not used).
-#[inline(always)]
-unsafe fn evaluate<const U: bool, const ROLL: bool>(b: &mut Batch, ctx: &PairCtx, c: &Coeffs4) {
-    let u = ctx.u;
+    let PairCtx {
+        partner,
+        pos,
+        vel,
+        omega,
+        radius,
+        inv_m,
+        xi,
+        on,
+        fj,
+        tj,
+        u,
+        ..
+    } = *ctx;
+    let f64s = |p: &[V3]| p.as_ptr() as *const f64;
+    let (pos, vel, omega) = (f64s(pos), f64s(vel), f64s(omega));
+    let (radius, inv_m) = (radius.as_ptr(), inv_m.as_ptr());
+    let (xi, fj, tj) = (xi.0 as *mut f64, fj.0 as *mut f64, tj.0 as *mut f64);
     let half = F4::splat(0.5);
-    b.active = 0;
+    let one = F4::splat(1.0);
+    let neg0 = V4::splat(-0.0);
     for at in (0..b.len).step_by(4) {
-        let d = V4::load(&b.d, at);
-        let dist = F4::load(b.d2.as_ptr().add(at)).sqrt();
+        let valid = (1u32 << (b.len - at).min(4)) - 1;
+        let (mut lk, mut li, mut lj) = ([0usize; 4], [0usize; 4], [0usize; 4]);
+        for l in 0..4 {
+            let e = (at + l).min(b.len - 1);
+            lk[l] = *b.k.get_unchecked(e) as usize;
+            li[l] = *b.row.get_unchecked(e) as usize;
+            lj[l] = *partner.get_unchecked(lk[l]) as usize;
+        }
+        let d = V4::gather(pos, lj) - V4::gather(pos, li);
+        let dist = d.norm_squared().sqrt();
         let (ri, rj, mi, mj) = if U {
             let (r, m) = (F4::splat(u.r), F4::splat(u.inv_m));
             (r, r, m, m)
         } else {
             (
-                F4::load(b.ri.as_ptr().add(at)),
-                F4::load(b.rj.as_ptr().add(at)),
-                F4::load(b.mi.as_ptr().add(at)),
-                F4::load(b.mj.as_ptr().add(at)),
+                F4::gather(radius, li),
+                F4::gather(radius, lj),
+                F4::gather(inv_m, li),
+                F4::gather(inv_m, lj),
             )
         };
-        let nrm = d.scale(F4::splat(1.0) / dist);
+        let nrm = d.scale(one / dist);
         let delta = ri + rj - dist;
         let (rci, rcj) = (ri - half * delta, rj - half * delta);
-        let (wi, wj) = (V4::load(&b.wi, at), V4::load(&b.wj, at));
-        let v_rel = V4::load(&b.dv, at) + (wi.scale(rci) + wj.scale(rcj)).cross(nrm);
+        let (wi, wj) = (V4::gather(omega, li), V4::gather(omega, lj));
+        let dv = V4::gather(vel, li) - V4::gather(vel, lj);
+        let v_rel = dv + (wi.scale(rci) + wj.scale(rcj)).cross(nrm);
         let geom = Geometry4 {
             n: nrm,
             delta,
@@ -225,7 +242,7 @@ unsafe fn evaluate<const U: bool, const ROLL: bool>(b: &mut Batch, ctx: &PairCtx
             m_eff: if U {
                 F4::splat(u.m_eff)
             } else {
-                F4::splat(1.0) / (mi + mj)
+                one / (mi + mj)
             },
             v_rel,
             w_rel: wi - wj,
@@ -239,69 +256,68 @@ unsafe fn evaluate<const U: bool, const ROLL: bool>(b: &mut Batch, ctx: &PairCtx
                 F4::splat(1.4) * ri * ri * rj * rj / (a1 + a2)
             },
         };
-        let out = resolve4::<ROLL>(c, &geom, V4::load(&b.xi, at));
+        let out = resolve4::<ROLL>(c, &geom, V4::gather(xi, lk));
         let arm = nrm.cross(out.tangential);
-        out.force.store(&mut b.force, at);
-        (arm.scale(rci) + out.rolling_torque).store(&mut b.torque_i, at);
-        (arm.scale(rcj) - out.rolling_torque).store(&mut b.torque_j, at);
-        out.xi.store(&mut b.xi_new, at);
-        delta.store(b.delta.as_mut_ptr().add(at));
-        b.active |= (out.active.bits() as u64) << at;
-    }
-}
-
-/// Stage 3: each contact of the batch in order, as the end of the pair
-/// loop of `pair_rows`; empties the batch.
-#[inline(always)]
-unsafe fn apply<const U: bool>(b: &mut Batch, ctx: &PairCtx, acc: &mut Acc) {
-    let (xi, on, fj, tj, force, torque) = (ctx.xi, ctx.on, ctx.fj, ctx.tj, ctx.force, ctx.torque);
-    let col = |a: &[[f64; BATCH]; 3], c: usize| {
-        V3::new(
-            *a[0].get_unchecked(c),
-            *a[1].get_unchecked(c),
-            *a[2].get_unchecked(c),
-        )
-    };
-    // The sums of the row in hand (rows come in ascending order).
-    let mut row = usize::MAX;
-    let (mut f_i, mut t_i) = (V3::zeros(), V3::zeros());
-    for c in 0..b.len {
-        let k = *b.pair.get_unchecked(c) as usize;
-        if (b.active >> c) & 1 == 0 {
-            *xi.at(k) = V3::zeros();
-            *on.at(k) = 0;
-            continue;
+        (-out.force).scatter(fj, lk);
+        (arm.scale(rcj) - out.rolling_torque).scatter(tj, lk);
+        out.active.select_v(out.xi, V4::zero()).scatter(xi, lk);
+        let bits = out.active.bits();
+        for l in 0..4 {
+            *on.at(lk[l]) = (bits >> l) as u8 & 1;
         }
-        let i = *b.row.get_unchecked(c) as usize;
-        if i != row {
-            if row != usize::MAX {
-                *force.at(row) = f_i;
-                *torque.at(row) = t_i;
-            }
-            row = i;
-            (f_i, t_i) = (*force.at(i), *torque.at(i));
-        }
-        let f = col(&b.force, c);
-        f_i += f;
-        t_i += col(&b.torque_i, c);
-        *fj.at(k) = -f;
-        *tj.at(k) = col(&b.torque_j, c);
-        *xi.at(k) = col(&b.xi_new, c);
-        *on.at(k) = 1;
-        acc.active += 1;
-        let delta = *b.delta.get_unchecked(c);
+        let bits = bits & valid;
+        let active = F4::lane_mask(bits);
+        acc.active += (0x4332_3221_3221_2110u64 >> (4 * bits)) as u32 & 0xf;
         if U {
-            acc.mo_num = acc.mo_num.max(delta);
+            // δ/r is largest where δ is (every active δ > 0).
+            acc.mo_u = acc.mo_u.max(active.select(delta, F4::zero()));
         } else {
-            let rm = b.ri.get_unchecked(c).min(*b.rj.get_unchecked(c));
-            if delta * acc.mo_den > acc.mo_num * rm {
-                (acc.mo_num, acc.mo_den) = (delta, rm);
+            // Largest δ/r_min as a fraction, without a division, in pair order.
+            let (dl, rm) = (delta.to_array(), ri.min(rj).to_array());
+            for l in 0..4 {
+                if (bits >> l) & 1 != 0 && dl[l] * acc.mo_den > acc.mo_num * rm[l] {
+                    (acc.mo_num, acc.mo_den) = (dl[l], rm[l]);
+                }
             }
         }
-    }
-    if row != usize::MAX {
-        *force.at(row) = f_i;
-        *torque.at(row) = t_i;
+        let fl = active.select_v(out.force, neg0).lanes();
+        let tl = active
+            .select_v(arm.scale(rci) + out.rolling_torque, neg0)
+            .lanes();
+        for l in 0..4 {
+            acc.sums.add(li[l], fl[l], tl[l], ctx);
+        }
     }
     b.len = 0;
+}
+
+/// The force and torque sums of the row in hand, as (x, y, z, 0) (rows
+/// come in ascending order).
+struct RowSums {
+    row: usize,
+    f: F4,
+    t: F4,
+}
+
+impl RowSums {
+    /// Adds a lane's force and torque to row `i`.
+    #[inline(always)]
+    unsafe fn add(&mut self, i: usize, f: F4, t: F4, ctx: &PairCtx) {
+        if i != self.row {
+            self.flush(ctx);
+            self.row = i;
+            self.f = F4::load3(ctx.force.at(i).as_ptr());
+            self.t = F4::load3(ctx.torque.at(i).as_ptr());
+        }
+        self.f += f;
+        self.t += t;
+    }
+    /// Writes the row in hand back.
+    #[inline(always)]
+    unsafe fn flush(&self, ctx: &PairCtx) {
+        if self.row != usize::MAX {
+            self.f.store3(ctx.force.at(self.row).as_mut_ptr());
+            self.t.store3(ctx.torque.at(self.row).as_mut_ptr());
+        }
+    }
 }
