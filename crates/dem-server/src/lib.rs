@@ -174,9 +174,10 @@ pub fn prepare_bed(scene: &Scene) -> Result<(Bed, String), String> {
     let bed = generate_or_load(&spec, &cache).map_err(|e| format!("bed: {e}"))?;
     let s = bed.stats;
     let mut text = format!(
-        "bed: {} particles, height {:.4} m, packing fraction {:.4} (interior {:.4}), residual KE {:.3e} J/particle, {} ({})",
+        "bed: {} particles, height {:.4} m (free surface {:.4} m), packing fraction {:.4} (interior {:.4}), residual KE {:.3e} J/particle, {} ({})",
         s.particles,
         s.bed_height,
+        s.surface_height,
         s.packing_fraction,
         s.interior_packing_fraction,
         s.ke_per_particle,
@@ -265,6 +266,8 @@ pub struct DemSolver {
     out: PathBuf,
     particles: usize,
     bed_height: f64,
+    /// Median height of the free surface above the floor [m].
+    bed_surface_height: f64,
     bed_packing: f64,
     bed_interior_packing: f64,
     /// Solid fraction of the bed column under the first body (NaN: none).
@@ -388,6 +391,7 @@ impl DemSolver {
             out: out.to_owned(),
             particles: s.particles,
             bed_height: s.bed_height,
+            bed_surface_height: s.surface_height,
             bed_packing: s.packing_fraction,
             bed_interior_packing: s.interior_packing_fraction,
             bed_zone_packing,
@@ -518,6 +522,7 @@ impl Solver for DemSolver {
             values: vec![
                 ("particles".into(), self.particles as f64),
                 ("bed_height".into(), self.bed_height),
+                ("bed_surface_height".into(), self.bed_surface_height),
                 ("bed_packing_fraction".into(), self.bed_packing),
                 (
                     "bed_interior_packing_fraction".into(),

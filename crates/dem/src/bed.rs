@@ -610,6 +610,12 @@ pub struct BedStats {
     pub particles: usize,
     /// Bed height above the container floor: max(z + r) − floor [m].
     pub bed_height: f64,
+    /// Height of the bed's free surface above the floor [m]: the median,
+    /// over floor cells of [`SURFACE_CELL_DIAMETERS`] largest diameters,
+    /// of the top of the highest particle in the cell. Unlike
+    /// `bed_height` it does not grow with the bed's area (the highest of
+    /// more surface particles stands higher).
+    pub surface_height: f64,
     /// Σ particle volume ÷ (container floor area × bed height): counts the
     /// rough top and the looser layers at the walls.
     pub packing_fraction: f64,
@@ -658,7 +664,8 @@ impl Bed {
 
     /// The bed's interior [m]: the container shrunk by one largest particle
     /// diameter at the side walls and the floor, up to one diameter below
-    /// the bed top, so wall layers and the rough surface are left out.
+    /// the free surface ([`BedStats::surface_height`]), so wall layers and
+    /// the rough surface are left out.
     pub fn interior(&self) -> ([f64; 3], [f64; 3]) {
         interior(&self.spec, &self.snapshot)
     }
@@ -849,6 +856,37 @@ fn bed_top(spec: &BedSpec, s: &Snapshot) -> f64 {
         .fold(spec.container_min[2], f64::max)
 }
 
+/// Side of the floor cells over which [`BedStats::surface_height`] takes
+/// the median of the local tops, in largest particle diameters.
+pub const SURFACE_CELL_DIAMETERS: f64 = 2.0;
+
+/// The free surface's height (z, not above the floor) [m]; see
+/// [`BedStats::surface_height`].
+fn surface_top(spec: &BedSpec, s: &Snapshot) -> f64 {
+    let side = SURFACE_CELL_DIAMETERS * 2.0 * spec.sizes.max_radius();
+    let (x0, y0) = (spec.container_min[0], spec.container_min[1]);
+    let cells = |k: usize| {
+        (((spec.container_max[k] - spec.container_min[k]) / side).ceil() as usize).max(1)
+    };
+    let (nx, ny) = (cells(0), cells(1));
+    let mut tops = vec![f64::NEG_INFINITY; nx * ny];
+    for p in &s.particles {
+        let cx = (((p.position.x - x0) / side).floor().max(0.0) as usize).min(nx - 1);
+        let cy = (((p.position.y - y0) / side).floor().max(0.0) as usize).min(ny - 1);
+        let t = &mut tops[cy * nx + cx];
+        *t = t.max(p.position.z + p.radius);
+    }
+    tops.retain(|t| t.is_finite());
+    if tops.is_empty() {
+        return spec.container_min[2];
+    }
+    let mid = tops.len() / 2;
+    *tops.select_nth_unstable_by(mid, f64::total_cmp).1
+}
+
+/// The interior: the container less one largest diameter at the side
+/// walls and the floor, up to one diameter below the free surface
+/// ([`BedStats::surface_height`]).
 fn interior(spec: &BedSpec, s: &Snapshot) -> ([f64; 3], [f64; 3]) {
     let d = 2.0 * spec.sizes.max_radius();
     let lo = [
@@ -856,7 +894,7 @@ fn interior(spec: &BedSpec, s: &Snapshot) -> ([f64; 3], [f64; 3]) {
         spec.container_min[1] + d,
         spec.container_min[2] + d,
     ];
-    let top = (bed_top(spec, s) - d).max(lo[2]);
+    let top = (surface_top(spec, s) - d).max(lo[2]);
     (
         lo,
         [spec.container_max[0] - d, spec.container_max[1] - d, top],
@@ -879,6 +917,14 @@ fn residual_ke_per_particle(spec: &BedSpec, s: &Snapshot) -> f64 {
     ke / s.particles.len().max(1) as f64
 }
 
+impl BedStats {
+    /// The statistics of snapshot `s` as a bed of `spec` (settle steps 0,
+    /// not from the cache).
+    pub fn measure(spec: &BedSpec, s: &Snapshot) -> BedStats {
+        stats(spec, s, 0, false)
+    }
+}
+
 fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, from_cache: bool) -> BedStats {
     let floor = spec.container_min[2];
     let height = bed_top(spec, s) - floor;
@@ -898,6 +944,7 @@ fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, from_cache: bool) ->
     BedStats {
         particles: s.particles.len(),
         bed_height: height,
+        surface_height: surface_top(spec, s) - floor,
         packing_fraction: if height > 0.0 {
             vol / (area * height)
         } else {

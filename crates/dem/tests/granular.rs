@@ -2,7 +2,7 @@
 //! body wrench, output purity.
 mod common;
 use common::*;
-use cosim_dem::bed::{generate_or_load, BedSpec, SizeDistribution, Snapshot};
+use cosim_dem::bed::{generate_or_load, BedSpec, BedStats, SizeDistribution, Snapshot};
 use cosim_dem::geometry::{BoxContainer, Plane, SphereShape};
 use cosim_dem::rng::Rng;
 use cosim_dem::{
@@ -416,6 +416,62 @@ fn settling_walls_take_the_lower_of_the_settle_and_wall_frictions() {
     assert_eq!(column.settling_wall_friction(), 0.0);
     assert_ne!(with(None, 0.0).key(), with(None, 0.5).key());
     assert_eq!(with(Some(0.2), 0.3).key(), with(Some(0.2), 0.6).key());
+}
+
+/// Regression: the interior used to end one diameter below the *highest*
+/// particle, which stands higher the more surface particles a bed has, so
+/// a wider bed of the same packing measured looser (flagship, μ 0.6: 0.562
+/// on a 2.4 m square, 0.555 on 3.2 m) and the target packing then made it
+/// denser. On a simple cubic lattice (π/6) with a stray particle far above
+/// it, the free surface and the interior packing ignore the stray.
+#[test]
+fn interior_packing_ignores_a_particle_standing_above_the_surface() {
+    let r = 0.01;
+    let spec = BedSpec {
+        container_max: [0.4, 0.4, 0.7],
+        fill_max: [0.4, 0.4, 0.7],
+        sizes: SizeDistribution::Monodisperse { radius: r },
+        ..column_spec()
+    };
+    let particle = |id: u32, x: f64, y: f64, z: f64| cosim_dem::bed::ParticleRecord {
+        id,
+        radius: r,
+        position: V3::new(x, y, z),
+        velocity: V3::zeros(),
+        angular_velocity: V3::zeros(),
+        force: V3::zeros(),
+        torque: V3::zeros(),
+    };
+    let (side, layers) = (20, 15);
+    let mut lattice = Snapshot::default();
+    for k in 0..layers {
+        for j in 0..side {
+            for i in 0..side {
+                let id = lattice.particles.len() as u32;
+                let at = |n: usize| (2 * n + 1) as f64 * r;
+                lattice.particles.push(particle(id, at(i), at(j), at(k)));
+            }
+        }
+    }
+    let mut stray = lattice.clone();
+    stray
+        .particles
+        .push(particle((side * side * layers) as u32, 0.21, 0.21, 0.5));
+    let (a, b) = (
+        BedStats::measure(&spec, &lattice),
+        BedStats::measure(&spec, &stray),
+    );
+    let top = 2.0 * r * layers as f64;
+    assert!((a.surface_height - top).abs() < 1e-12, "{a:?}");
+    assert_eq!(b.surface_height, a.surface_height);
+    assert!((b.bed_height - 0.51).abs() < 1e-12, "{b:?}");
+    let cubic = std::f64::consts::PI / 6.0;
+    assert!(
+        (a.interior_packing_fraction - cubic).abs() < 0.01,
+        "{} against π/6",
+        a.interior_packing_fraction
+    );
+    assert_eq!(b.interior_packing_fraction, a.interior_packing_fraction);
 }
 
 /// The calibration column keeps the bed's depth and particles per floor
