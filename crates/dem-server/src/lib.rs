@@ -329,9 +329,27 @@ impl DemSolver {
             },
         };
         let mut world = World::new(config, spec.material, spec.pair);
-        world.add_body(spec.container_body(spec.wall_pair));
+        let footprint = scene.bed.as_ref().and_then(|b| b.run_footprint);
+        let mut walls = spec.clone();
+        if let Some([lo, hi]) = footprint {
+            walls.container_min[..2].copy_from_slice(&lo);
+            walls.container_max[..2].copy_from_slice(&hi);
+        }
+        world.add_body(walls.container_body(spec.wall_pair));
         bed.snapshot.restore_into(&mut world);
+        if let Some([lo, hi]) = footprint {
+            world.retain_particles(|p, r| (0..2).all(|k| p[k] - r >= lo[k] && p[k] + r <= hi[k]));
+            println!(
+                "bed: the run keeps the {} particles wholly inside x [{}, {}] m, y [{}, {}] m (side walls moved there)",
+                world.particles.len(),
+                lo[0],
+                hi[0],
+                lo[1],
+                hi[1]
+            );
+        }
         world.set_time(0.0);
+        let run_particles = world.particles.len();
         let pmat = &scene.particles.as_ref().expect("validated").material;
         let mut bodies = Vec::new();
         let mut coupled = Vec::new();
@@ -389,7 +407,7 @@ impl DemSolver {
             snapshot_every,
             snapshots: Vec::new(),
             out: out.to_owned(),
-            particles: s.particles,
+            particles: run_particles,
             bed_height: s.bed_height,
             bed_surface_height: s.surface_height,
             bed_packing: s.packing_fraction,

@@ -452,6 +452,16 @@ pub struct Bed {
     /// `settle_friction`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wall_friction: Option<f64>,
+    /// Footprint the run keeps, `[[x_min, y_min], [x_max, y_max]]` [m]
+    /// (default: the whole container). The bed is prepared (and cached) in
+    /// the whole container; the run keeps only the particles lying wholly
+    /// inside this footprint and moves the container's side walls to its
+    /// edges. Soil far from the body does not change the answer within a
+    /// short impact, so this cuts the cost without changing the bed the
+    /// body meets (the flagship: a 1.2 m square cut from the 2.4 m bed
+    /// moves the peak by 1e-7).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run_footprint: Option<[[f64; 2]; 2]>,
     /// Folder holding cached settled beds, relative to the working directory.
     #[serde(default = "default_cache_dir")]
     pub cache_dir: String,

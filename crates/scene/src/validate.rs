@@ -354,6 +354,25 @@ fn check_dem(c: &mut Checker, scene: &Scene, dem: &Dem) {
                     );
                 }
             }
+            if let Some([lo, hi]) = b.run_footprint {
+                for k in 0..2 {
+                    let axis = ["x", "y"][k];
+                    if c.finite(&format!("bed.run_footprint[0][{k}]"), lo[k])
+                        && c.finite(&format!("bed.run_footprint[1][{k}]"), hi[k])
+                        && !(b.container_min[k] <= lo[k]
+                            && lo[k] < hi[k]
+                            && hi[k] <= b.container_max[k])
+                    {
+                        c.push(
+                            "bed.run_footprint",
+                            format!(
+                                "{axis} range [{}, {}] must be non-empty and inside the container's [{}, {}]",
+                                lo[k], hi[k], b.container_min[k], b.container_max[k]
+                            ),
+                        );
+                    }
+                }
+            }
             if let Some(mu) = b.wall_friction {
                 if c.finite("bed.wall_friction", mu) && !(0.0..=10.0).contains(&mu) {
                     c.push("bed.wall_friction", format!("must be in [0, 10], got {mu}"));

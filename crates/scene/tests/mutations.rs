@@ -1,5 +1,6 @@
 //! A generator of mutated scenes: every key of the shipped small scene (plus
-//! a `[checkpoint]` section, `bed.settle_friction` and `bed.wall_friction`) is deleted, retyped, set to NaN/∞/huge/negative/
+//! a `[checkpoint]` section, `bed.settle_friction`, `bed.wall_friction` and
+//! `bed.run_footprint`) is deleted, retyped, set to NaN/∞/huge/negative/
 //! zero values, and unknown keys are added. Every mutation must either load or be refused with an error that
 //! names the mutated key path; none may panic. The table of outcomes is
 //! printed (`cargo test -p cosim-scene --test mutations -- --nocapture`).
@@ -27,6 +28,11 @@ fn base() -> (String, Value) {
         .as_table_mut()
         .unwrap()
         .insert("wall_friction".into(), Value::Float(0.0));
+    let footprint: Value = toml::from_str("f = [[-0.04, -0.04], [0.04, 0.04]]").unwrap();
+    value["bed"]
+        .as_table_mut()
+        .unwrap()
+        .insert("run_footprint".into(), footprint["f"].clone());
     (text, value)
 }
 
@@ -276,4 +282,39 @@ fn a_target_packing_is_range_checked_and_excludes_a_settle_friction() {
     );
     println!("{}", table.join("\n"));
     assert_eq!(tally.refused, 4);
+}
+
+#[test]
+fn a_run_footprint_must_lie_inside_the_container() {
+    let (_, scene) = base();
+    let mut tally = Tally::default();
+    let mut table = Vec::new();
+    let key = "bed.run_footprint";
+    let with = |f: &str| {
+        let mut v = scene.clone();
+        let footprint: Value = toml::from_str(&format!("f = {f}")).unwrap();
+        v["bed"]
+            .as_table_mut()
+            .unwrap()
+            .insert("run_footprint".into(), footprint["f"].clone());
+        v
+    };
+    check(
+        "inside",
+        key,
+        &with("[[-0.05, -0.02], [0.03, 0.05]]"),
+        false,
+        &mut tally,
+        &mut table,
+    );
+    for (name, f) in [
+        ("outside_x", "[[-0.06, -0.04], [0.04, 0.04]]"),
+        ("outside_y", "[[-0.04, -0.04], [0.04, 0.07]]"),
+        ("empty", "[[0.02, -0.04], [0.02, 0.04]]"),
+        ("reversed", "[[0.04, -0.04], [-0.04, 0.04]]"),
+    ] {
+        check(name, key, &with(f), true, &mut tally, &mut table);
+    }
+    println!("{}", table.join("\n"));
+    assert_eq!((tally.loaded, tally.refused), (1, 4), "{table:?}");
 }
