@@ -15,6 +15,9 @@
 //!   the bed keeps its volume);
 //! * contact model: linear spring–dashpot instead of Hertz–Mindlin (see
 //!   [`linear_stiffness`]);
+//! * domain: the run keeps a footprint of 1/2 and 2/3 of the container's
+//!   sides, centred on the first body's axis (`bed.run_footprint`; the bed
+//!   itself is the scene's), unless the scene sets a footprint itself;
 //! * bed packing: the scene's target packing fraction ± [`PACKING_STEP`]
 //!   (targets [`UNSET_PACKING_TARGETS`] when it sets none; no rows when it
 //!   fixes `bed.settle_friction` instead) — not a
@@ -193,6 +196,34 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
                 knob: "packing",
                 label: format!("packing={phi:.3}"),
                 overrides: vec![set("bed.target_packing_fraction", format!("{phi:.4}"))],
+            });
+        }
+    }
+    if let Some(bed) = scene.bed.as_ref().filter(|b| b.run_footprint.is_none()) {
+        let axis = scene
+            .bodies
+            .iter()
+            .find(|b| b.shape.is_some())
+            .map_or(
+                [0, 1].map(|k| 0.5 * (bed.container_min[k] + bed.container_max[k])),
+                |b| [b.position[0], b.position[1]],
+            );
+        let fractions: &[f64] = if quick { &[0.5] } else { &[0.5, 2.0 / 3.0] };
+        for f in fractions {
+            let (mut lo, mut hi) = ([0.0; 2], [0.0; 2]);
+            for k in 0..2 {
+                let (a, b) = (bed.container_min[k], bed.container_max[k]);
+                let half = 0.5 * f * (b - a);
+                let centre = axis[k].clamp(a + half, b - half);
+                (lo[k], hi[k]) = (centre - half, centre + half);
+            }
+            out.push(Setting {
+                knob: "domain",
+                label: format!("footprint={:.3}x{:.3}m", hi[0] - lo[0], hi[1] - lo[1]),
+                overrides: vec![set(
+                    "bed.run_footprint",
+                    format!("[[{}, {}], [{}, {}]]", lo[0], lo[1], hi[0], hi[1]),
+                )],
             });
         }
     }

@@ -39,6 +39,7 @@ fn a_quick_study_tabulates_every_knob_reuses_what_it_ran_and_adds_presets() {
         "coupling_interval",
         "particle_radius",
         "packing",
+        "domain",
         "contact_model",
         "rolling",
         "cohesion",
