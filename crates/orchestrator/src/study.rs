@@ -200,14 +200,10 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
         }
     }
     if let Some(bed) = scene.bed.as_ref().filter(|b| b.run_footprint.is_none()) {
-        let axis = scene
-            .bodies
-            .iter()
-            .find(|b| b.shape.is_some())
-            .map_or(
-                [0, 1].map(|k| 0.5 * (bed.container_min[k] + bed.container_max[k])),
-                |b| [b.position[0], b.position[1]],
-            );
+        let axis = scene.bodies.iter().find(|b| b.shape.is_some()).map_or(
+            [0, 1].map(|k| 0.5 * (bed.container_min[k] + bed.container_max[k])),
+            |b| [b.position[0], b.position[1]],
+        );
         let fractions: &[f64] = if quick { &[0.5] } else { &[0.5, 2.0 / 3.0] };
         for f in fractions {
             let (mut lo, mut hi) = ([0.0; 2], [0.0; 2]);
