@@ -20,20 +20,23 @@ fn base() -> (String, Value) {
         .as_table_mut()
         .unwrap()
         .insert("checkpoint".into(), checkpoint);
-    value["bed"]
-        .as_table_mut()
-        .unwrap()
-        .insert("settle_friction".into(), Value::Float(0.3));
-    value["bed"]
-        .as_table_mut()
-        .unwrap()
-        .insert("wall_friction".into(), Value::Float(0.0));
-    let footprint: Value = toml::from_str("f = [[-0.04, -0.04], [0.04, 0.04]]").unwrap();
-    value["bed"]
-        .as_table_mut()
-        .unwrap()
-        .insert("run_footprint".into(), footprint["f"].clone());
+    set_bed_key(&mut value, "settle_friction", "0.3");
+    set_bed_key(&mut value, "wall_friction", "0.0");
+    set_bed_key(
+        &mut value,
+        "run_footprint",
+        "[[-0.04, -0.04], [0.04, 0.04]]",
+    );
     (text, value)
+}
+
+/// Sets `bed.KEY` of a scene to the TOML value written as `toml_value`.
+fn set_bed_key(scene: &mut Value, key: &str, toml_value: &str) {
+    let parsed: Value = toml::from_str(&format!("x = {toml_value}")).unwrap();
+    scene["bed"]
+        .as_table_mut()
+        .unwrap()
+        .insert(key.into(), parsed["x"].clone());
 }
 
 /// Every leaf key path of a TOML value, with its value, e.g. `bodies[0].mass`.
@@ -292,11 +295,7 @@ fn a_run_footprint_must_lie_inside_the_container() {
     let key = "bed.run_footprint";
     let with = |f: &str| {
         let mut v = scene.clone();
-        let footprint: Value = toml::from_str(&format!("f = {f}")).unwrap();
-        v["bed"]
-            .as_table_mut()
-            .unwrap()
-            .insert("run_footprint".into(), footprint["f"].clone());
+        set_bed_key(&mut v, "run_footprint", f);
         v
     };
     check(
