@@ -14,8 +14,8 @@
 //!    history updated, and only an *active* pair stores its reaction on j
 //!    and sets its activity flag; listed pairs that do not touch cost a
 //!    distance test (their history is zeroed once, when they separate);
-//!    with AVX, Hertz–Mindlin and no energy tracking the touching pairs are
-//!    evaluated four per instruction (`pair_lanes`, same results);
+//!    with AVX, Hertz–Mindlin and CDT rolling or none, the touching pairs
+//!    are evaluated four per instruction (`pair_lanes`, same results);
 //! 5. pass 2 over particles: each particle adds the reactions of its active
 //!    pairs in transposed-CSR order and evaluates its body contacts
 //!    (history in per-particle slots keyed by (body, feature)); static bodies
@@ -1409,16 +1409,11 @@ impl World {
         let nc = self.chunk_acc.len();
         let is_uniform = uniform.is_some();
         let avx = self.simd_kernel && avx_available();
-        // Four contacts per instruction where `F` has a lane kernel:
-        // Some(with rolling).
+        // Four contacts per instruction where `F` has a lane kernel.
         #[cfg(target_arch = "x86_64")]
-        let lanes = if avx {
-            pair_lanes::lane_rolling::<F>()
-        } else {
-            None
-        };
+        let lanes = avx && pair_lanes::has_lane_kernel::<F>();
         #[cfg(not(target_arch = "x86_64"))]
-        let lanes: Option<bool> = None;
+        let lanes = false;
         (0..nc).into_par_iter().for_each(|ch| {
             // SAFETY: each chunk writes only its own accumulator, the force
             // and torque of its own rows and the pair slots of its own rows;
@@ -1430,17 +1425,13 @@ impl World {
                 use pair_lanes::pair_rows_lanes as lanes4;
                 match (lanes, is_uniform, avx) {
                     #[cfg(target_arch = "x86_64")]
-                    (Some(true), true, _) => lanes4::<true, true>(&ctx, ch),
+                    (true, true, _) => lanes4::<F, true>(&ctx, ch),
                     #[cfg(target_arch = "x86_64")]
-                    (Some(false), true, _) => lanes4::<true, false>(&ctx, ch),
+                    (true, false, _) => lanes4::<F, false>(&ctx, ch),
                     #[cfg(target_arch = "x86_64")]
-                    (Some(true), false, _) => lanes4::<false, true>(&ctx, ch),
+                    (false, true, true) => pair_rows_avx::<F, true>(&ctx, ch),
                     #[cfg(target_arch = "x86_64")]
-                    (Some(false), false, _) => lanes4::<false, false>(&ctx, ch),
-                    #[cfg(target_arch = "x86_64")]
-                    (None, true, true) => pair_rows_avx::<F, true>(&ctx, ch),
-                    #[cfg(target_arch = "x86_64")]
-                    (None, false, true) => pair_rows_avx::<F, false>(&ctx, ch),
+                    (false, false, true) => pair_rows_avx::<F, false>(&ctx, ch),
                     (_, true, _) => pair_rows::<F, true>(&ctx, ch),
                     (_, false, _) => pair_rows::<F, false>(&ctx, ch),
                 }

@@ -124,9 +124,12 @@ fn one_size_and_simd_kernels_give_the_general_kernel_bitwise() {
     for (rolling, energy, min_ratio) in [
         (RollingModel::Cdt, false, 1.0),
         (RollingModel::Cdt, false, 0.7),
+        (RollingModel::Cdt, true, 1.0),
+        (RollingModel::Cdt, true, 0.7),
         (RollingModel::Epsd, true, 1.0),
         (RollingModel::None, false, 1.0),
         (RollingModel::None, false, 0.7),
+        (RollingModel::None, true, 1.0),
     ] {
         let run = |threads: usize, uniform: bool, simd: bool| {
             let pool = rayon::ThreadPoolBuilder::new()
@@ -164,10 +167,18 @@ fn assert_bitwise_equal(
         );
     }
     assert_eq!(a.pairs, b.pairs);
-    assert_eq!(
-        ea.dissipated_total().to_bits(),
-        eb.dissipated_total().to_bits()
-    );
+    let ledger = |e: &cosim_dem::energy::EnergyReport| {
+        [
+            e.dissipated_damping,
+            e.dissipated_friction,
+            e.dissipated_rolling,
+            e.dissipated_adhesion,
+            e.work_gravity,
+            e.work_bodies,
+        ]
+        .map(f64::to_bits)
+    };
+    assert_eq!(ledger(ea), ledger(eb));
 }
 
 fn column_spec() -> BedSpec {

@@ -1,8 +1,9 @@
 //! Hertz–Mindlin with tangential history, and constant-directional-torque
-//! rolling or none, for four contacts at once (one per [`F4`] lane).
+//! rolling or none, for four contacts at once (one per [`F4`] lane), with
+//! or without energy tracking.
 //!
 //! The same equations as [`super::resolve`] with
-//! `Model<HertzMindlin, ConstantDirectionalTorque | NoRolling, false>`, in the
+//! `Model<HertzMindlin, ConstantDirectionalTorque | NoRolling, E>`, in the
 //! same operation order; branches become per-lane selects of values that
 //! are computed either way, so each lane is bitwise the scalar result (the
 //! unselected values may be NaN or infinite; they are discarded). Lanes
@@ -10,6 +11,7 @@
 
 #![cfg(target_arch = "x86_64")]
 
+use super::{Features, RollingLaw};
 use crate::material::PairCoeffs;
 use crate::simd::{F4, M4, V4};
 
@@ -73,6 +75,10 @@ pub struct Output4 {
     pub xi: V4,
     /// δ > 0.
     pub active: M4,
+    /// Energy dissipated this step by normal and tangential damping, by
+    /// Coulomb sliding (and micro-slip) and by rolling resistance [J], as
+    /// [`super::ContactOutput`] (with energy tracking only, else 0).
+    pub dissipated: [F4; 3],
 }
 
 /// [`super::project_keep_length`] per lane.
@@ -87,9 +93,11 @@ fn project_keep_length(v: V4, n: V4) -> V4 {
 }
 
 /// Evaluates four contacts with tangential history `xi` (0 for a fresh
-/// contact); with `ROLL` the constant directional torque is added.
+/// contact) under `F` (Hertz–Mindlin, CDT rolling or none; the caller
+/// checks): with rolling the constant directional torque is added, with
+/// `F::ENERGY` the dissipated energies are returned.
 #[inline(always)]
-pub fn resolve4<const ROLL: bool>(c: &Coeffs4, g: &Geometry4, xi: V4) -> Output4 {
+pub fn resolve4<F: Features>(c: &Coeffs4, g: &Geometry4, xi: V4) -> Output4 {
     let zero = F4::zero();
     let dt = c.dt;
     let n = g.n;
@@ -106,7 +114,12 @@ pub fn resolve4<const ROLL: bool>(c: &Coeffs4, g: &Geometry4, xi: V4) -> Output4
     let vt = g.v_rel - n.scale(vn);
     let xi_rot = project_keep_length(xi, n);
     let kt_then = c.st_factor * (g.r_eff * (g.delta - vn * dt).max_zero()).sqrt();
-    let kt_old = vn.le(zero).select(kt, kt_then);
+    // Without energy tracking kₜ,old = kₜ while unloading (as `resolve`).
+    let kt_old = if F::ENERGY {
+        kt_then
+    } else {
+        vn.le(zero).select(kt, kt_then)
+    };
     let xi_proj = kt_old.lt(kt).select_v(xi_rot.scale(kt_old / kt), xi_rot);
     let xi_new = xi_proj + vt.scale(dt);
     let ft = xi_new.scale(-kt) + vt.scale(-ct);
@@ -118,15 +131,28 @@ pub fn resolve4<const ROLL: bool>(c: &Coeffs4, g: &Geometry4, xi: V4) -> Output4
     let ft = sliding.select_v(ft_cap, ft);
     let xi_new = sliding.select_v(xi_cap, xi_new);
     let force = (-n).scale(fn_total) + ft;
+    let mut dissipated = [zero; 3];
+    if F::ENERGY {
+        let d_damp_n = cn * vn * vn * dt;
+        let d_damp_t = sliding.select(zero, ct * vt.norm_squared() * dt);
+        let w_t = -ft.dot(vt) * dt;
+        let du_t = F4::splat(0.5) * (kt * xi_new.norm_squared() - kt_old * xi_rot.norm_squared());
+        dissipated[0] = d_damp_n + d_damp_t;
+        dissipated[1] = w_t - du_t - d_damp_t;
+    }
     // Constant directional torque (ConstantDirectionalTorque::torque).
-    let rolling_torque = if ROLL {
+    let rolling_torque = if F::Rolling::ENABLED {
         let wr = g.w_rel - n.scale(g.w_rel.dot(n));
         let w = wr.norm_squared().sqrt();
         let limit = c.mu_r * g.r_eff * fn_total.abs();
         let stop = g.rolling_inertia * w;
         let mag = (limit * dt).le(stop).select(limit, stop / dt);
         let m = wr.scale(-mag / w);
-        w.le(F4::splat(1e-300)).select_v(V4::zero(), m)
+        let still = w.le(F4::splat(1e-300));
+        if F::ENERGY {
+            dissipated[2] = still.select(zero, mag * w * dt);
+        }
+        still.select_v(V4::zero(), m)
     } else {
         V4::zero()
     };
@@ -136,5 +162,6 @@ pub fn resolve4<const ROLL: bool>(c: &Coeffs4, g: &Geometry4, xi: V4) -> Output4
         rolling_torque,
         xi: xi_new,
         active,
+        dissipated,
     }
 }

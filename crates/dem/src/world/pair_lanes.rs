@@ -1,5 +1,6 @@
 //! Pass 1 with four contacts per AVX instruction (Hertz–Mindlin with
-//! tangential history, CDT rolling or none, no energy tracking).
+//! tangential history, CDT rolling or none, with or without energy
+//! tracking).
 //!
 //! Two stages per batch of up to [`BATCH`] touching pairs, with the same
 //! results as [`super::pair_rows`]:
@@ -14,26 +15,23 @@
 //!    row in pair order, so every row sums gravity, then its pairs in order.
 //!    A lane that is not active adds −0, which leaves a sum bitwise
 //!    unchanged (x + (−0) = x, also for x = ±0): no branch on activity.
+//!    With energy tracking each lane's (damping, friction, rolling, 0)
+//!    dissipation is added to the chunk's ledger in pair order, as
+//!    `pair_rows` adds them (an inactive lane adds −0 where `pair_rows`
+//!    adds +0: the same, since a sum started at +0 is never −0).
 
 use super::{PairCtx, CHUNK, V3};
 use crate::contact::lanes::{resolve4, Coeffs4, Geometry4};
-use crate::contact::{ConstantDirectionalTorque, Features, HertzMindlin, NoRolling};
+use crate::contact::{ConstantDirectionalTorque, Features, HertzMindlin, NoRolling, RollingLaw};
 use crate::simd::{F4, V4};
 use std::any::TypeId;
 
-/// Whether `F` has a lane kernel, and with rolling (`Some(true)`) or not.
-pub(super) fn lane_rolling<F: Features>() -> Option<bool> {
-    let hm = TypeId::of::<F::Normal>() == TypeId::of::<HertzMindlin>();
+/// Whether `F` has a lane kernel: Hertz–Mindlin with CDT rolling or none.
+pub(super) fn has_lane_kernel<F: Features>() -> bool {
     let rolling = TypeId::of::<F::Rolling>();
-    if !hm || F::ENERGY {
-        None
-    } else if rolling == TypeId::of::<ConstantDirectionalTorque>() {
-        Some(true)
-    } else if rolling == TypeId::of::<NoRolling>() {
-        Some(false)
-    } else {
-        None
-    }
+    TypeId::of::<F::Normal>() == TypeId::of::<HertzMindlin>()
+        && (rolling == TypeId::of::<ConstantDirectionalTorque>()
+            || rolling == TypeId::of::<NoRolling>())
 }
 
 /// Touching pairs per batch (a multiple of 4).
@@ -54,16 +52,18 @@ struct Acc {
     mo_num: f64,
     mo_den: f64,
     active: u32,
+    /// Dissipation ledger (damping, friction, rolling, adhesion) [J].
+    diss: F4,
     sums: RowSums,
 }
 
-/// [`super::pair_rows`] for the feature sets of [`lane_rolling`]: `ROLL`
-/// as it returns, `U` as in `pair_rows`.
+/// [`super::pair_rows`] for the feature sets of [`has_lane_kernel`], `U`
+/// as in `pair_rows`.
 ///
 /// # Safety
-/// As `pair_rows`; the CPU supports AVX.
+/// As `pair_rows`; the CPU supports AVX; `has_lane_kernel::<F>()`.
 #[target_feature(enable = "avx")]
-pub(super) unsafe fn pair_rows_lanes<const U: bool, const ROLL: bool>(
+pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
     ctx: &PairCtx,
     ch: usize,
 ) -> ([f64; 4], f64, u32) {
@@ -109,6 +109,7 @@ pub(super) unsafe fn pair_rows_lanes<const U: bool, const ROLL: bool>(
         mo_num: 0.0,
         mo_den: 1.0,
         active: 0,
+        diss: F4::zero(),
         sums: RowSums {
             row: usize::MAX,
             f: F4::zero(),
@@ -156,11 +157,11 @@ pub(super) unsafe fn pair_rows_lanes<const U: bool, const ROLL: bool>(
         }
         b.len = len;
         if len > BATCH - 4 {
-            evaluate::<U, ROLL>(&mut b, ctx, &c, &mut acc);
+            evaluate::<F, U>(&mut b, ctx, &c, &mut acc);
         }
     }
     if b.len > 0 {
-        evaluate::<U, ROLL>(&mut b, ctx, &c, &mut acc);
+        evaluate::<F, U>(&mut b, ctx, &c, &mut acc);
     }
     acc.sums.flush(ctx);
     let mo = if U {
@@ -168,7 +169,7 @@ pub(super) unsafe fn pair_rows_lanes<const U: bool, const ROLL: bool>(
     } else {
         acc.mo_num / acc.mo_den
     };
-    ([0.0; 4], mo, acc.active)
+    (acc.diss.to_array(), mo, acc.active)
 }
 
 /// Stage 2 over the batch, four pairs at a time (a last group of fewer
@@ -176,7 +177,7 @@ pub(super) unsafe fn pair_rows_lanes<const U: bool, const ROLL: bool>(
 /// slot and add nothing); empties the batch.
 #[target_feature(enable = "avx")]
 #[inline(never)]
-unsafe fn evaluate<const U: bool, const ROLL: bool>(
+unsafe fn evaluate<F: Features, const U: bool>(
     b: &mut Batch,
     ctx: &PairCtx,
     c: &Coeffs4,
@@ -246,7 +247,7 @@ unsafe fn evaluate<const U: bool, const ROLL: bool>(
             },
             v_rel,
             w_rel: wi - wj,
-            rolling_inertia: if !ROLL {
+            rolling_inertia: if !F::Rolling::ENABLED {
                 F4::zero()
             } else if U {
                 F4::splat(u.rolling_inertia)
@@ -256,7 +257,7 @@ unsafe fn evaluate<const U: bool, const ROLL: bool>(
                 F4::splat(1.4) * ri * ri * rj * rj / (a1 + a2)
             },
         };
-        let out = resolve4::<ROLL>(c, &geom, V4::gather(xi, lk));
+        let out = resolve4::<F>(c, &geom, V4::gather(xi, lk));
         let arm = nrm.cross(out.tangential);
         (-out.force).scatter(fj, lk);
         (arm.scale(rcj) - out.rolling_torque).scatter(tj, lk);
@@ -278,6 +279,20 @@ unsafe fn evaluate<const U: bool, const ROLL: bool>(
                 if (bits >> l) & 1 != 0 && dl[l] * acc.mo_den > acc.mo_num * rm[l] {
                     (acc.mo_num, acc.mo_den) = (dl[l], rm[l]);
                 }
+            }
+        }
+        if F::ENERGY {
+            let [damping, friction, rolling] = out.dissipated;
+            let e = active.select_v(
+                V4 {
+                    x: damping,
+                    y: friction,
+                    z: rolling,
+                },
+                neg0,
+            );
+            for el in e.lanes() {
+                acc.diss += el;
             }
         }
         let fl = active.select_v(out.force, neg0).lanes();
