@@ -11,13 +11,14 @@
 //! 3. bodies move to their state at t + dt;
 //! 4. pass 1 over pairs (by rows of i): each pair's force/torque on i is
 //!    added to particle i (gravity first, then the row in order), its
-//!    history updated, and only an *active* pair stores its reaction on j
-//!    and sets its activity flag; listed pairs that do not touch cost a
-//!    distance test (their history is zeroed once, when they separate);
+//!    history updated, its reaction on j stored (−0 when it is not active)
+//!    and its activity flag set; listed pairs that do not touch cost a
+//!    distance test (history and reaction are reset once, when they
+//!    separate);
 //!    with AVX, Hertz–Mindlin and CDT rolling or none, the touching pairs
 //!    are evaluated four per instruction (`pair_lanes`, same results);
-//! 5. pass 2 over particles: each particle adds the reactions of its active
-//!    pairs in transposed-CSR order and evaluates its body contacts
+//! 5. pass 2 over particles: each particle adds the reactions of its pairs
+//!    in transposed-CSR order and evaluates its body contacts
 //!    (history in per-particle slots keyed by (body, feature)); static bodies
 //!    not marked near it at the rebuild are skipped;
 //! 6. second half kick (deferred into the next step's pass 1 within one
@@ -262,10 +263,12 @@ impl Particles {
 }
 
 /// Per-pair state. Pass 1 adds a pair's force and torque on *i* straight
-/// into particle *i* (rows are owned by one chunk) and stores only the
-/// *j*-side reaction (`fj`, `tj`) of *active* pairs, flagged in `on`; pass 2
-/// gathers those. Invariant: `on[k] == 0` implies zero history for pair k,
-/// so inactive pairs are skipped without touching their history or outputs.
+/// into particle *i* (rows are owned by one chunk) and stores the *j*-side
+/// reaction (`fj`, `tj`) of each pair, flagged active in `on`; pass 2
+/// gathers the reactions without a test. Invariants: `on[k] == 0` implies
+/// zero history for pair k, so inactive pairs are skipped without touching
+/// their history, and a reaction of [`NO_REACTION`], which pass 2 adds
+/// without changing a bit (x + (−0) = x for every x, ±0 included).
 #[derive(Clone, Debug, Default)]
 struct PairStore {
     list: PairList,
@@ -276,6 +279,10 @@ struct PairStore {
     tj: Vec<V3>,
     on: Vec<u8>,
 }
+
+/// The reaction stored for a pair that is not active: −0 in every
+/// component, the identity of IEEE addition.
+pub(crate) const NO_REACTION: V3 = V3::new(-0.0, -0.0, -0.0);
 
 #[derive(Clone, Copy, Debug, Default)]
 struct ChunkAcc {
@@ -552,7 +559,6 @@ struct GatherCtx<'a> {
     slots: Ptr<[BodySlot; BODY_SLOTS]>,
     trans_ptr: &'a [u32],
     trans_pair: &'a [u32],
-    on: &'a [u8],
     fj: &'a [V3],
     tj: &'a [V3],
     pos: &'a [V3],
@@ -576,8 +582,9 @@ unsafe fn gather_chunk_avx<F: Features>(ctx: &GatherCtx, ch: usize) {
     gather_chunk::<F>(ctx, ch)
 }
 
-/// Pass 2 over the particles of chunk `ch`: adds the reactions of active
-/// pairs in transposed order and evaluates the body contacts.
+/// Pass 2 over the particles of chunk `ch`: adds the reactions of its
+/// pairs in transposed order (−0 for pairs not active) and evaluates the
+/// body contacts.
 ///
 /// # Safety
 /// Array lengths as asserted in [`World::compute_forces`]; chunks run
@@ -598,7 +605,6 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
         slots,
         trans_ptr,
         trans_pair,
-        on,
         fj,
         tj,
         pos,
@@ -627,12 +633,11 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
             *trans_ptr.get_unchecked(i + 1) as usize,
         );
         for q in q0..q1 {
-            // SAFETY: trans_pair holds pair indices < fj.len().
+            // SAFETY: trans_pair holds pair indices < fj.len(). Pairs
+            // that are not active hold NO_REACTION.
             let k = *trans_pair.get_unchecked(q) as usize;
-            if *on.get_unchecked(k) != 0 {
-                f += *fj.get_unchecked(k);
-                t += *tj.get_unchecked(k);
-            }
+            f += *fj.get_unchecked(k);
+            t += *tj.get_unchecked(k);
         }
         let mask = always | (*near.get_unchecked(i) & cullable);
         // Bodies from index 64 on are never culled.
@@ -820,6 +825,8 @@ unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f
             if dist2 >= cut2 {
                 if *on_k != 0 {
                     *on_k = 0;
+                    *fj.at(k) = NO_REACTION;
+                    *tj.at(k) = NO_REACTION;
                     *xi.at(k) = V3::zeros();
                     if F::Rolling::HAS_STATE {
                         *roll.at(k) = V3::zeros();
@@ -879,6 +886,8 @@ unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f
             }
             if !out.active {
                 *on_k = 0;
+                *fj.at(k) = NO_REACTION;
+                *tj.at(k) = NO_REACTION;
                 continue;
             }
             *on_k = 1;
@@ -1475,14 +1484,14 @@ impl World {
             let cw = Ptr(self.chunk_wrench.as_mut_ptr());
             let trans_ptr = &pr.list.trans_ptr[..];
             let trans_pair = &pr.list.trans_pair[..];
-            let (fj, tj, on) = (&pr.fj[..], &pr.tj[..], &pr.on[..]);
+            let (fj, tj) = (&pr.fj[..], &pr.tj[..]);
             let body_gap = &self.body_gaps[..];
             let body_bound = &self.body_bounds[..];
             let all_bodies: u64 = if nb >= 64 { u64::MAX } else { (1u64 << nb) - 1 };
             let always = all_bodies & !cullable;
             assert!(trans_ptr.len() == n + 1 && near.len() == n);
             assert!(ps.force.len() == n && ps.torque.len() == n && ps.body_slots.len() == n);
-            assert!(fj.len() == on.len() && tj.len() == on.len());
+            assert!(fj.len() == pr.on.len() && tj.len() == pr.on.len());
             let gctx = GatherCtx {
                 n,
                 dt,
@@ -1497,7 +1506,6 @@ impl World {
                 slots,
                 trans_ptr,
                 trans_pair,
-                on,
                 fj,
                 tj,
                 pos,
@@ -1662,10 +1670,10 @@ impl World {
         fit(&mut pr.xi, np, V3::zeros());
         fit(&mut pr.roll, if has_roll { np } else { 0 }, V3::zeros());
         fit(&mut pr.bonded, if cohesive { np } else { 0 }, false);
-        // Reactions are read only where `on` is set, which pass 1 writes
-        // first: their old contents do not matter.
-        fit(&mut pr.fj, np, V3::zeros());
-        fit(&mut pr.tj, np, V3::zeros());
+        // Pass 1 writes the reaction of every pair that touches; the others
+        // must hold NO_REACTION.
+        fit(&mut pr.fj, np, NO_REACTION);
+        fit(&mut pr.tj, np, NO_REACTION);
         fit(&mut pr.on, np, 0);
         if old_valid && !self.spare_pairs.list.is_empty() {
             // Carry the history of every pair that was active: by ids to the

@@ -324,9 +324,10 @@ impl World {
             xi: vecs(&s.pair_xi),
             roll: vecs(&s.pair_roll),
             bonded: s.pair_bonded.clone(),
-            // Reactions are written by pass 1 before pass 2 reads them.
-            fj: vec![V3::zeros(); np],
-            tj: vec![V3::zeros(); np],
+            // Pass 1 writes the reactions of touching pairs before pass 2
+            // reads them; the others hold NO_REACTION.
+            fj: vec![super::NO_REACTION; np],
+            tj: vec![super::NO_REACTION; np],
             on: s.pair_on.clone(),
         };
         self.spare_pairs = PairStore::default();

@@ -10,8 +10,9 @@
 //!    `pair_rows`, a touching one appends its slot and row to the batch;
 //! 2. [`resolve4`] over the batch, four touching pairs per instruction (the
 //!    states of both particles gathered again, ξ loaded as is: it is zero
-//!    where `on == 0`, the `PairStore` invariant), each pair's reaction,
-//!    history and flag stored, and each lane's force and torque added to its
+//!    where `on == 0`, the `PairStore` invariant), each pair's reaction
+//!    (`NO_REACTION` when it is not active), history and flag stored, and
+//!    each lane's force and torque added to its
 //!    row in pair order, so every row sums gravity, then its pairs in order.
 //!    A lane that is not active adds −0, which leaves a sum bitwise
 //!    unchanged (x + (−0) = x, also for x = ±0): no branch on activity.
@@ -20,7 +21,7 @@
 //!    `pair_rows` adds them (an inactive lane adds −0 where `pair_rows`
 //!    adds +0: the same, since a sum started at +0 is never −0).
 
-use super::{PairCtx, CHUNK, V3};
+use super::{PairCtx, CHUNK, NO_REACTION, V3};
 use crate::contact::lanes::{resolve4, Coeffs4, Geometry4};
 use crate::contact::{ConstantDirectionalTorque, Features, HertzMindlin, NoRolling, RollingLaw};
 use crate::simd::{F4, V4};
@@ -146,6 +147,8 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
             if *on.at(kk) != 0 {
                 *on.at(kk) = 0;
                 *xi.at(kk) = V3::zeros();
+                *ctx.fj.at(kk) = NO_REACTION;
+                *ctx.tj.at(kk) = NO_REACTION;
             }
             apart &= apart - 1;
         }
@@ -259,8 +262,10 @@ unsafe fn evaluate<F: Features, const U: bool>(
         };
         let out = resolve4::<F>(c, &geom, V4::gather(xi, lk));
         let arm = nrm.cross(out.tangential);
-        (-out.force).scatter(fj, lk);
-        (arm.scale(rcj) - out.rolling_torque).scatter(tj, lk);
+        out.active.select_v(-out.force, neg0).scatter(fj, lk);
+        out.active
+            .select_v(arm.scale(rcj) - out.rolling_torque, neg0)
+            .scatter(tj, lk);
         out.active.select_v(out.xi, V4::zero()).scatter(xi, lk);
         let bits = out.active.bits();
         for l in 0..4 {
