@@ -118,6 +118,8 @@ pub struct PairList {
     pub row_ptr: Vec<u32>,
     /// Partner j of each pair (j > i).
     pub partner: Vec<u32>,
+    /// Row i of each pair (derived from `row_ptr`, see [`Self::fill_rows`]).
+    pub pair_row: Vec<u32>,
     /// Transposed row pointers by j (len n+1).
     pub trans_ptr: Vec<u32>,
     /// Pair indices whose partner is the row's particle, ascending.
@@ -193,6 +195,7 @@ impl PairList {
                 k += 1;
             });
         });
+        self.fill_rows();
         self.trans_ptr.clear();
         self.trans_ptr.resize(n + 1, 0);
         for &j in &self.partner {
@@ -207,6 +210,18 @@ impl PairList {
             let s = &mut fill[j as usize];
             self.trans_pair[*s as usize] = k as u32;
             *s += 1;
+        }
+    }
+}
+
+impl PairList {
+    /// Recomputes `pair_row` from `row_ptr`, so kernels that take pairs
+    /// four at a time across rows read each pair's row instead of walking
+    /// the row pointers (a data-dependent branch per row).
+    pub fn fill_rows(&mut self) {
+        crate::world::fit(&mut self.pair_row, self.partner.len(), 0);
+        for (i, w) in self.row_ptr.windows(2).enumerate() {
+            self.pair_row[w[0] as usize..w[1] as usize].fill(i as u32);
         }
     }
 }
@@ -260,5 +275,10 @@ mod tests {
         }
         assert_eq!(brute, pl.len());
         assert_eq!(pl.trans_pair.len(), pl.len());
+        for i in 0..n {
+            for k in pl.row_ptr[i]..pl.row_ptr[i + 1] {
+                assert_eq!(pl.pair_row[k as usize], i as u32);
+            }
+        }
     }
 }

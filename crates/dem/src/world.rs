@@ -736,6 +736,7 @@ struct PairCtx<'a> {
     n: usize,
     row_ptr: &'a [u32],
     partner: &'a [u32],
+    pair_row: &'a [u32],
     pos: &'a [V3],
     vel: &'a [V3],
     omega: &'a [V3],
@@ -1382,6 +1383,7 @@ impl World {
             n,
             row_ptr: &pr.list.row_ptr[..],
             partner: &pr.list.partner[..],
+            pair_row: &pr.list.pair_row[..],
             pos: &ps.pos[..],
             vel: &ps.vel[..],
             omega: &ps.omega[..],
@@ -1411,6 +1413,7 @@ impl World {
                 && ps.torque.len() == n
         );
         let np = ctx.partner.len();
+        assert!(ctx.pair_row.len() == np);
         assert!(pr.xi.len() == np && pr.fj.len() == np && pr.tj.len() == np && pr.on.len() == np);
         assert!(!F::Rolling::HAS_STATE || pr.roll.len() == np);
         assert!(!F::Normal::COHESIVE || pr.bonded.len() == np);
@@ -1988,6 +1991,7 @@ impl World {
             + ps.body_slots.capacity() * slot;
         let store = |pr: &PairStore| {
             (pr.list.partner.capacity()
+                + pr.list.pair_row.capacity()
                 + pr.list.trans_pair.capacity()
                 + pr.list.row_ptr.capacity()
                 + pr.list.trans_ptr.capacity())

@@ -314,13 +314,16 @@ impl World {
         for (i, &id) in s.id.iter().enumerate() {
             self.idx_of_id[id as usize] = i as u32;
         }
+        let mut list = PairList {
+            row_ptr: s.row_ptr.clone(),
+            partner: s.partner.clone(),
+            pair_row: Vec::new(),
+            trans_ptr: s.trans_ptr.clone(),
+            trans_pair: s.trans_pair.clone(),
+        };
+        list.fill_rows();
         self.pairs = PairStore {
-            list: PairList {
-                row_ptr: s.row_ptr.clone(),
-                partner: s.partner.clone(),
-                trans_ptr: s.trans_ptr.clone(),
-                trans_pair: s.trans_pair.clone(),
-            },
+            list,
             xi: vecs(&s.pair_xi),
             roll: vecs(&s.pair_roll),
             bonded: s.pair_bonded.clone(),

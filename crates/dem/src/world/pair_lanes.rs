@@ -72,6 +72,7 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
         n,
         row_ptr,
         partner,
+        pair_row,
         pos,
         radius,
         inv_m,
@@ -117,19 +118,13 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
             t: F4::zero(),
         },
     };
-    // Row of the pair in hand, and where the next row starts.
-    let (mut row, mut next) = (r0, *row_ptr.get_unchecked(r0 + 1) as usize);
     for k in (kb..ke).step_by(4) {
         let lanes = (ke - k).min(4);
         // Rows and partners of the lanes (lanes past `ke` repeat the last pair).
         let (mut li, mut lj) = ([0usize; 4], [0usize; 4]);
         for l in 0..4 {
             let kk = (k + l).min(ke - 1);
-            while kk >= next {
-                row += 1;
-                next = *row_ptr.get_unchecked(row + 1) as usize;
-            }
-            li[l] = row;
+            li[l] = *pair_row.get_unchecked(kk) as usize;
             lj[l] = *partner.get_unchecked(kk) as usize;
         }
         let d = V4::gather(pos, lj) - V4::gather(pos, li);
