@@ -21,8 +21,11 @@
 //!    in transposed-CSR order and evaluates its body contacts
 //!    (history in per-particle slots keyed by (body, feature)); static bodies
 //!    not marked near it at the rebuild are skipped;
-//! 6. second half kick (deferred into the next step's pass 1 within one
-//!    `advance`, applied at its end or before an energy guard check).
+//! 6. second half kick: deferred into the next step's pass 1 and, within
+//!    one `advance`, applied with the next step's kick and drift (1) by
+//!    each chunk of pass 2 once its forces are complete, while the chunk is
+//!    in cache (one pass and one join fewer per step); the last step of an
+//!    `advance` and steps the guard checks apply it on their own.
 //!
 //! Reductions (body wrenches, energies, guard maxima) are made per fixed
 //! chunk of [`CHUNK`] particles and summed sequentially in chunk order, so
@@ -378,6 +381,9 @@ pub struct World {
     /// Second half kick of the last step not yet applied (it is fused into
     /// the next step's first pass inside one `advance`).
     kick_pending: bool,
+    /// This step's kicks and drift were already applied by the previous
+    /// step's pass 2 (within one `advance`).
+    drifted: bool,
     scratch_ids: Vec<u32>,
     spare_pairs: PairStore,
     /// (radius, 1/m) when every particle has the same (set at rebuilds).
@@ -475,6 +481,7 @@ unsafe fn pair_rows_avx<F: Features, const U: bool>(
 }
 
 /// Everything the kick–drift pass reads and writes.
+#[derive(Clone, Copy)]
 struct KickCtx<'a> {
     n: usize,
     dt: f64,
@@ -482,8 +489,8 @@ struct KickCtx<'a> {
     pos: Ptr<V3>,
     vel: Ptr<V3>,
     omega: Ptr<V3>,
-    force: &'a [V3],
-    torque: &'a [V3],
+    force: Ptr<V3>,
+    torque: Ptr<V3>,
     inv_m: &'a [f64],
     inv_i: &'a [f64],
     pab: &'a [V3],
@@ -514,14 +521,14 @@ unsafe fn kick_drift_chunk<F: Features, const PENDING: bool>(k: &KickCtx, c: usi
     let mut md = 0.0f64;
     for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
         let (x, v, w) = (pos.at(i), vel.at(i), omega.at(i));
-        let (f, t) = (force.get_unchecked(i), torque.get_unchecked(i));
+        let (f, t) = (*force.at(i), *torque.at(i));
         let (im, ii) = (*inv_m.get_unchecked(i), *inv_i.get_unchecked(i));
         if PENDING {
-            half_kick(v, f, im, dt);
-            half_kick(w, t, ii, dt);
+            half_kick(v, &f, im, dt);
+            half_kick(w, &t, ii, dt);
         }
-        half_kick(v, f, im, dt);
-        half_kick(w, t, ii, dt);
+        half_kick(v, &f, im, dt);
+        half_kick(w, &t, ii, dt);
         let dx = drift(x, v, dt);
         if F::ENERGY {
             wg += g.dot(&dx) / im;
@@ -561,15 +568,17 @@ struct GatherCtx<'a> {
     trans_pair: &'a [u32],
     fj: &'a [V3],
     tj: &'a [V3],
-    pos: &'a [V3],
-    vel: &'a [V3],
-    omega: &'a [V3],
+    pos: Ptr<V3>,
+    vel: Ptr<V3>,
+    omega: Ptr<V3>,
     radius: &'a [f64],
     inv_m: &'a [f64],
     bodies: &'a [Body],
     body_gap: &'a [f64],
     body_bound: &'a [f64],
     bcoef: &'a [PairCoeffs],
+    /// The next step's kick–drift, fused (see [`World::compute_forces`]).
+    kick: Option<KickCtx<'a>>,
 }
 
 /// [`gather_chunk`] compiled for AVX (see [`pair_rows_avx`]).
@@ -616,6 +625,7 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
         body_gap,
         body_bound,
         bcoef,
+        kick,
     } = *ctx;
     let a = acc.at(ch);
     for b in 0..nb {
@@ -645,7 +655,7 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
             let old: &[BodySlot; BODY_SLOTS] = slots.at(i);
             let mut new = [BodySlot::default(); BODY_SLOTS];
             let mut used = 0usize;
-            let (x, r) = (pos[i], radius[i]);
+            let (x, r) = (*pos.at(i), radius[i]);
             for (b, body) in bodies.iter().enumerate() {
                 if b < 64 && (mask >> b) & 1 == 0 {
                     continue;
@@ -679,14 +689,15 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
                     let rc = r - 0.5 * delta;
                     let pc = x + nrm * rc;
                     let vb = st.point_velocity(&pc);
-                    let v_rel = vel[i] + (omega[i] * rc).cross(&nrm) - vb;
+                    let (vi, wi) = (*vel.at(i), *omega.at(i));
+                    let v_rel = vi + (wi * rc).cross(&nrm) - vb;
                     let geom = ContactGeometry {
                         n: nrm,
                         delta,
                         r_eff: sc.effective_radius(r),
                         m_eff: 1.0 / inv_m[i],
                         v_rel,
-                        w_rel: omega[i] - st.angular_velocity,
+                        w_rel: wi - st.angular_velocity,
                         rolling_inertia: 1.4 * r * r / inv_m[i],
                     };
                     let out = contact::resolve::<F>(&bcoef[b], &geom, &mut h, dt);
@@ -729,6 +740,9 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
     a.active = active;
     a.work_bodies = wb;
     a.nonfinite = finite_probe != V3::zeros();
+    if let Some(k) = &kick {
+        (a.work_gravity, a.max_disp2) = kick_drift_chunk::<F, true>(k, ch);
+    }
 }
 
 /// Everything pass 1 reads and writes.
@@ -984,6 +998,7 @@ impl World {
             body_near: Vec::new(),
             body_cullable: 0,
             kick_pending: false,
+            drifted: false,
             scratch_ids: Vec::new(),
             spare_pairs: PairStore::default(),
             uniform: None,
@@ -1181,7 +1196,7 @@ impl World {
     pub fn advance(&mut self, n: usize) -> Result<(), StabilityError> {
         if !self.forces_valid {
             self.rebuild();
-            dispatch!(self, compute_forces())?;
+            dispatch!(self, compute_forces(false))?;
             self.forces_valid = true;
         }
         for b in &mut self.bodies {
@@ -1194,8 +1209,13 @@ impl World {
             let t = t0 + (k + 1) as f64 * dt;
             let last = k + 1 == n;
             let r = dispatch!(self, step_impl(s, t, last));
-            if r.is_err() && self.kick_pending {
-                self.finish_kick();
+            if r.is_err() {
+                // A fused drift has only happened on a step that failed
+                // with non-finite forces: the state is not used further.
+                self.drifted = false;
+                if self.kick_pending {
+                    self.finish_kick();
+                }
             }
             r?;
         }
@@ -1245,7 +1265,7 @@ impl World {
         let n = self.particles.len();
         self.ensure_chunks();
         let half_skin2 = 0.25 * self.skin * self.skin;
-        {
+        if !self.drifted {
             let ps = &mut self.particles;
             let acc = Ptr(self.chunk_acc.as_mut_ptr());
             let (pos, vel, omega) = (
@@ -1253,21 +1273,14 @@ impl World {
                 Ptr(ps.vel.as_mut_ptr()),
                 Ptr(ps.omega.as_mut_ptr()),
             );
-            let (force, torque, inv_m, inv_i, pab) = (
-                &ps.force,
-                &ps.torque,
-                &ps.inv_mass,
-                &ps.inv_inertia,
-                &ps.pos_at_build,
-            );
+            let (force, torque) = (Ptr(ps.force.as_mut_ptr()), Ptr(ps.torque.as_mut_ptr()));
+            let (inv_m, inv_i, pab) = (&ps.inv_mass[..], &ps.inv_inertia[..], &ps.pos_at_build[..]);
             let pending = self.kick_pending;
-            let (force, torque, inv_m, inv_i, pab) =
-                (&force[..], &torque[..], &inv_m[..], &inv_i[..], &pab[..]);
             assert!(
                 ps.vel.len() == n
                     && ps.omega.len() == n
-                    && force.len() == n
-                    && torque.len() == n
+                    && ps.force.len() == n
+                    && ps.torque.len() == n
                     && inv_m.len() == n
                     && inv_i.len() == n
                     && pab.len() == n
@@ -1318,16 +1331,24 @@ impl World {
             b.update_state(s, t, dt);
         }
         self.kick_pending = false;
-        self.compute_forces::<F>()?;
+        self.drifted = false;
+        let every = self.config.guard.every.max(1) as u64;
+        let guard_due = (self.steps + 1).is_multiple_of(every);
+        // The next step's kicks and drift ride on pass 2 unless the step
+        // ends the advance or the guard looks at its state.
+        let fuse = !last && !guard_due;
+        self.compute_forces::<F>(fuse)?;
         self.ledger.work_gravity += wg;
         self.time = t;
         self.steps += 1;
         self.diag.steps = self.steps;
-        let every = self.config.guard.every.max(1) as u64;
-        let guard_due = self.steps.is_multiple_of(every);
-        self.kick_pending = true;
-        if last || (guard_due && F::ENERGY && self.config.guard.check_energy_growth) {
-            self.finish_kick();
+        if fuse {
+            self.drifted = true;
+        } else {
+            self.kick_pending = true;
+            if last || (guard_due && F::ENERGY && self.config.guard.check_energy_growth) {
+                self.finish_kick();
+            }
         }
         if guard_due {
             self.guard_check::<F>()?;
@@ -1454,8 +1475,12 @@ impl World {
         });
     }
 
-    /// Passes 1 and 2 at the current positions/velocities.
-    fn compute_forces<F: Features>(&mut self) -> Result<(), StabilityError> {
+    /// Passes 1 and 2 at the current positions/velocities; with `fuse`,
+    /// pass 2 also gives each particle, once its force is complete, this
+    /// step's second half kick and the next step's first half kick and
+    /// drift (the next step's kick–drift pass, done while the particle is
+    /// in cache: bitwise the same operations).
+    fn compute_forces<F: Features>(&mut self, fuse: bool) -> Result<(), StabilityError> {
         let dt = self.config.dt;
         let n = self.particles.len();
         self.ensure_chunks();
@@ -1474,13 +1499,25 @@ impl World {
             let force = Ptr(ps.force.as_mut_ptr());
             let torque = Ptr(ps.torque.as_mut_ptr());
             let slots = Ptr(ps.body_slots.as_mut_ptr());
-            let (pos, vel, omega, radius, inv_m) = (
-                &ps.pos[..],
-                &ps.vel[..],
-                &ps.omega[..],
-                &ps.radius[..],
-                &ps.inv_mass[..],
+            let (pos, vel, omega) = (
+                Ptr(ps.pos.as_mut_ptr()),
+                Ptr(ps.vel.as_mut_ptr()),
+                Ptr(ps.omega.as_mut_ptr()),
             );
+            let (radius, inv_m) = (&ps.radius[..], &ps.inv_mass[..]);
+            let kick = fuse.then(|| KickCtx {
+                n,
+                dt,
+                g: V3::from(self.config.gravity),
+                pos,
+                vel,
+                omega,
+                force,
+                torque,
+                inv_m,
+                inv_i: &ps.inv_inertia[..],
+                pab: &ps.pos_at_build[..],
+            });
             let near = &self.body_near[..];
             let cullable = self.body_cullable;
             let acc = Ptr(self.chunk_acc.as_mut_ptr());
@@ -1494,6 +1531,15 @@ impl World {
             let always = all_bodies & !cullable;
             assert!(trans_ptr.len() == n + 1 && near.len() == n);
             assert!(ps.force.len() == n && ps.torque.len() == n && ps.body_slots.len() == n);
+            assert!(
+                ps.pos.len() == n
+                    && ps.vel.len() == n
+                    && ps.omega.len() == n
+                    && radius.len() == n
+                    && inv_m.len() == n
+                    && ps.inv_inertia.len() == n
+                    && ps.pos_at_build.len() == n
+            );
             assert!(fj.len() == pr.on.len() && tj.len() == pr.on.len());
             let gctx = GatherCtx {
                 n,
@@ -1520,6 +1566,7 @@ impl World {
                 body_gap,
                 body_bound,
                 bcoef,
+                kick,
             };
             let avx = self.simd_kernel && avx_available();
             (0..nc).into_par_iter().for_each(|ch| {
@@ -1630,6 +1677,7 @@ impl World {
             std::mem::swap(&mut cur.tj, &mut old.tj);
             std::mem::swap(&mut cur.list.trans_ptr, &mut old.list.trans_ptr);
             std::mem::swap(&mut cur.list.trans_pair, &mut old.list.trans_pair);
+            std::mem::swap(&mut cur.list.pair_row, &mut old.list.pair_row);
         }
         let n_old = self.particles.len();
         let old_valid = self.spare_pairs.list.row_ptr.len() == n_old + 1

@@ -119,6 +119,25 @@ fn same_input_gives_bitwise_identical_state_on_one_and_two_threads() {
     assert_bitwise_equal((&a, &ea), (&b, &eb));
 }
 
+/// Within one `advance` pass 2 also applies the next step's kicks and
+/// drift; one step per call never does. Both must give the same state.
+#[test]
+fn steps_fused_within_one_advance_give_single_steps_bitwise() {
+    for rolling in [RollingModel::Cdt, RollingModel::Epsd] {
+        let mut fused = gas_in_box(1500, 9.81, rolling, true);
+        let mut single = gas_in_box(1500, 9.81, rolling, true);
+        fused.advance(400).unwrap();
+        for _ in 0..400 {
+            single.advance(1).unwrap();
+        }
+        assert!(fused.diagnostics().rebuilds > 1);
+        assert_bitwise_equal(
+            (&Snapshot::from_world(&fused), &fused.energy()),
+            (&Snapshot::from_world(&single), &single.energy()),
+        );
+    }
+}
+
 #[test]
 fn one_size_and_simd_kernels_give_the_general_kernel_bitwise() {
     for (rolling, energy, min_ratio) in [
