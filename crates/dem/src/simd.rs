@@ -157,6 +157,11 @@ impl F4 {
 }
 
 impl M4 {
+    /// All lanes set where `b`, else none.
+    #[inline(always)]
+    pub fn splat(b: bool) -> M4 {
+        unsafe { M4(_mm256_castsi256_pd(_mm256_set1_epi64x(-(b as i64)))) }
+    }
     /// Per lane: `a` where the mask is set, else `b`.
     #[inline(always)]
     pub fn select(self, a: F4, b: F4) -> F4 {

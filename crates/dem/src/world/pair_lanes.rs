@@ -24,7 +24,7 @@
 use super::{PairCtx, CHUNK, NO_REACTION, V3};
 use crate::contact::lanes::{resolve4, Coeffs4, Geometry4};
 use crate::contact::{ConstantDirectionalTorque, Features, HertzMindlin, NoRolling, RollingLaw};
-use crate::simd::{F4, V4};
+use crate::simd::{F4, M4, V4};
 use std::any::TypeId;
 
 /// Whether `F` has a lane kernel: Hertz–Mindlin with CDT rolling or none.
@@ -112,11 +112,7 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
         mo_den: 1.0,
         active: 0,
         diss: F4::zero(),
-        sums: RowSums {
-            row: usize::MAX,
-            f: F4::zero(),
-            t: F4::zero(),
-        },
+        sums: RowSums::new::<U>(r0, ctx),
     };
     for k in (kb..ke).step_by(4) {
         let lanes = (ke - k).min(4);
@@ -300,14 +296,17 @@ unsafe fn evaluate<F: Features, const U: bool>(
             .select_v(arm.scale(rci) + out.rolling_torque, neg0)
             .lanes();
         for l in 0..4 {
-            acc.sums.add(li[l], fl[l], tl[l], ctx);
+            acc.sums.add::<U>(li[l], fl[l], tl[l], ctx);
         }
     }
     b.len = 0;
 }
 
 /// The force and torque sums of the row in hand, as (x, y, z, 0) (rows
-/// come in ascending order).
+/// come in ascending order). No branch on a change of row: each lane first
+/// stores the sums in hand to their row (a partial sum is overwritten by a
+/// later store) and starts a new row's sums from its gravity and zero
+/// torque, as the chunk's rows were set up, by a select.
 struct RowSums {
     row: usize,
     f: F4,
@@ -315,24 +314,38 @@ struct RowSums {
 }
 
 impl RowSums {
+    /// Sums for row `i` with no pair added yet.
+    #[inline(always)]
+    unsafe fn new<const U: bool>(i: usize, ctx: &PairCtx) -> Self {
+        RowSums {
+            row: i,
+            f: Self::weight::<U>(i, ctx),
+            t: F4::zero(),
+        }
+    }
+    /// Gravity on particle `i` [N], computed as `pair_rows_lanes` sets it.
+    #[inline(always)]
+    unsafe fn weight<const U: bool>(i: usize, ctx: &PairCtx) -> F4 {
+        let w = if U {
+            ctx.u.weight
+        } else {
+            ctx.g / *ctx.inv_m.get_unchecked(i)
+        };
+        F4::load3(w.as_ptr())
+    }
     /// Adds a lane's force and torque to row `i`.
     #[inline(always)]
-    unsafe fn add(&mut self, i: usize, f: F4, t: F4, ctx: &PairCtx) {
-        if i != self.row {
-            self.flush(ctx);
-            self.row = i;
-            self.f = F4::load3(ctx.force.at(i).as_ptr());
-            self.t = F4::load3(ctx.torque.at(i).as_ptr());
-        }
-        self.f += f;
-        self.t += t;
+    unsafe fn add<const U: bool>(&mut self, i: usize, f: F4, t: F4, ctx: &PairCtx) {
+        self.flush(ctx);
+        let new = M4::splat(i != self.row);
+        self.f = new.select(Self::weight::<U>(i, ctx), self.f) + f;
+        self.t = new.select(F4::zero(), self.t) + t;
+        self.row = i;
     }
-    /// Writes the row in hand back.
+    /// Writes the sums in hand to their row.
     #[inline(always)]
     unsafe fn flush(&self, ctx: &PairCtx) {
-        if self.row != usize::MAX {
-            self.f.store3(ctx.force.at(self.row).as_mut_ptr());
-            self.t.store3(ctx.torque.at(self.row).as_mut_ptr());
-        }
+        self.f.store3(ctx.force.at(self.row).as_mut_ptr());
+        self.t.store3(ctx.torque.at(self.row).as_mut_ptr());
     }
 }
