@@ -132,16 +132,20 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
         };
         let all = (1u32 << lanes) - 1;
         let touching = d.norm_squared().lt(cut2).bits() & all;
-        let mut apart = !touching & all;
-        while apart != 0 {
-            let kk = k + apart.trailing_zeros() as usize;
-            if *on.at(kk) != 0 {
-                *on.at(kk) = 0;
-                *xi.at(kk) = V3::zeros();
-                *ctx.fj.at(kk) = NO_REACTION;
-                *ctx.tj.at(kk) = NO_REACTION;
-            }
-            apart &= apart - 1;
+        // Pairs that were active and no longer touch (rare: one branch per
+        // group that is almost always not taken).
+        let mut was_on = 0u32;
+        for l in 0..4 {
+            was_on |= ((*on.at((k + l).min(ke - 1)) != 0) as u32) << l;
+        }
+        let mut parted = !touching & all & was_on;
+        while parted != 0 {
+            let kk = k + parted.trailing_zeros() as usize;
+            *on.at(kk) = 0;
+            *xi.at(kk) = V3::zeros();
+            *ctx.fj.at(kk) = NO_REACTION;
+            *ctx.tj.at(kk) = NO_REACTION;
+            parted &= parted - 1;
         }
         let mut len = b.len;
         for l in 0..4 {
