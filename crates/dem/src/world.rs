@@ -551,6 +551,11 @@ unsafe fn kick_drift_chunk_avx<F: Features, const PENDING: bool>(
     kick_drift_chunk::<F, PENDING>(k, c)
 }
 
+/// Transposed entries pass 2 adds per particle without a loop test (a
+/// particle has 3.1 on average in a settled bed; more take a loop). 4 was
+/// faster than 3 or 6 in `cosim bench dem --particles 10000`.
+const UNROLLED_REACTIONS: usize = 4;
+
 /// Everything pass 2 reads and writes.
 struct GatherCtx<'a> {
     n: usize,
@@ -642,9 +647,23 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
             *trans_ptr.get_unchecked(i) as usize,
             *trans_ptr.get_unchecked(i + 1) as usize,
         );
-        for q in q0..q1 {
-            // SAFETY: trans_pair holds pair indices < fj.len(). Pairs
-            // that are not active hold NO_REACTION.
+        // A fixed number of entries, the ones past the particle's reading
+        // the spare slot (NO_REACTION): no branch on how many it has, which
+        // varies from particle to particle; then the rare rest.
+        let spare = fj.len() - 1;
+        if let Some(last) = trans_pair.len().checked_sub(1) {
+            for l in 0..UNROLLED_REACTIONS {
+                // SAFETY: trans_pair holds pair indices < fj.len(); its
+                // index is clamped to its length. Pairs that are not
+                // active, and the spare slot, hold NO_REACTION.
+                let q = q0 + l;
+                let k = *trans_pair.get_unchecked(q.min(last)) as usize;
+                let k = if q < q1 { k } else { spare };
+                f += *fj.get_unchecked(k);
+                t += *tj.get_unchecked(k);
+            }
+        }
+        for q in q0 + UNROLLED_REACTIONS..q1 {
             let k = *trans_pair.get_unchecked(q) as usize;
             f += *fj.get_unchecked(k);
             t += *tj.get_unchecked(k);
@@ -1435,7 +1454,8 @@ impl World {
         );
         let np = ctx.partner.len();
         assert!(ctx.pair_row.len() == np);
-        assert!(pr.xi.len() == np && pr.fj.len() == np && pr.tj.len() == np && pr.on.len() == np);
+        assert!(pr.xi.len() == np && pr.on.len() == np);
+        assert!(pr.fj.len() == np + 1 && pr.tj.len() == np + 1);
         assert!(!F::Rolling::HAS_STATE || pr.roll.len() == np);
         assert!(!F::Normal::COHESIVE || pr.bonded.len() == np);
         let acc = Ptr(self.chunk_acc.as_mut_ptr());
@@ -1540,7 +1560,8 @@ impl World {
                     && ps.inv_inertia.len() == n
                     && ps.pos_at_build.len() == n
             );
-            assert!(fj.len() == pr.on.len() && tj.len() == pr.on.len());
+            // One slot past the pairs: NO_REACTION for the unrolled loop.
+            assert!(fj.len() == pr.on.len() + 1 && tj.len() == pr.on.len() + 1);
             let gctx = GatherCtx {
                 n,
                 dt,
@@ -1723,8 +1744,8 @@ impl World {
         fit(&mut pr.bonded, if cohesive { np } else { 0 }, false);
         // Pass 1 writes the reaction of every pair that touches; the others
         // must hold NO_REACTION.
-        fit(&mut pr.fj, np, NO_REACTION);
-        fit(&mut pr.tj, np, NO_REACTION);
+        fit(&mut pr.fj, np + 1, NO_REACTION);
+        fit(&mut pr.tj, np + 1, NO_REACTION);
         fit(&mut pr.on, np, 0);
         if old_valid && !self.spare_pairs.list.is_empty() {
             // Carry the history of every pair that was active: by ids to the

@@ -329,8 +329,8 @@ impl World {
             bonded: s.pair_bonded.clone(),
             // Pass 1 writes the reactions of touching pairs before pass 2
             // reads them; the others hold NO_REACTION.
-            fj: vec![super::NO_REACTION; np],
-            tj: vec![super::NO_REACTION; np],
+            fj: vec![super::NO_REACTION; np + 1],
+            tj: vec![super::NO_REACTION; np + 1],
             on: s.pair_on.clone(),
         };
         self.spare_pairs = PairStore::default();
