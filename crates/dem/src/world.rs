@@ -1960,18 +1960,28 @@ impl World {
     }
 
     fn energy_report_impl<F: Features>(&self) -> EnergyReport {
+        let (kt, kr) = self.energy_kinetic();
+        // Stored energy per chunk of particles (their rows' pairs, then
+        // their body contacts), in parallel, summed in chunk order.
+        let n = self.particles.len();
+        let stored = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| self.stored_energy_of::<F>(c * CHUNK..((c + 1) * CHUNK).min(n)))
+            .collect::<Vec<f64>>()
+            .iter()
+            .sum();
+        EnergyReport::new(kt, kr, stored, self.ledger, self.energy_reference)
+    }
+
+    /// Elastic energy stored in the contacts of particles `rows` [J]: the
+    /// pairs of their rows, then their body contacts.
+    fn stored_energy_of<F: Features>(&self, rows: std::ops::Range<usize>) -> f64 {
         let ps = &self.particles;
         let n = ps.len();
-        let mut kt = 0.0;
-        let mut kr = 0.0;
-        for i in 0..n {
-            kt += 0.5 * ps.vel[i].norm_squared() / ps.inv_mass[i];
-            kr += 0.5 * ps.omega[i].norm_squared() / ps.inv_inertia[i];
-        }
         let mut stored = 0.0;
         let pr = &self.pairs;
         if pr.list.row_ptr.len() == n + 1 {
-            for i in 0..n {
+            for i in rows.clone() {
                 for k in pr.list.row_ptr[i] as usize..pr.list.row_ptr[i + 1] as usize {
                     let j = pr.list.partner[k] as usize;
                     let d = ps.pos[j] - ps.pos[i];
@@ -1999,7 +2009,7 @@ impl World {
                 }
             }
         }
-        for i in 0..n {
+        for i in rows {
             for s in ps.body_slots[i].iter().filter(|s| s.key != u64::MAX) {
                 let b = (s.key >> 32) as usize;
                 let feature = (s.key & 0xffff_ffff) as u32;
@@ -2038,7 +2048,7 @@ impl World {
                 }
             }
         }
-        EnergyReport::new(kt, kr, stored, self.ledger, self.energy_reference)
+        stored
     }
 
     /// Bytes held by the particle, pair (current and spare list) and

@@ -188,6 +188,7 @@ fn assert_bitwise_equal(
     assert_eq!(a.pairs, b.pairs);
     let ledger = |e: &cosim_dem::energy::EnergyReport| {
         [
+            e.stored_elastic,
             e.dissipated_damping,
             e.dissipated_friction,
             e.dissipated_rolling,

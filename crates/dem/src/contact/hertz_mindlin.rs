@@ -58,7 +58,9 @@ impl NormalLaw for HertzMindlin {
         if delta <= 0.0 {
             return 0.0;
         }
-        (8.0 / 15.0) * c.e_star * r_eff.sqrt() * delta.powf(2.5)
+        // δ^{5/2} as δ²√δ: a square root instead of `powf`, which took
+        // half the time of the energy report in the flagship run.
+        (8.0 / 15.0) * c.e_star * r_eff.sqrt() * (delta * delta * delta.sqrt())
     }
 }
 
