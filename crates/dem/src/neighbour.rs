@@ -124,7 +124,12 @@ pub struct PairList {
     pub trans_ptr: Vec<u32>,
     /// Pair indices whose partner is the row's particle, ascending.
     pub trans_pair: Vec<u32>,
+    /// Partners found per block of [`BUILD_ROWS`] rows (reused buffers).
+    pub(crate) scratch: Vec<Vec<u32>>,
 }
+
+/// Rows per parallel task of [`PairList::build`].
+const BUILD_ROWS: usize = 512;
 
 impl PairList {
     /// Number of pairs.
@@ -170,31 +175,41 @@ impl PairList {
                 }
             }
         };
-        let counts: Vec<u32> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                let mut k = 0u32;
-                visit(i, &mut |_| k += 1);
-                k
-            })
-            .collect();
-        self.row_ptr.clear();
-        self.row_ptr.reserve(n + 1);
-        self.row_ptr.push(0);
-        let mut acc = 0u32;
-        for &k in &counts {
-            acc += k;
-            self.row_ptr.push(acc);
+        // One pass: each block of rows collects its partners in its own
+        // buffer and counts them per row, then the buffers are copied into
+        // place (the same order as visiting the rows one by one).
+        let blocks = n.div_ceil(BUILD_ROWS);
+        if self.scratch.len() < blocks {
+            self.scratch.resize_with(blocks, Vec::new);
         }
-        crate::world::fit(&mut self.partner, acc as usize, 0);
-        let chunks = split_rows(&self.row_ptr, &mut self.partner);
-        chunks.into_par_iter().for_each(|(i, row)| {
-            let mut k = 0;
-            visit(i, &mut |j| {
-                row[k] = j as u32;
-                k += 1;
+        crate::world::fit(&mut self.row_ptr, n + 1, 0);
+        self.scratch[..blocks]
+            .par_iter_mut()
+            .zip(self.row_ptr[1..].par_chunks_mut(BUILD_ROWS))
+            .enumerate()
+            .for_each(|(b, (buf, counts))| {
+                buf.clear();
+                for (l, count) in counts.iter_mut().enumerate() {
+                    let before = buf.len();
+                    visit(b * BUILD_ROWS + l, &mut |j| buf.push(j as u32));
+                    *count = (buf.len() - before) as u32;
+                }
             });
-        });
+        for i in 0..n {
+            self.row_ptr[i + 1] += self.row_ptr[i];
+        }
+        crate::world::fit(&mut self.partner, self.row_ptr[n] as usize, 0);
+        let mut rest = &mut self.partner[..];
+        let mut places = Vec::with_capacity(blocks);
+        for buf in &self.scratch[..blocks] {
+            let (here, tail) = rest.split_at_mut(buf.len());
+            places.push(here);
+            rest = tail;
+        }
+        places
+            .into_par_iter()
+            .zip(self.scratch[..blocks].par_iter())
+            .for_each(|(dst, src)| dst.copy_from_slice(src));
         self.fill_rows();
         self.trans_ptr.clear();
         self.trans_ptr.resize(n + 1, 0);
@@ -224,18 +239,6 @@ impl PairList {
             self.pair_row[w[0] as usize..w[1] as usize].fill(i as u32);
         }
     }
-}
-
-fn split_rows<'a>(row_ptr: &[u32], data: &'a mut [u32]) -> Vec<(usize, &'a mut [u32])> {
-    let mut out = Vec::with_capacity(row_ptr.len());
-    let mut rest = data;
-    for i in 0..row_ptr.len() - 1 {
-        let len = (row_ptr[i + 1] - row_ptr[i]) as usize;
-        let (a, b) = rest.split_at_mut(len);
-        out.push((i, a));
-        rest = b;
-    }
-    out
 }
 
 #[cfg(test)]

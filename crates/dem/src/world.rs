@@ -1692,13 +1692,15 @@ impl World {
         std::mem::swap(&mut self.pairs, &mut self.spare_pairs);
         {
             // Only rows, partners and history of the old list are needed;
-            // the buffers for the transpose and reactions stay single.
+            // the buffers for the transpose, pair rows, list building and
+            // reactions stay single.
             let (cur, old) = (&mut self.pairs, &mut self.spare_pairs);
             std::mem::swap(&mut cur.fj, &mut old.fj);
             std::mem::swap(&mut cur.tj, &mut old.tj);
             std::mem::swap(&mut cur.list.trans_ptr, &mut old.list.trans_ptr);
             std::mem::swap(&mut cur.list.trans_pair, &mut old.list.trans_pair);
             std::mem::swap(&mut cur.list.pair_row, &mut old.list.pair_row);
+            std::mem::swap(&mut cur.list.scratch, &mut old.list.scratch);
         }
         let n_old = self.particles.len();
         let old_valid = self.spare_pairs.list.row_ptr.len() == n_old + 1
@@ -1985,8 +1987,13 @@ impl World {
                 for k in pr.list.row_ptr[i] as usize..pr.list.row_ptr[i + 1] as usize {
                     let j = pr.list.partner[k] as usize;
                     let d = ps.pos[j] - ps.pos[i];
-                    let dist = d.norm();
                     let (ri, rj) = (ps.radius[i], ps.radius[j]);
+                    // Pairs apart store nothing (adding their 0 would not
+                    // change the sum) unless a cohesive bond holds them.
+                    if !F::Normal::COHESIVE && d.norm_squared() >= (ri + rj) * (ri + rj) {
+                        continue;
+                    }
+                    let dist = d.norm();
                     let geom = ContactGeometry {
                         n: d / dist,
                         delta: ri + rj - dist,
@@ -2073,7 +2080,8 @@ impl World {
                 + pr.list.pair_row.capacity()
                 + pr.list.trans_pair.capacity()
                 + pr.list.row_ptr.capacity()
-                + pr.list.trans_ptr.capacity())
+                + pr.list.trans_ptr.capacity()
+                + pr.list.scratch.iter().map(Vec::capacity).sum::<usize>())
                 * 4
                 + (pr.xi.capacity() + pr.roll.capacity() + pr.fj.capacity() + pr.tj.capacity()) * v
                 + pr.bonded.capacity()

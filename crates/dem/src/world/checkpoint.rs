@@ -320,6 +320,7 @@ impl World {
             pair_row: Vec::new(),
             trans_ptr: s.trans_ptr.clone(),
             trans_pair: s.trans_pair.clone(),
+            ..Default::default()
         };
         list.fill_rows();
         self.pairs = PairStore {
