@@ -36,7 +36,7 @@ pub(super) fn has_lane_kernel<F: Features>() -> bool {
 }
 
 /// Touching pairs per batch (a multiple of 4).
-const BATCH: usize = 64;
+const BATCH: usize = 128;
 
 /// The touching pairs of one batch: pair slot and row, in pair order.
 struct Batch {
