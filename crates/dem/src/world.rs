@@ -482,7 +482,7 @@ unsafe fn pair_rows_avx<F: Features, const U: bool>(
 
 /// Everything the kick–drift pass reads and writes.
 #[derive(Clone, Copy)]
-struct KickCtx<'a> {
+struct KickCtx {
     n: usize,
     dt: f64,
     g: V3,
@@ -491,9 +491,39 @@ struct KickCtx<'a> {
     omega: Ptr<V3>,
     force: Ptr<V3>,
     torque: Ptr<V3>,
-    inv_m: &'a [f64],
-    inv_i: &'a [f64],
-    pab: &'a [V3],
+    inv_m: Ptr<f64>,
+    inv_i: Ptr<f64>,
+    pab: Ptr<V3>,
+}
+
+impl KickCtx {
+    /// The arrays of `ps` the kick–drift reads and writes, lengths checked;
+    /// valid while `ps` is not resized.
+    fn of(ps: &mut Particles, dt: f64, g: V3) -> Self {
+        let n = ps.len();
+        assert!(
+            ps.vel.len() == n
+                && ps.omega.len() == n
+                && ps.force.len() == n
+                && ps.torque.len() == n
+                && ps.inv_mass.len() == n
+                && ps.inv_inertia.len() == n
+                && ps.pos_at_build.len() == n
+        );
+        KickCtx {
+            n,
+            dt,
+            g,
+            pos: Ptr(ps.pos.as_mut_ptr()),
+            vel: Ptr(ps.vel.as_mut_ptr()),
+            omega: Ptr(ps.omega.as_mut_ptr()),
+            force: Ptr(ps.force.as_mut_ptr()),
+            torque: Ptr(ps.torque.as_mut_ptr()),
+            inv_m: Ptr(ps.inv_mass.as_mut_ptr()),
+            inv_i: Ptr(ps.inv_inertia.as_mut_ptr()),
+            pab: Ptr(ps.pos_at_build.as_mut_ptr()),
+        }
+    }
 }
 
 /// First half kick (after the previous step's deferred second one when
@@ -522,7 +552,7 @@ unsafe fn kick_drift_chunk<F: Features, const PENDING: bool>(k: &KickCtx, c: usi
     for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
         let (x, v, w) = (pos.at(i), vel.at(i), omega.at(i));
         let (f, t) = (*force.at(i), *torque.at(i));
-        let (im, ii) = (*inv_m.get_unchecked(i), *inv_i.get_unchecked(i));
+        let (im, ii) = (*inv_m.at(i), *inv_i.at(i));
         if PENDING {
             half_kick(v, &f, im, dt);
             half_kick(w, &t, ii, dt);
@@ -533,7 +563,7 @@ unsafe fn kick_drift_chunk<F: Features, const PENDING: bool>(k: &KickCtx, c: usi
         if F::ENERGY {
             wg += g.dot(&dx) / im;
         }
-        md = md.max((*x - *pab.get_unchecked(i)).norm_squared());
+        md = md.max((*x - *pab.at(i)).norm_squared());
     }
     (wg, md)
 }
@@ -583,7 +613,7 @@ struct GatherCtx<'a> {
     body_bound: &'a [f64],
     bcoef: &'a [PairCoeffs],
     /// The next step's kick–drift, fused (see [`World::compute_forces`]).
-    kick: Option<KickCtx<'a>>,
+    kick: Option<KickCtx>,
 }
 
 /// [`gather_chunk`] compiled for AVX (see [`pair_rows_avx`]).
@@ -1281,42 +1311,12 @@ impl World {
     fn step_impl<F: Features>(&mut self, s: f64, t: f64, last: bool) -> Result<(), StabilityError> {
         let dt = self.config.dt;
         let g = V3::from(self.config.gravity);
-        let n = self.particles.len();
         self.ensure_chunks();
         let half_skin2 = 0.25 * self.skin * self.skin;
         if !self.drifted {
-            let ps = &mut self.particles;
             let acc = Ptr(self.chunk_acc.as_mut_ptr());
-            let (pos, vel, omega) = (
-                Ptr(ps.pos.as_mut_ptr()),
-                Ptr(ps.vel.as_mut_ptr()),
-                Ptr(ps.omega.as_mut_ptr()),
-            );
-            let (force, torque) = (Ptr(ps.force.as_mut_ptr()), Ptr(ps.torque.as_mut_ptr()));
-            let (inv_m, inv_i, pab) = (&ps.inv_mass[..], &ps.inv_inertia[..], &ps.pos_at_build[..]);
             let pending = self.kick_pending;
-            assert!(
-                ps.vel.len() == n
-                    && ps.omega.len() == n
-                    && ps.force.len() == n
-                    && ps.torque.len() == n
-                    && inv_m.len() == n
-                    && inv_i.len() == n
-                    && pab.len() == n
-            );
-            let k = KickCtx {
-                n,
-                dt,
-                g,
-                pos,
-                vel,
-                omega,
-                force,
-                torque,
-                inv_m,
-                inv_i,
-                pab,
-            };
+            let k = KickCtx::of(&mut self.particles, dt, g);
             let avx = self.simd_kernel && avx_available();
             (0..self.chunk_acc.len()).into_par_iter().for_each(|c| {
                 // SAFETY: each chunk writes its own particles and accumulator;
@@ -1516,28 +1516,11 @@ impl World {
             let pr = &self.pairs;
             let bodies = &self.bodies[..];
             let bcoef = &self.body_coeffs[..];
-            let force = Ptr(ps.force.as_mut_ptr());
-            let torque = Ptr(ps.torque.as_mut_ptr());
             let slots = Ptr(ps.body_slots.as_mut_ptr());
-            let (pos, vel, omega) = (
-                Ptr(ps.pos.as_mut_ptr()),
-                Ptr(ps.vel.as_mut_ptr()),
-                Ptr(ps.omega.as_mut_ptr()),
-            );
+            let k = KickCtx::of(ps, dt, V3::from(self.config.gravity));
+            let (pos, vel, omega, force, torque) = (k.pos, k.vel, k.omega, k.force, k.torque);
+            let kick = fuse.then_some(k);
             let (radius, inv_m) = (&ps.radius[..], &ps.inv_mass[..]);
-            let kick = fuse.then(|| KickCtx {
-                n,
-                dt,
-                g: V3::from(self.config.gravity),
-                pos,
-                vel,
-                omega,
-                force,
-                torque,
-                inv_m,
-                inv_i: &ps.inv_inertia[..],
-                pab: &ps.pos_at_build[..],
-            });
             let near = &self.body_near[..];
             let cullable = self.body_cullable;
             let acc = Ptr(self.chunk_acc.as_mut_ptr());
@@ -1550,16 +1533,7 @@ impl World {
             let all_bodies: u64 = if nb >= 64 { u64::MAX } else { (1u64 << nb) - 1 };
             let always = all_bodies & !cullable;
             assert!(trans_ptr.len() == n + 1 && near.len() == n);
-            assert!(ps.force.len() == n && ps.torque.len() == n && ps.body_slots.len() == n);
-            assert!(
-                ps.pos.len() == n
-                    && ps.vel.len() == n
-                    && ps.omega.len() == n
-                    && radius.len() == n
-                    && inv_m.len() == n
-                    && ps.inv_inertia.len() == n
-                    && ps.pos_at_build.len() == n
-            );
+            assert!(ps.body_slots.len() == n && radius.len() == n && inv_m.len() == n);
             // One slot past the pairs: NO_REACTION for the unrolled loop.
             assert!(fj.len() == pr.on.len() + 1 && tj.len() == pr.on.len() + 1);
             let gctx = GatherCtx {
