@@ -13,6 +13,7 @@
 //! Cost is O(N) per build; the cell grid is coarsened if the particles are
 //! spread so thinly that it would have more than 4N cells.
 
+use crate::world::CHUNK;
 use nalgebra::Vector3;
 use rayon::prelude::*;
 
@@ -124,6 +125,10 @@ pub struct PairList {
     pub trans_ptr: Vec<u32>,
     /// Pair indices whose partner is the row's particle, ascending.
     pub trans_pair: Vec<u32>,
+    /// Per chunk of [`CHUNK`] particles: the lowest chunk holding the row
+    /// of a pair whose partner is in this chunk (the chunk itself if none;
+    /// derived, see [`Self::fill_rows`]).
+    pub chunk_reach: Vec<u32>,
     /// Partners found per block of [`BUILD_ROWS`] rows (reused buffers).
     pub(crate) scratch: Vec<Vec<u32>>,
 }
@@ -232,11 +237,22 @@ impl PairList {
 impl PairList {
     /// Recomputes `pair_row` from `row_ptr`, so kernels that take pairs
     /// four at a time across rows read each pair's row instead of walking
-    /// the row pointers (a data-dependent branch per row).
+    /// the row pointers (a data-dependent branch per row), and
+    /// `chunk_reach`, which tells the step which chunks' pair rows must be
+    /// done before a chunk's forces are complete.
     pub fn fill_rows(&mut self) {
         crate::world::fit(&mut self.pair_row, self.partner.len(), 0);
         for (i, w) in self.row_ptr.windows(2).enumerate() {
             self.pair_row[w[0] as usize..w[1] as usize].fill(i as u32);
+        }
+        let n = self.row_ptr.len().saturating_sub(1);
+        self.chunk_reach.clear();
+        self.chunk_reach
+            .extend((0..n.div_ceil(CHUNK).max(1)).map(|c| c as u32));
+        for (&i, &j) in self.pair_row.iter().zip(&self.partner) {
+            let (ci, cj) = (i as usize / CHUNK, j as usize / CHUNK);
+            let r = &mut self.chunk_reach[cj];
+            *r = (*r).min(ci as u32);
         }
     }
 }
@@ -254,7 +270,7 @@ mod tests {
                 .wrapping_add(1442695040888963407);
             (s >> 11) as f64 / (1u64 << 53) as f64
         };
-        let n = 500;
+        let n = 1200;
         let pos0: Vec<V3> = (0..n).map(|_| V3::new(rnd(), rnd(), rnd() * 0.5)).collect();
         let rad: Vec<f64> = (0..n).map(|_| 0.02 + 0.02 * rnd()).collect();
         let reach = 0.01;
@@ -283,5 +299,14 @@ mod tests {
                 assert_eq!(pl.pair_row[k as usize], i as u32);
             }
         }
+        let mut reach: Vec<u32> = (0..n.div_ceil(CHUNK) as u32).collect();
+        for i in 0..n {
+            for k in pl.row_ptr[i]..pl.row_ptr[i + 1] {
+                let j = pl.partner[k as usize] as usize;
+                reach[j / CHUNK] = reach[j / CHUNK].min((i / CHUNK) as u32);
+            }
+        }
+        assert_eq!(pl.chunk_reach, reach);
+        assert!(reach.iter().enumerate().any(|(c, &r)| (r as usize) < c));
     }
 }

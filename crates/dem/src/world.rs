@@ -24,8 +24,12 @@
 //! 6. second half kick: deferred into the next step's pass 1 and, within
 //!    one `advance`, applied with the next step's kick and drift (1) by
 //!    each chunk of pass 2 once its forces are complete, while the chunk is
-//!    in cache (one pass and one join fewer per step); the last step of an
-//!    `advance` and steps the guard checks apply it on their own.
+//!    in cache; the last step of an `advance` and steps the guard checks
+//!    apply it on their own.
+//!
+//! Passes 1 and 2 run chunk by chunk in one parallel region: a chunk's
+//! pass 2 follows as soon as the pass 1 of every chunk with a pair into it
+//! is done (see [`schedule`]).
 //!
 //! Reductions (body wrenches, energies, guard maxima) are made per fixed
 //! chunk of [`CHUNK`] particles and summed sequentially in chunk order, so
@@ -50,7 +54,9 @@ use serde::{Deserialize, Serialize};
 mod checkpoint;
 #[cfg(target_arch = "x86_64")]
 mod pair_lanes;
+mod schedule;
 pub use checkpoint::{BodyRecord, BodyStateRecord, SlotState, WorldState};
+use schedule::Schedule;
 
 type V3 = Vector3<f64>;
 
@@ -321,6 +327,15 @@ impl<T> Ptr<T> {
     unsafe fn at(&self, i: usize) -> &mut T {
         &mut *self.0.add(i)
     }
+    /// # Safety
+    /// `i` is in bounds and no thread writes index `i` meanwhile.
+    #[inline(always)]
+    unsafe fn get(&self, i: usize) -> T
+    where
+        T: Copy,
+    {
+        *self.0.add(i)
+    }
 }
 
 /// Diagnostics of the last step.
@@ -385,6 +400,8 @@ pub struct World {
     /// step's pass 2 (within one `advance`).
     drifted: bool,
     scratch_ids: Vec<u32>,
+    /// Order of the chunks' passes (see [`Schedule`]).
+    schedule: Schedule,
     spare_pairs: PairStore,
     /// (radius, 1/m) when every particle has the same (set at rebuilds).
     uniform: Option<(f64, f64)>,
@@ -601,8 +618,10 @@ struct GatherCtx<'a> {
     slots: Ptr<[BodySlot; BODY_SLOTS]>,
     trans_ptr: &'a [u32],
     trans_pair: &'a [u32],
-    fj: &'a [V3],
-    tj: &'a [V3],
+    /// Reactions, one slot past the pairs holding NO_REACTION (`spare`).
+    fj: Ptr<V3>,
+    tj: Ptr<V3>,
+    spare: usize,
     pos: Ptr<V3>,
     vel: Ptr<V3>,
     omega: Ptr<V3>,
@@ -651,6 +670,7 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
         trans_pair,
         fj,
         tj,
+        spare,
         pos,
         vel,
         omega,
@@ -680,23 +700,22 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
         // A fixed number of entries, the ones past the particle's reading
         // the spare slot (NO_REACTION): no branch on how many it has, which
         // varies from particle to particle; then the rare rest.
-        let spare = fj.len() - 1;
         if let Some(last) = trans_pair.len().checked_sub(1) {
             for l in 0..UNROLLED_REACTIONS {
-                // SAFETY: trans_pair holds pair indices < fj.len(); its
+                // SAFETY: trans_pair holds pair indices < spare; its
                 // index is clamped to its length. Pairs that are not
                 // active, and the spare slot, hold NO_REACTION.
                 let q = q0 + l;
                 let k = *trans_pair.get_unchecked(q.min(last)) as usize;
                 let k = if q < q1 { k } else { spare };
-                f += *fj.get_unchecked(k);
-                t += *tj.get_unchecked(k);
+                f += fj.get(k);
+                t += tj.get(k);
             }
         }
         for q in q0 + UNROLLED_REACTIONS..q1 {
             let k = *trans_pair.get_unchecked(q) as usize;
-            f += *fj.get_unchecked(k);
-            t += *tj.get_unchecked(k);
+            f += fj.get(k);
+            t += tj.get(k);
         }
         let mask = always | (*near.get_unchecked(i) & cullable);
         // Bodies from index 64 on are never culled.
@@ -800,9 +819,11 @@ struct PairCtx<'a> {
     row_ptr: &'a [u32],
     partner: &'a [u32],
     pair_row: &'a [u32],
-    pos: &'a [V3],
-    vel: &'a [V3],
-    omega: &'a [V3],
+    /// Kinematics, read only (raw: pass 2 of other chunks updates theirs
+    /// meanwhile, see [`World::compute_forces`]).
+    pos: Ptr<V3>,
+    vel: Ptr<V3>,
+    omega: Ptr<V3>,
     radius: &'a [f64],
     inv_m: &'a [f64],
     xi: Ptr<V3>,
@@ -859,13 +880,13 @@ unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f
     let mut active = 0u32;
     for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
         // SAFETY: i < n; row_ptr has n + 1 entries; partners < n.
-        let xi_i = *pos.get_unchecked(i);
+        let xi_i = pos.get(i);
         let (ri, mi) = if U {
             (u.r, u.inv_m)
         } else {
             (*radius.get_unchecked(i), *inv_m.get_unchecked(i))
         };
-        let (vi, wi) = (*vel.get_unchecked(i), *omega.get_unchecked(i));
+        let (vi, wi) = (vel.get(i), omega.get(i));
         let mut f_i = if U { u.weight } else { g / mi };
         let mut t_i = V3::zeros();
         let (k0, k1) = (
@@ -874,7 +895,7 @@ unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f
         );
         for k in k0..k1 {
             let j = *partner.get_unchecked(k) as usize;
-            let pj = *pos.get_unchecked(j);
+            let pj = pos.get(j);
             let rj = if U { ri } else { *radius.get_unchecked(j) };
             let dvec = pj - xi_i;
             let dist2 = dvec.norm_squared();
@@ -901,7 +922,7 @@ unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f
                 }
                 continue;
             }
-            let (vj, wj) = (*vel.get_unchecked(j), *omega.get_unchecked(j));
+            let (vj, wj) = (vel.get(j), omega.get(j));
             let mj = if U { mi } else { *inv_m.get_unchecked(j) };
             let dist = dist2.sqrt();
             let nrm = dvec * (1.0 / dist);
@@ -1049,6 +1070,7 @@ impl World {
             kick_pending: false,
             drifted: false,
             scratch_ids: Vec::new(),
+            schedule: Schedule::default(),
             spare_pairs: PairStore::default(),
             uniform: None,
             uniform_kernel: true,
@@ -1406,12 +1428,21 @@ impl World {
         Ok(())
     }
 
-    /// Pass 1 over the pair rows of every chunk (see [`pair_rows`]).
-    fn pair_pass<F: Features>(&mut self) {
+    /// Passes 1 and 2 at the current positions/velocities, chunk by chunk
+    /// in the order of [`Schedule`]. Pass 1 ([`pair_rows`]) takes the pairs
+    /// by rows of i: the force/torque on i goes straight into particle i
+    /// (gravity first, then the row in order), the reaction on j into the
+    /// pair's slot. Pass 2 ([`gather_chunk`]) adds the reactions and the
+    /// body contacts; with `fuse` it also gives each particle, once its
+    /// force is complete, this step's second half kick and the next step's
+    /// first half kick and drift (the next step's kick–drift pass, done
+    /// while the chunk is in cache: bitwise the same operations).
+    fn compute_forces<F: Features>(&mut self, fuse: bool) -> Result<(), StabilityError> {
+        let dt = self.config.dt;
         let n = self.particles.len();
-        let ps = &mut self.particles;
-        let pr = &mut self.pairs;
-        let c = self.pp_coeffs;
+        self.ensure_chunks();
+        let nb = self.bodies.len();
+        let nc = self.chunk_acc.len();
         let g = V3::from(self.config.gravity);
         let uniform = if self.uniform_kernel {
             self.uniform
@@ -1419,47 +1450,6 @@ impl World {
             None
         };
         let u = uniform.unwrap_or((1.0, 1.0));
-        let ctx = PairCtx {
-            n,
-            row_ptr: &pr.list.row_ptr[..],
-            partner: &pr.list.partner[..],
-            pair_row: &pr.list.pair_row[..],
-            pos: &ps.pos[..],
-            vel: &ps.vel[..],
-            omega: &ps.omega[..],
-            radius: &ps.radius[..],
-            inv_m: &ps.inv_mass[..],
-            xi: Ptr(pr.xi.as_mut_ptr()),
-            roll: Ptr(pr.roll.as_mut_ptr()),
-            bonded: Ptr(pr.bonded.as_mut_ptr()),
-            fj: Ptr(pr.fj.as_mut_ptr()),
-            tj: Ptr(pr.tj.as_mut_ptr()),
-            on: Ptr(pr.on.as_mut_ptr()),
-            force: Ptr(ps.force.as_mut_ptr()),
-            torque: Ptr(ps.torque.as_mut_ptr()),
-            c,
-            gap: F::Normal::separation_gap(&c, 0.5 * self.rmax),
-            g,
-            dt: self.config.dt,
-            u: UniformPair::new::<F>(u.0, u.1, g),
-        };
-        assert!(ctx.row_ptr.len() == n + 1 && ctx.pos.len() == n);
-        assert!(
-            ctx.vel.len() == n
-                && ctx.omega.len() == n
-                && ctx.radius.len() == n
-                && ctx.inv_m.len() == n
-                && ps.force.len() == n
-                && ps.torque.len() == n
-        );
-        let np = ctx.partner.len();
-        assert!(ctx.pair_row.len() == np);
-        assert!(pr.xi.len() == np && pr.on.len() == np);
-        assert!(pr.fj.len() == np + 1 && pr.tj.len() == np + 1);
-        assert!(!F::Rolling::HAS_STATE || pr.roll.len() == np);
-        assert!(!F::Normal::COHESIVE || pr.bonded.len() == np);
-        let acc = Ptr(self.chunk_acc.as_mut_ptr());
-        let nc = self.chunk_acc.len();
         let is_uniform = uniform.is_some();
         let avx = self.simd_kernel && avx_available();
         // Four contacts per instruction where `F` has a lane kernel.
@@ -1467,116 +1457,117 @@ impl World {
         let lanes = avx && pair_lanes::has_lane_kernel::<F>();
         #[cfg(not(target_arch = "x86_64"))]
         let lanes = false;
-        (0..nc).into_par_iter().for_each(|ch| {
+        let gap = F::Normal::separation_gap(&self.pp_coeffs, 0.5 * self.rmax);
+        let (ps, pr) = (&mut self.particles, &mut self.pairs);
+        let k = KickCtx::of(ps, dt, g);
+        let np = pr.list.partner.len();
+        assert!(pr.list.row_ptr.len() == n + 1 && pr.list.trans_ptr.len() == n + 1);
+        assert!(pr.list.pair_row.len() == np && pr.list.chunk_reach.len() == nc);
+        assert!(pr.xi.len() == np && pr.on.len() == np);
+        // One slot past the pairs: NO_REACTION for pass 2's unrolled loop.
+        assert!(pr.fj.len() == np + 1 && pr.tj.len() == np + 1);
+        assert!(!F::Rolling::HAS_STATE || pr.roll.len() == np);
+        assert!(!F::Normal::COHESIVE || pr.bonded.len() == np);
+        assert!(ps.body_slots.len() == n && ps.radius.len() == n && self.body_near.len() == n);
+        let (fj, tj) = (Ptr(pr.fj.as_mut_ptr()), Ptr(pr.tj.as_mut_ptr()));
+        let pctx = PairCtx {
+            n,
+            row_ptr: &pr.list.row_ptr[..],
+            partner: &pr.list.partner[..],
+            pair_row: &pr.list.pair_row[..],
+            pos: k.pos,
+            vel: k.vel,
+            omega: k.omega,
+            radius: &ps.radius[..],
+            inv_m: &ps.inv_mass[..],
+            xi: Ptr(pr.xi.as_mut_ptr()),
+            roll: Ptr(pr.roll.as_mut_ptr()),
+            bonded: Ptr(pr.bonded.as_mut_ptr()),
+            fj,
+            tj,
+            on: Ptr(pr.on.as_mut_ptr()),
+            force: k.force,
+            torque: k.torque,
+            c: self.pp_coeffs,
+            gap,
+            g,
+            dt,
+            u: UniformPair::new::<F>(u.0, u.1, g),
+        };
+        let all_bodies: u64 = if nb >= 64 { u64::MAX } else { (1u64 << nb) - 1 };
+        let acc = Ptr(self.chunk_acc.as_mut_ptr());
+        let gctx = GatherCtx {
+            n,
+            dt,
+            nb,
+            acc,
+            cw: Ptr(self.chunk_wrench.as_mut_ptr()),
+            near: &self.body_near[..],
+            always: all_bodies & !self.body_cullable,
+            cullable: self.body_cullable,
+            force: k.force,
+            torque: k.torque,
+            slots: Ptr(ps.body_slots.as_mut_ptr()),
+            trans_ptr: &pr.list.trans_ptr[..],
+            trans_pair: &pr.list.trans_pair[..],
+            fj,
+            tj,
+            spare: np,
+            pos: k.pos,
+            vel: k.vel,
+            omega: k.omega,
+            radius: &ps.radius[..],
+            inv_m: &ps.inv_mass[..],
+            bodies: &self.bodies[..],
+            body_gap: &self.body_gaps[..],
+            body_bound: &self.body_bounds[..],
+            bcoef: &self.body_coeffs[..],
+            kick: fuse.then_some(k),
+        };
+        let pass1 = |ch: usize| {
             // SAFETY: each chunk writes only its own accumulator, the force
             // and torque of its own rows and the pair slots of its own rows;
-            // all array lengths were checked above; the AVX kernels run only
-            // where the CPU has AVX.
+            // it reads the kinematics of chunks whose pass 2 the schedule
+            // has not run; array lengths were checked above; the AVX
+            // kernels run only where the CPU has AVX.
             let a = unsafe { acc.at(ch) };
             let (d, mo, active) = unsafe {
                 #[cfg(target_arch = "x86_64")]
                 use pair_lanes::pair_rows_lanes as lanes4;
                 match (lanes, is_uniform, avx) {
                     #[cfg(target_arch = "x86_64")]
-                    (true, true, _) => lanes4::<F, true>(&ctx, ch),
+                    (true, true, _) => lanes4::<F, true>(&pctx, ch),
                     #[cfg(target_arch = "x86_64")]
-                    (true, false, _) => lanes4::<F, false>(&ctx, ch),
+                    (true, false, _) => lanes4::<F, false>(&pctx, ch),
                     #[cfg(target_arch = "x86_64")]
-                    (false, true, true) => pair_rows_avx::<F, true>(&ctx, ch),
+                    (false, true, true) => pair_rows_avx::<F, true>(&pctx, ch),
                     #[cfg(target_arch = "x86_64")]
-                    (false, false, true) => pair_rows_avx::<F, false>(&ctx, ch),
-                    (_, true, _) => pair_rows::<F, true>(&ctx, ch),
-                    (_, false, _) => pair_rows::<F, false>(&ctx, ch),
+                    (false, false, true) => pair_rows_avx::<F, false>(&pctx, ch),
+                    (_, true, _) => pair_rows::<F, true>(&pctx, ch),
+                    (_, false, _) => pair_rows::<F, false>(&pctx, ch),
                 }
             };
             a.diss = d;
             a.max_overlap_ratio = mo;
             a.active = active;
-        });
-    }
-
-    /// Passes 1 and 2 at the current positions/velocities; with `fuse`,
-    /// pass 2 also gives each particle, once its force is complete, this
-    /// step's second half kick and the next step's first half kick and
-    /// drift (the next step's kick–drift pass, done while the particle is
-    /// in cache: bitwise the same operations).
-    fn compute_forces<F: Features>(&mut self, fuse: bool) -> Result<(), StabilityError> {
-        let dt = self.config.dt;
-        let n = self.particles.len();
-        self.ensure_chunks();
-        let nb = self.bodies.len();
-        let nc = self.chunk_acc.len();
-        // Pass 1: pairs by rows of i. The force/torque on i goes straight into
-        // particle i (gravity first, then the row in order); only active
-        // pairs store the reaction on j.
-        self.pair_pass::<F>();
-        // Pass 2: gather reactions, bodies.
-        {
-            let ps = &mut self.particles;
-            let pr = &self.pairs;
-            let bodies = &self.bodies[..];
-            let bcoef = &self.body_coeffs[..];
-            let slots = Ptr(ps.body_slots.as_mut_ptr());
-            let k = KickCtx::of(ps, dt, V3::from(self.config.gravity));
-            let (pos, vel, omega, force, torque) = (k.pos, k.vel, k.omega, k.force, k.torque);
-            let kick = fuse.then_some(k);
-            let (radius, inv_m) = (&ps.radius[..], &ps.inv_mass[..]);
-            let near = &self.body_near[..];
-            let cullable = self.body_cullable;
-            let acc = Ptr(self.chunk_acc.as_mut_ptr());
-            let cw = Ptr(self.chunk_wrench.as_mut_ptr());
-            let trans_ptr = &pr.list.trans_ptr[..];
-            let trans_pair = &pr.list.trans_pair[..];
-            let (fj, tj) = (&pr.fj[..], &pr.tj[..]);
-            let body_gap = &self.body_gaps[..];
-            let body_bound = &self.body_bounds[..];
-            let all_bodies: u64 = if nb >= 64 { u64::MAX } else { (1u64 << nb) - 1 };
-            let always = all_bodies & !cullable;
-            assert!(trans_ptr.len() == n + 1 && near.len() == n);
-            assert!(ps.body_slots.len() == n && radius.len() == n && inv_m.len() == n);
-            // One slot past the pairs: NO_REACTION for the unrolled loop.
-            assert!(fj.len() == pr.on.len() + 1 && tj.len() == pr.on.len() + 1);
-            let gctx = GatherCtx {
-                n,
-                dt,
-                nb,
-                acc,
-                cw,
-                near,
-                always,
-                cullable,
-                force,
-                torque,
-                slots,
-                trans_ptr,
-                trans_pair,
-                fj,
-                tj,
-                pos,
-                vel,
-                omega,
-                radius,
-                inv_m,
-                bodies,
-                body_gap,
-                body_bound,
-                bcoef,
-                kick,
-            };
-            let avx = self.simd_kernel && avx_available();
-            (0..nc).into_par_iter().for_each(|ch| {
-                // SAFETY: each chunk writes only its own accumulators, body
-                // wrench slots and particles; lengths as asserted above.
-                unsafe {
-                    #[cfg(target_arch = "x86_64")]
-                    if avx {
-                        gather_chunk_avx::<F>(&gctx, ch);
-                        return;
-                    }
-                    gather_chunk::<F>(&gctx, ch)
+        };
+        let gather = |ch: usize| {
+            // SAFETY: each chunk writes only its own accumulators, body
+            // wrench slots and particles, after pass 1 of every chunk with
+            // a pair into it; lengths as asserted above.
+            unsafe {
+                #[cfg(target_arch = "x86_64")]
+                if avx {
+                    gather_chunk_avx::<F>(&gctx, ch);
+                    return;
                 }
-            });
-        }
+                gather_chunk::<F>(&gctx, ch)
+            }
+        };
+        let reach = &pr.list.chunk_reach[..];
+        self.schedule
+            .plan(reach, &pr.list.row_ptr, CHUNK, rayon::current_num_threads());
+        self.schedule.run(reach, &pass1, &gather);
         let mut active = 0usize;
         let mut mo = 0.0f64;
         let mut nonfinite = false;

@@ -101,8 +101,10 @@ fn energy_balance_closes_within_one_percent_while_settling() {
     );
 }
 
+/// 1500 particles are 3 chunks: 2 and 3 threads cut them into as many
+/// segments, 5 into at most 3.
 #[test]
-fn same_input_gives_bitwise_identical_state_on_one_and_two_threads() {
+fn same_input_gives_bitwise_identical_state_on_one_to_five_threads() {
     let run = |threads: usize| {
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
@@ -114,9 +116,11 @@ fn same_input_gives_bitwise_identical_state_on_one_and_two_threads() {
         (s, w.energy())
     };
     let (a, ea) = run(1);
-    let (b, eb) = run(2);
     assert_eq!(a.particles.len(), 1500);
-    assert_bitwise_equal((&a, &ea), (&b, &eb));
+    for threads in [2, 3, 5] {
+        let (b, eb) = run(threads);
+        assert_bitwise_equal((&a, &ea), (&b, &eb));
+    }
 }
 
 /// Within one `advance` pass 2 also applies the next step's kicks and

@@ -100,7 +100,7 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
         *row_ptr.get_unchecked(r0) as usize,
         *row_ptr.get_unchecked(r1) as usize,
     );
-    let pos = pos.as_ptr() as *const f64;
+    let pos = pos.0 as *const f64;
     let mut b = Batch {
         k: [0; BATCH],
         row: [0; BATCH],
@@ -195,7 +195,7 @@ unsafe fn evaluate<F: Features, const U: bool>(
         u,
         ..
     } = *ctx;
-    let f64s = |p: &[V3]| p.as_ptr() as *const f64;
+    let f64s = |p: super::Ptr<V3>| p.0 as *const f64;
     let (pos, vel, omega) = (f64s(pos), f64s(vel), f64s(omega));
     let (radius, inv_m) = (radius.as_ptr(), inv_m.as_ptr());
     let (xi, fj, tj) = (xi.0 as *mut f64, fj.0 as *mut f64, tj.0 as *mut f64);
