@@ -60,8 +60,12 @@ use schedule::Schedule;
 
 type V3 = Vector3<f64>;
 
-/// Particles per chunk of parallel work and of every reduction.
-pub const CHUNK: usize = 512;
+/// Particles per chunk of parallel work and of every reduction. The
+/// threads' segments are cut at chunk boundaries, so smaller chunks balance
+/// them better (256 against 512: 0.0610, 0.0615 against 0.0650, 0.0631 µs
+/// per particle-step on 2 threads at 1e4); the chunk size sets the order of
+/// the sums, so a change moves results by rounding.
+pub const CHUNK: usize = 256;
 /// Body-contact history slots per particle; a particle touching more body
 /// features at once evaluates the extra contacts with fresh history.
 pub const BODY_SLOTS: usize = 4;

@@ -101,8 +101,8 @@ fn energy_balance_closes_within_one_percent_while_settling() {
     );
 }
 
-/// 1500 particles are 3 chunks: 2 and 3 threads cut them into as many
-/// segments, 5 into at most 3.
+/// 1500 particles are 6 chunks: 2 and 3 threads cut them into as many
+/// segments, 5 into fewer where a chunk would wait on two segments.
 #[test]
 fn same_input_gives_bitwise_identical_state_on_one_to_five_threads() {
     let run = |threads: usize| {
