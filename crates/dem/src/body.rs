@@ -192,6 +192,10 @@ impl Body {
                 self.state.linear_velocity = V3::zeros();
                 self.state.angular_velocity = V3::zeros();
             }
+            // The interval's last step is at the commanded end state
+            // exactly (a + (b − a)·1 may differ from b by rounding), so its
+            // forces are those of the state `World::advance` leaves.
+            BodyMotion::Coupled if s >= 1.0 => self.state = self.interval_end,
             BodyMotion::Coupled => {
                 let a = &self.interval_start;
                 let b = &self.interval_end;
@@ -213,5 +217,49 @@ impl Body {
                 self.state = f(t);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Plane;
+
+    /// 0.3 + (0.9 − 0.3)·1 is 0.9000000000000001: the last step of an
+    /// interval must still see the commanded end pose.
+    #[test]
+    fn coupled_body_is_at_its_commanded_end_state_on_an_intervals_last_step() {
+        let pose = |x: f64, angle: f64| Pose {
+            position: V3::new(x, 0.0, 0.0),
+            orientation: UnitQuaternion::from_scaled_axis(V3::new(0.0, 0.0, angle)),
+        };
+        let material = Material {
+            density: 7800.0,
+            shear_modulus: 80e9,
+            poisson: 0.3,
+        };
+        let pair = PairProperties {
+            restitution: 0.5,
+            friction: 0.3,
+            rolling_friction: 0.0,
+            surface_energy: 0.0,
+        };
+        let mut b = Body::new(
+            Box::new(Plane::new(V3::zeros(), V3::z())),
+            material,
+            pair,
+            BodyState::at_rest(pose(0.3, 0.1)),
+            BodyMotion::Coupled,
+        );
+        b.interval_end = BodyState {
+            pose: pose(0.9, 0.7),
+            linear_velocity: V3::new(0.7, 0.0, 0.0),
+            angular_velocity: V3::new(0.0, 0.0, 0.1),
+        };
+        assert_ne!(0.3 + (0.9 - 0.3) * 1.0, 0.9);
+        b.update_state(1.0, 1.0, 0.5);
+        assert_eq!(b.state, b.interval_end);
+        b.update_state(0.5, 0.5, 0.5);
+        assert!((b.state.pose.position.x - 0.6).abs() < 1e-15);
     }
 }
