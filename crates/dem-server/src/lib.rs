@@ -526,7 +526,7 @@ impl Solver for DemSolver {
             }
         }
         let d = self.world.diagnostics();
-        let e = self.world.energy();
+        let e = self.world.step_energy();
         Ok(Diagnostics {
             kinetic_energy: e.kinetic_translational + e.kinetic_rotational,
             dissipated_energy: e.dissipated_damping

@@ -300,6 +300,9 @@ pub(crate) const NO_REACTION: V3 = V3::new(-0.0, -0.0, -0.0);
 #[derive(Clone, Copy, Debug, Default)]
 struct ChunkAcc {
     diss: [f64; 4],
+    /// Elastic energy stored in the chunk's pairs, then in its particles'
+    /// body contacts, after the step (with energy tracking) [J].
+    stored: f64,
     work_gravity: f64,
     work_bodies: f64,
     max_overlap_ratio: f64,
@@ -413,6 +416,10 @@ pub struct World {
     uniform_kernel: bool,
     /// Whether pass 1 may use its AVX copy where the CPU has AVX.
     simd_kernel: bool,
+    /// Elastic energy stored in the contacts as the last step's force pass
+    /// summed it, while the state is the one that pass saw (see
+    /// [`World::step_energy`]) [J].
+    pass_stored: Option<f64>,
 }
 
 /// Clears `v` and fills it with `n` copies of `x`, growing the allocation
@@ -497,7 +504,7 @@ fn avx_available() -> bool {
 unsafe fn pair_rows_avx<F: Features, const U: bool>(
     ctx: &PairCtx,
     ch: usize,
-) -> ([f64; 4], f64, u32) {
+) -> ([f64; 4], f64, u32, f64) {
     pair_rows::<F, U>(ctx, ch)
 }
 
@@ -694,6 +701,7 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
     let mut mo = a.max_overlap_ratio;
     let mut active = a.active;
     let mut wb = 0.0;
+    let mut stored = a.stored;
     let mut finite_probe = V3::zeros();
     for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
         let (mut f, mut t) = (*force.at(i), *torque.at(i));
@@ -794,6 +802,9 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
                     if used < BODY_SLOTS {
                         new[used] = BodySlot { key, hist: h };
                         used += 1;
+                        if F::ENERGY {
+                            stored += stored_after::<F>(&bcoef[b], &geom, &h);
+                        }
                     }
                 }
             }
@@ -811,6 +822,7 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
     a.max_overlap_ratio = mo;
     a.active = active;
     a.work_bodies = wb;
+    a.stored = stored;
     a.nonfinite = finite_probe != V3::zeros();
     if let Some(k) = &kick {
         (a.work_gravity, a.max_disp2) = kick_drift_chunk::<F, true>(k, ch);
@@ -854,7 +866,10 @@ struct PairCtx<'a> {
 /// Array lengths as asserted in [`World::pair_pass`]; partners < n; chunks
 /// run concurrently write disjoint rows.
 #[inline(always)]
-unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f64; 4], f64, u32) {
+unsafe fn pair_rows<F: Features, const U: bool>(
+    ctx: &PairCtx,
+    ch: usize,
+) -> ([f64; 4], f64, u32, f64) {
     let PairCtx {
         n,
         row_ptr,
@@ -880,6 +895,7 @@ unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f
     } = *ctx;
     let c = &ctx.c;
     let mut d = [0.0; 4];
+    let mut stored = 0.0;
     let (mut mo_num, mut mo_den) = (0.0f64, 1.0f64);
     let mut active = 0u32;
     for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
@@ -972,6 +988,7 @@ unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f
                 d[1] += out.dissipated_friction;
                 d[2] += out.dissipated_rolling;
                 d[3] += out.dissipated_adhesion;
+                stored += stored_after::<F>(c, &geom, &h);
             }
             if !out.active {
                 *on_k = 0;
@@ -1003,7 +1020,22 @@ unsafe fn pair_rows<F: Features, const U: bool>(ctx: &PairCtx, ch: usize) -> ([f
     if U {
         mo_den = u.r;
     }
-    (d, mo_num / mo_den, active)
+    (d, mo_num / mo_den, active, stored)
+}
+
+/// Elastic energy a contact stores after its step, with history `h` as
+/// stored (as [`World::energy`] recomputes it) [J].
+#[inline(always)]
+fn stored_after<F: Features>(c: &PairCoeffs, geom: &ContactGeometry, h: &ContactHistory) -> f64 {
+    let h = ContactHistory {
+        bonded: if F::Normal::COHESIVE {
+            h.bonded
+        } else {
+            geom.delta > 0.0
+        },
+        ..*h
+    };
+    contact::stored_energy::<F>(c, geom, &h)
 }
 
 macro_rules! dispatch {
@@ -1075,6 +1107,7 @@ impl World {
             drifted: false,
             scratch_ids: Vec::new(),
             schedule: Schedule::default(),
+            pass_stored: None,
             spare_pairs: PairStore::default(),
             uniform: None,
             uniform_kernel: true,
@@ -1139,6 +1172,7 @@ impl World {
     /// Replaces the particle–particle properties (e.g. after settling with
     /// boosted damping); contact history is kept.
     pub fn set_particle_pair(&mut self, pair: PairProperties) {
+        self.pass_stored = None;
         self.particle_pair = pair;
         self.pp_coeffs = PairCoeffs::new(
             &self.particle_material,
@@ -1151,6 +1185,7 @@ impl World {
 
     /// Adds a particle of the world's material; returns its id.
     pub fn add_particle(&mut self, p: ParticleInit) -> u32 {
+        self.pass_stored = None;
         let m =
             self.particle_material.density * 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3);
         let id = self.next_id;
@@ -1175,6 +1210,7 @@ impl World {
     /// Removes every particle for which `keep` returns false (ids of the
     /// others are kept).
     pub fn retain_particles(&mut self, keep: impl Fn(&V3, f64) -> bool) {
+        self.pass_stored = None;
         let order: Vec<u32> = (0..self.particles.len())
             .filter(|&i| keep(&self.particles.pos[i], self.particles.radius[i]))
             .map(|i| i as u32)
@@ -1186,6 +1222,7 @@ impl World {
     /// if computed by the last step (restarts), so the next step does not
     /// re-evaluate (and re-increment) contact history.
     pub fn set_last_force(&mut self, i: usize, force: V3, torque: V3) {
+        self.pass_stored = None;
         self.particles.force[i] = force;
         self.particles.torque[i] = torque;
     }
@@ -1213,6 +1250,7 @@ impl World {
 
     /// Adds a body; returns its id.
     pub fn add_body(&mut self, body: Body) -> BodyId {
+        self.pass_stored = None;
         self.body_coeffs.push(PairCoeffs::new(
             &self.particle_material,
             &body.material,
@@ -1231,6 +1269,7 @@ impl World {
     }
     /// The body `b`, mutably (to change its motion mode or state).
     pub fn body_mut(&mut self, b: BodyId) -> &mut Body {
+        self.pass_stored = None;
         self.forces_valid = false;
         // The body may be moved or change motion mode: refresh the culling.
         self.needs_rebuild = true;
@@ -1411,7 +1450,7 @@ impl World {
             });
         }
         if F::ENERGY && gc.check_energy_growth {
-            let r = self.energy_report_impl::<F>();
+            let r = self.energy_report_impl::<F>(true);
             let e = r.kinetic_total() + r.stored_elastic - r.work_gravity - r.work_bodies;
             if let Some(prev) = self.guard_last_energy {
                 let scale = r.kinetic_total().abs()
@@ -1535,7 +1574,7 @@ impl World {
             // has not run; array lengths were checked above; the AVX
             // kernels run only where the CPU has AVX.
             let a = unsafe { acc.at(ch) };
-            let (d, mo, active) = unsafe {
+            let (d, mo, active, stored) = unsafe {
                 #[cfg(target_arch = "x86_64")]
                 use pair_lanes::pair_rows_lanes as lanes4;
                 match (lanes, is_uniform, avx) {
@@ -1554,6 +1593,7 @@ impl World {
             a.diss = d;
             a.max_overlap_ratio = mo;
             a.active = active;
+            a.stored = stored;
         };
         let gather = |ch: usize| {
             // SAFETY: each chunk writes only its own accumulators, body
@@ -1607,6 +1647,10 @@ impl World {
             acc.duration += dt;
             acc.peak = acc.peak.max(fsum.norm());
         }
+        // Valid for the state the step ends in unless the next step's
+        // drift was fused in.
+        self.pass_stored =
+            (F::ENERGY && !fuse).then(|| self.chunk_acc.iter().map(|a| a.stored).sum());
         if F::ENERGY {
             self.ledger.dissipated_damping += d[0];
             self.ledger.dissipated_friction += d[1];
@@ -1636,6 +1680,7 @@ impl World {
 
     /// Rebuilds the neighbour list now (reorders particles by cell).
     pub fn rebuild(&mut self) {
+        self.pass_stored = None;
         self.rebuild_with_order(None);
     }
 
@@ -1878,6 +1923,7 @@ impl World {
 
     /// Restores pair histories from records (after the particles were added).
     pub fn restore_pair_records(&mut self, records: &[PairRecord]) {
+        self.pass_stored = None;
         self.rebuild();
         let mut sorted: Vec<(u64, ContactHistory)> = records
             .iter()
@@ -1918,7 +1964,17 @@ impl World {
     /// Total kinetic energy, stored elastic energy and the cumulative
     /// dissipation/work ledger. Reads only (never changes contact state).
     pub fn energy(&self) -> EnergyReport {
-        dispatch!(self, energy_report_impl())
+        dispatch!(self, energy_report_impl(false))
+    }
+
+    /// [`Self::energy`] with the stored elastic energy that the last
+    /// step's force pass summed, bitwise the same, where the world has not
+    /// been changed through its methods since (else computed as
+    /// `energy` does): the report of every coupling interval then costs no
+    /// pass over the contacts. Changes made to [`World::particles`]
+    /// directly are not seen; call `energy` after those.
+    pub fn step_energy(&self) -> EnergyReport {
+        dispatch!(self, energy_report_impl(true))
     }
 
     /// Starts the energy balance from the current state (zeroes the ledger).
@@ -1930,8 +1986,11 @@ impl World {
         self.energy_reference = Some(r.kinetic_total() + r.stored_elastic);
     }
 
-    fn energy_report_impl<F: Features>(&self) -> EnergyReport {
+    fn energy_report_impl<F: Features>(&self, from_pass: bool) -> EnergyReport {
         let (kt, kr) = self.energy_kinetic();
+        if let (true, Some(stored)) = (from_pass, self.pass_stored) {
+            return EnergyReport::new(kt, kr, stored, self.ledger, self.energy_reference);
+        }
         // Stored energy per chunk of particles (their rows' pairs, then
         // their body contacts), in parallel, summed in chunk order.
         let n = self.particles.len();

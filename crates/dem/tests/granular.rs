@@ -113,7 +113,7 @@ fn same_input_gives_bitwise_identical_state_on_one_to_five_threads() {
         let mut w = gas_in_box(1500, 9.81, RollingModel::Epsd, true);
         pool.install(|| w.advance(400)).unwrap();
         let s = Snapshot::from_world(&w);
-        (s, w.energy())
+        (s, energy_of_step(&w))
     };
     let (a, ea) = run(1);
     assert_eq!(a.particles.len(), 1500);
@@ -163,7 +163,12 @@ fn one_size_and_simd_kernels_give_the_general_kernel_bitwise() {
             w.set_uniform_kernel(uniform);
             w.set_simd_kernel(simd);
             pool.install(|| w.advance(400)).unwrap();
-            (Snapshot::from_world(&w), w.energy(), w.diagnostics())
+            let e = if energy {
+                energy_of_step(&w)
+            } else {
+                w.energy()
+            };
+            (Snapshot::from_world(&w), e, w.diagnostics())
         };
         let (a, ea, da) = run(1, false, false);
         assert!(da.active_contacts > 0);
@@ -173,6 +178,22 @@ fn one_size_and_simd_kernels_give_the_general_kernel_bitwise() {
             assert_bitwise_equal((&a, &ea), (&b, &eb));
         }
     }
+}
+
+/// The energy report of a world just stepped, after checking that the
+/// stored energy its last force pass summed (pair and wall contacts) is
+/// bitwise the one recomputed from the state.
+fn energy_of_step(w: &World) -> cosim_dem::energy::EnergyReport {
+    let (fresh, step) = (w.energy(), w.step_energy());
+    assert!(fresh.stored_elastic > 0.0);
+    assert_eq!(
+        step.stored_elastic.to_bits(),
+        fresh.stored_elastic.to_bits(),
+        "stored energy from the force pass {} J, recomputed {} J",
+        step.stored_elastic,
+        fresh.stored_elastic
+    );
+    fresh
 }
 
 /// Two runs' particles, contact history and dissipated energy agree bit for

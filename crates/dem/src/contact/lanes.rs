@@ -24,6 +24,7 @@ pub struct Coeffs4 {
     st_sn_root: F4,
     mu: F4,
     mu_r: F4,
+    e_star: F4,
     dt: F4,
 }
 
@@ -38,6 +39,7 @@ impl Coeffs4 {
             st_sn_root: F4::splat(c.st_sn_root),
             mu: F4::splat(c.mu),
             mu_r: F4::splat(c.mu_r),
+            e_star: F4::splat(c.e_star),
             dt: F4::splat(dt),
         }
     }
@@ -79,6 +81,9 @@ pub struct Output4 {
     /// Coulomb sliding (and micro-slip) and by rolling resistance [J], as
     /// [`super::ContactOutput`] (with energy tracking only, else 0).
     pub dissipated: [F4; 3],
+    /// Elastic energy stored after the step, as [`super::stored_energy`]
+    /// with ξ = `xi` (with energy tracking only, else 0) [J].
+    pub stored: F4,
 }
 
 /// [`super::project_keep_length`] per lane.
@@ -132,7 +137,12 @@ pub fn resolve4<F: Features>(c: &Coeffs4, g: &Geometry4, xi: V4) -> Output4 {
     let xi_new = sliding.select_v(xi_cap, xi_new);
     let force = (-n).scale(fn_total) + ft;
     let mut dissipated = [zero; 3];
+    let mut stored = zero;
     if F::ENERGY {
+        // HertzMindlin::stored_energy + ½ kₜ |ξ|², in its operation order.
+        let d = g.delta;
+        let normal = F4::splat(8.0 / 15.0) * c.e_star * g.r_eff.sqrt() * (d * d * d.sqrt());
+        stored = normal + F4::splat(0.5) * kt * xi_new.norm_squared();
         let d_damp_n = cn * vn * vn * dt;
         let d_damp_t = sliding.select(zero, ct * vt.norm_squared() * dt);
         let w_t = -ft.dot(vt) * dt;
@@ -163,5 +173,6 @@ pub fn resolve4<F: Features>(c: &Coeffs4, g: &Geometry4, xi: V4) -> Output4 {
         xi: xi_new,
         active,
         dissipated,
+        stored,
     }
 }

@@ -247,6 +247,7 @@ impl World {
     /// same bodies in the same order (their motion modes and surfaces come
     /// from the world, their states from `s`).
     pub fn restore_state(&mut self, s: &WorldState) -> Result<(), String> {
+        self.pass_stored = None;
         if s.config != self.config {
             return Err(format!(
                 "saved DEM settings {:?} differ from this world's {:?}",

@@ -19,7 +19,8 @@
 //!    With energy tracking each lane's (damping, friction, rolling, 0)
 //!    dissipation is added to the chunk's ledger in pair order, as
 //!    `pair_rows` adds them (an inactive lane adds −0 where `pair_rows`
-//!    adds +0: the same, since a sum started at +0 is never −0).
+//!    adds +0: the same, since a sum started at +0 is never −0), and each
+//!    active lane's stored elastic energy to the chunk's, in pair order.
 
 use super::{PairCtx, CHUNK, NO_REACTION, V3};
 use crate::contact::lanes::{resolve4, Coeffs4, Geometry4};
@@ -55,6 +56,8 @@ struct Acc {
     active: u32,
     /// Dissipation ledger (damping, friction, rolling, adhesion) [J].
     diss: F4,
+    /// Elastic energy stored in the chunk's pairs, in pair order [J].
+    stored: f64,
     sums: RowSums,
 }
 
@@ -67,7 +70,7 @@ struct Acc {
 pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
     ctx: &PairCtx,
     ch: usize,
-) -> ([f64; 4], f64, u32) {
+) -> ([f64; 4], f64, u32, f64) {
     let PairCtx {
         n,
         row_ptr,
@@ -112,6 +115,7 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
         mo_den: 1.0,
         active: 0,
         diss: F4::zero(),
+        stored: 0.0,
         sums: RowSums::new::<U>(r0, ctx),
     };
     for k in (kb..ke).step_by(4) {
@@ -167,7 +171,7 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
     } else {
         acc.mo_num / acc.mo_den
     };
-    (acc.diss.to_array(), mo, acc.active)
+    (acc.diss.to_array(), mo, acc.active, acc.stored)
 }
 
 /// Stage 2 over the batch, four pairs at a time (a last group of fewer
@@ -293,6 +297,12 @@ unsafe fn evaluate<F: Features, const U: bool>(
             );
             for el in e.lanes() {
                 acc.diss += el;
+            }
+            let u = out.stored.to_array();
+            for (l, u) in u.iter().enumerate() {
+                if (bits >> l) & 1 != 0 {
+                    acc.stored += u;
+                }
             }
         }
         let fl = active.select_v(out.force, neg0).lanes();
