@@ -22,6 +22,9 @@
 //! done its part; the second to arrive gathers the deferred chunks (as a
 //! rule the previous segment's task, which has them in cache). Nobody
 //! waits, so a pool that runs both tasks on one thread cannot deadlock.
+//! Where a quarter or more of the chunks would wait (a few chunks per
+//! thread) or no cut exists, pass 1 runs on every chunk and then every
+//! gather, each spread over the threads (two joins per step).
 //! Each chunk's passes are the same operations whatever the cut, so
 //! results do not depend on the number of threads.
 
@@ -46,6 +49,10 @@ pub(super) struct Schedule {
     busy_ns: Vec<AtomicU64>,
     /// (chunks, threads) the cut was made for.
     cut_for: (usize, usize),
+    /// Run pass 1 on every chunk, then every gather, each in parallel: on
+    /// several threads where no cut exists or a quarter or more of the
+    /// chunks would wait for another segment (a few chunks per thread).
+    two_phase: bool,
 }
 
 impl Schedule {
@@ -54,6 +61,22 @@ impl Schedule {
     /// rows). Falls back to fewer segments where a deferred chunk would
     /// reach past the previous segment.
     pub(super) fn plan(&mut self, reach: &[u32], row_ptr: &[u32], chunk: usize, threads: usize) {
+        self.cut(reach, row_ptr, chunk, threads);
+        let waiting = (1..self.start.len() - 1)
+            .map(|t| {
+                let s = self.start[t];
+                reach[s..self.start[t + 1]]
+                    .iter()
+                    .filter(|&&r| (r as usize) < s)
+                    .count()
+            })
+            .sum::<usize>();
+        let segments = self.start.len() - 1;
+        self.two_phase = threads > 1 && (segments == 1 || 4 * waiting >= reach.len());
+    }
+
+    /// The cut of [`Self::plan`].
+    fn cut(&mut self, reach: &[u32], row_ptr: &[u32], chunk: usize, threads: usize) {
         let nc = reach.len();
         if self.cut_for == (nc, threads) && self.start.len() > 2 {
             if self.rebalance(reach) {
@@ -155,6 +178,14 @@ impl Schedule {
         gather: &(impl Fn(usize) + Sync),
     ) {
         let segments = self.start.len() - 1;
+        if self.two_phase {
+            for b in &self.busy_ns {
+                b.store(0, Ordering::Relaxed);
+            }
+            (0..reach.len()).into_par_iter().for_each(pass1);
+            (0..reach.len()).into_par_iter().for_each(gather);
+            return;
+        }
         if segments == 1 {
             for c in 0..self.start[1] {
                 pass1(c);
