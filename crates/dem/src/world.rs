@@ -1024,7 +1024,8 @@ unsafe fn pair_rows<F: Features, const U: bool>(
 }
 
 /// Elastic energy a contact stores after its step, with history `h` as
-/// stored (as [`World::energy`] recomputes it) [J].
+/// stored; for a law without cohesion the bond is δ > 0 (the force pass
+/// and [`World::energy`] both sum it this way) [J].
 #[inline(always)]
 fn stored_after<F: Features>(c: &PairCoeffs, geom: &ContactGeometry, h: &ContactHistory) -> f64 {
     let h = ContactHistory {
@@ -2034,13 +2035,9 @@ impl World {
                     let h = ContactHistory {
                         xi: pr.xi[k],
                         roll: pr.roll.get(k).copied().unwrap_or_default(),
-                        bonded: if F::Normal::COHESIVE {
-                            pr.bonded[k]
-                        } else {
-                            geom.delta > 0.0
-                        },
+                        bonded: F::Normal::COHESIVE && pr.bonded[k],
                     };
-                    stored += contact::stored_energy::<F>(&self.pp_coeffs, &geom, &h);
+                    stored += stored_after::<F>(&self.pp_coeffs, &geom, &h);
                 }
             }
         }
@@ -2071,15 +2068,7 @@ impl World {
                         w_rel: V3::zeros(),
                         rolling_inertia: 0.0,
                     };
-                    let h = ContactHistory {
-                        bonded: if F::Normal::COHESIVE {
-                            s.hist.bonded
-                        } else {
-                            delta > 0.0
-                        },
-                        ..s.hist
-                    };
-                    stored += contact::stored_energy::<F>(&self.body_coeffs[b], &geom, &h);
+                    stored += stored_after::<F>(&self.body_coeffs[b], &geom, &s.hist);
                 }
             }
         }

@@ -33,7 +33,8 @@ use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 use std::time::Instant;
 
 /// Relative cost of a particle's gather, kick and drift against one listed
-/// pair in pass 1 (instruction counts of the bench bed).
+/// pair in pass 1, for the first cut only (a rough guess: the cut then
+/// follows the measured times).
 const PARTICLE_COST: usize = 3;
 
 /// A cut of the chunks into segments, reused from step to step.
