@@ -109,27 +109,51 @@ impl CellGrid {
     }
 }
 
-/// Stable counting sort of particles by cell: returns (order, cell_start)
-/// where `order[new] = old` and cell c holds new indices
-/// `cell_start[c]..cell_start[c+1]`.
-pub fn sort_by_cell(grid: &CellGrid, pos: &[V3], order: &mut Vec<u32>, cell_start: &mut Vec<u32>) {
+/// Stable counting sort of particles by cell: fills `order` and
+/// `cell_start` so that `order[new] = old` and cell c holds new indices
+/// `cell_start[c]..cell_start[c+1]`; `cell_of` is scratch (each particle's
+/// cell), reused from call to call.
+pub fn sort_by_cell(
+    grid: &CellGrid,
+    pos: &[V3],
+    order: &mut Vec<u32>,
+    cell_start: &mut Vec<u32>,
+    cell_of: &mut Vec<u32>,
+) {
     let ncell = grid.len();
-    let cell: Vec<u32> = pos.par_iter().map(|p| grid.index(p) as u32).collect();
+    cell_of.clear();
+    pos.par_iter()
+        .map(|p| grid.index(p) as u32)
+        .collect_into_vec(cell_of);
     cell_start.clear();
     cell_start.resize(ncell + 1, 0);
-    for &c in &cell {
+    for &c in cell_of.iter() {
         cell_start[c as usize + 1] += 1;
     }
     for c in 0..ncell {
         cell_start[c + 1] += cell_start[c];
     }
-    let mut fill: Vec<u32> = cell_start[..ncell].to_vec();
     order.clear();
     order.resize(pos.len(), 0);
-    for (i, &c) in cell.iter().enumerate() {
-        let slot = &mut fill[c as usize];
-        order[*slot as usize] = i as u32;
-        *slot += 1;
+    place_by_offsets(cell_start, cell_of, |slot, i| order[slot] = i as u32);
+}
+
+/// The placement of a counting sort without a cursor array: `ptr` holds
+/// each bucket's start (len buckets + 1, exclusive prefix sums), `key` each
+/// item's bucket; calls `put(slot, item)` in item order, then restores the
+/// starts (the cursors end at the next bucket's start, shifted back).
+fn place_by_offsets(ptr: &mut [u32], key: &[u32], mut put: impl FnMut(usize, usize)) {
+    let buckets = ptr.len() - 1;
+    for (i, &b) in key.iter().enumerate() {
+        let cursor = &mut ptr[b as usize];
+        put(*cursor as usize, i);
+        *cursor += 1;
+    }
+    for b in (1..buckets).rev() {
+        ptr[b] = ptr[b - 1];
+    }
+    if buckets > 0 {
+        ptr[0] = 0;
     }
 }
 
@@ -250,13 +274,11 @@ impl PairList {
         for i in 0..n {
             self.trans_ptr[i + 1] += self.trans_ptr[i];
         }
-        let mut fill: Vec<u32> = self.trans_ptr[..n].to_vec();
         crate::world::fit(&mut self.trans_pair, self.partner.len(), 0);
-        for (k, &j) in self.partner.iter().enumerate() {
-            let s = &mut fill[j as usize];
-            self.trans_pair[*s as usize] = k as u32;
-            *s += 1;
-        }
+        let trans_pair = &mut self.trans_pair;
+        place_by_offsets(&mut self.trans_ptr, &self.partner, |slot, k| {
+            trans_pair[slot] = k as u32
+        });
     }
 }
 
@@ -302,7 +324,7 @@ mod tests {
         let reach = 0.01;
         let grid = CellGrid::covering(&pos0, 2.0 * 0.04 + reach);
         let (mut order, mut cs) = (Vec::new(), Vec::new());
-        sort_by_cell(&grid, &pos0, &mut order, &mut cs);
+        sort_by_cell(&grid, &pos0, &mut order, &mut cs, &mut Vec::new());
         let pos: Vec<V3> = order.iter().map(|&o| pos0[o as usize]).collect();
         let r: Vec<f64> = order.iter().map(|&o| rad[o as usize]).collect();
         let mut pl = PairList::default();
@@ -320,6 +342,19 @@ mod tests {
         }
         assert_eq!(brute, pl.len());
         assert_eq!(pl.trans_pair.len(), pl.len());
+        for j in 0..n {
+            let t = &pl.trans_pair[pl.trans_ptr[j] as usize..pl.trans_ptr[j + 1] as usize];
+            let expect: Vec<u32> = (0..pl.len() as u32)
+                .filter(|&k| pl.partner[k as usize] == j as u32)
+                .collect();
+            assert_eq!(t, &expect[..]);
+        }
+        for c in 0..grid.len() {
+            for new in cs[c]..cs[c + 1] {
+                assert_eq!(grid.index(&pos[new as usize]), c);
+            }
+        }
+        assert_eq!(cs[grid.len()] as usize, n);
         for i in 0..n {
             for k in pl.row_ptr[i]..pl.row_ptr[i + 1] {
                 assert_eq!(pl.pair_row[k as usize], i as u32);

@@ -376,6 +376,8 @@ pub struct World {
     grid: CellGrid,
     order: Vec<u32>,
     cell_start: Vec<u32>,
+    /// Each particle's cell while sorting (scratch reused at rebuilds).
+    cell_of: Vec<u32>,
     needs_rebuild: bool,
     chunk_acc: Vec<ChunkAcc>,
     chunk_wrench: Vec<[V3; 2]>,
@@ -1085,6 +1087,7 @@ impl World {
             grid: CellGrid::default(),
             order: Vec::new(),
             cell_start: Vec::new(),
+            cell_of: Vec::new(),
             needs_rebuild: true,
             chunk_acc: Vec::new(),
             chunk_wrench: Vec::new(),
@@ -1731,6 +1734,7 @@ impl World {
             &self.particles.pos,
             &mut self.order,
             &mut self.cell_start,
+            &mut self.cell_of,
         );
         let order = std::mem::take(&mut self.order);
         self.particles.permute(&order);
@@ -2110,6 +2114,7 @@ impl World {
             + self.body_near.capacity() * 8
             + (self.idx_of_id.capacity()
                 + self.cell_start.capacity()
+                + self.cell_of.capacity()
                 + self.order.capacity()
                 + self.scratch_ids.capacity())
                 * 4
