@@ -44,6 +44,8 @@ pub(super) struct Schedule {
     start: Vec<usize>,
     /// Per segment: its last deferred chunk + 1 (its start when none).
     deferred_end: Vec<usize>,
+    /// Deferred chunks in all segments.
+    waiting: usize,
     /// Per segment boundary: how many sides have done their part.
     signal: Vec<AtomicU32>,
     /// Per segment: time its task took in the last run [ns].
@@ -63,17 +65,8 @@ impl Schedule {
     /// reach past the previous segment.
     pub(super) fn plan(&mut self, reach: &[u32], row_ptr: &[u32], chunk: usize, threads: usize) {
         self.cut(reach, row_ptr, chunk, threads);
-        let waiting = (1..self.start.len() - 1)
-            .map(|t| {
-                let s = self.start[t];
-                reach[s..self.start[t + 1]]
-                    .iter()
-                    .filter(|&&r| (r as usize) < s)
-                    .count()
-            })
-            .sum::<usize>();
         let segments = self.start.len() - 1;
-        self.two_phase = threads > 1 && (segments == 1 || 4 * waiting >= reach.len());
+        self.two_phase = threads > 1 && (segments == 1 || 4 * self.waiting >= reach.len());
     }
 
     /// The cut of [`Self::plan`].
@@ -106,7 +99,8 @@ impl Schedule {
                 done += cost(c);
             }
             self.start.push(nc);
-            if segments == 1 || self.fill_deferred(reach) {
+            // One segment never fails; its deferred chunks are none.
+            if self.fill_deferred(reach) {
                 break;
             }
             segments -= 1;
@@ -128,7 +122,6 @@ impl Schedule {
         let nc = reach.len();
         let busy: u64 = self.busy_ns.iter().map(|b| b.load(Ordering::Relaxed)).sum();
         let per_chunk = busy / nc.max(1) as u64;
-        let old_starts = self.start.len();
         for t in 1..self.start.len() - 1 {
             let a = self.busy_ns[t - 1].load(Ordering::Relaxed);
             let b = self.busy_ns[t].load(Ordering::Relaxed);
@@ -144,7 +137,6 @@ impl Schedule {
                 }
             }
         }
-        debug_assert_eq!(self.start.len(), old_starts);
         self.fill_deferred(reach)
     }
 
@@ -152,6 +144,7 @@ impl Schedule {
     /// the previous segment.
     fn fill_deferred(&mut self, reach: &[u32]) -> bool {
         self.deferred_end.clear();
+        self.waiting = 0;
         for t in 0..self.start.len() - 1 {
             let (s, e) = (self.start[t], self.start[t + 1]);
             let mut end = s;
@@ -162,6 +155,7 @@ impl Schedule {
                         return false;
                     }
                     end = c + 1;
+                    self.waiting += 1;
                 }
             }
             self.deferred_end.push(end);
