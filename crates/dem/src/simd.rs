@@ -1,8 +1,12 @@
-//! Four f64 lanes in one AVX register ([`F4`]) and 3-vectors of them
-//! ([`V4`]), for kernels that evaluate four contacts per instruction.
+//! f64 lanes in AVX registers: [`F<W>`] holds `W` registers of four lanes
+//! each (4W lanes), [`V<W>`] 3-vectors of them and [`M<W>`] lane masks.
+//! [`F4`], [`V4`] and [`M4`] are the one-register forms. Kernels use `W` > 1
+//! to run independent contacts in interleaved instruction pairs, which
+//! hides the latency of their long dependency chains (square root, then
+//! division, then square root again).
 //!
 //! Every operation rounds exactly as its scalar `f64` counterpart (IEEE add,
-//! sub, mul, div and sqrt; no FMA), and [`V4::dot`] and [`V4::cross`] use
+//! sub, mul, div and sqrt; no FMA), and [`V::dot`] and [`V::cross`] use
 //! nalgebra's association order, so a lane holds bitwise the value the
 //! scalar code computes. Comparisons are ordered (false when a lane is NaN),
 //! like Rust's `<`, `<=`, `>`, `==` on `f64`.
@@ -10,76 +14,80 @@
 //! The methods are `#[inline(always)]` and meant to be called only from
 //! functions compiled with `#[target_feature(enable = "avx")]` on a CPU
 //! that has AVX (the callers check); they are then inlined to single
-//! instructions.
+//! instructions (one per register).
 
 #![cfg(target_arch = "x86_64")]
 
 use std::arch::x86_64::*;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 
-/// Four f64 lanes.
+/// 4W f64 lanes in `W` registers; lane 4g + l is lane l of register g.
 #[derive(Clone, Copy)]
-pub struct F4(__m256d);
+pub struct F<const W: usize>([__m256d; W]);
 
 /// Lane mask from a comparison (all bits set where true).
 #[derive(Clone, Copy)]
-pub struct M4(__m256d);
+pub struct M<const W: usize>([__m256d; W]);
 
-impl F4 {
+/// Four f64 lanes.
+pub type F4 = F<1>;
+/// Mask of four lanes.
+pub type M4 = M<1>;
+/// Four 3-vectors.
+pub type V4 = V<1>;
+
+/// Lane offsets of a gather or scatter: `o[g][l]` for lane 4g + l.
+pub type Offsets<const W: usize> = [[usize; 4]; W];
+
+/// `W` registers, register g from `f(g)`.
+#[inline(always)]
+fn each<const W: usize>(f: impl FnMut(usize) -> __m256d) -> [__m256d; W] {
+    std::array::from_fn(f)
+}
+
+/// Four values `p[o[l]]` in one register.
+///
+/// # Safety
+/// `p.add(o[l])` is valid for reading an f64 for every lane l.
+#[inline(always)]
+unsafe fn gather1(p: *const f64, o: [usize; 4]) -> __m256d {
+    let lo = _mm_loadh_pd(_mm_load_sd(p.add(o[0])), p.add(o[1]));
+    let hi = _mm_loadh_pd(_mm_load_sd(p.add(o[2])), p.add(o[3]));
+    _mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(lo), hi)
+}
+
+impl<const W: usize> F<W> {
     /// All lanes `x`.
     #[inline(always)]
-    pub fn splat(x: f64) -> F4 {
-        unsafe { F4(_mm256_set1_pd(x)) }
+    pub fn splat(x: f64) -> Self {
+        unsafe { F(each(|_| _mm256_set1_pd(x))) }
     }
     /// All lanes +0.
     #[inline(always)]
-    pub fn zero() -> F4 {
-        unsafe { F4(_mm256_setzero_pd()) }
+    pub fn zero() -> Self {
+        unsafe { F(each(|_| _mm256_setzero_pd())) }
     }
     /// √x per lane.
     #[inline(always)]
-    pub fn sqrt(self) -> F4 {
-        unsafe { F4(_mm256_sqrt_pd(self.0)) }
+    pub fn sqrt(self) -> Self {
+        unsafe { F(each(|g| _mm256_sqrt_pd(self.0[g]))) }
     }
     /// |x| per lane.
     #[inline(always)]
-    pub fn abs(self) -> F4 {
-        unsafe { F4(_mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0)) }
+    pub fn abs(self) -> Self {
+        unsafe { F(each(|g| _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0[g]))) }
     }
-    /// Four values `p[o[l]]`.
+    /// Values `p[o[g][l]]`.
     ///
     /// # Safety
-    /// `p.add(o[l])` is valid for reading an f64 for every lane l.
+    /// `p.add(o[g][l])` is valid for reading an f64 for every lane.
     #[inline(always)]
-    pub unsafe fn gather(p: *const f64, o: [usize; 4]) -> F4 {
-        let lo = _mm_loadh_pd(_mm_load_sd(p.add(o[0])), p.add(o[1]));
-        let hi = _mm_loadh_pd(_mm_load_sd(p.add(o[2])), p.add(o[3]));
-        F4(_mm256_insertf128_pd::<1>(_mm256_castpd128_pd256(lo), hi))
+    pub unsafe fn gather(p: *const f64, o: Offsets<W>) -> Self {
+        F(each(|g| gather1(p, o[g])))
     }
-    /// Loads `p[0..3]` into lanes 0–2 (lane 3 is 0).
-    ///
-    /// # Safety
-    /// `p` is valid for reading three f64.
+    /// Mask set in lane k where bit k of `bits` is (`bits` < 2^(4W)).
     #[inline(always)]
-    pub unsafe fn load3(p: *const f64) -> F4 {
-        let hi = _mm_load_sd(p.add(2));
-        F4(_mm256_insertf128_pd::<1>(
-            _mm256_castpd128_pd256(_mm_loadu_pd(p)),
-            hi,
-        ))
-    }
-    /// Stores lanes 0–2 to `p[0..3]`.
-    ///
-    /// # Safety
-    /// `p` is valid for writing three f64.
-    #[inline(always)]
-    pub unsafe fn store3(self, p: *mut f64) {
-        _mm_storeu_pd(p, _mm256_castpd256_pd128(self.0));
-        _mm_store_sd(p.add(2), _mm256_extractf128_pd::<1>(self.0));
-    }
-    /// Mask set in lane l where bit l of `bits` is (`bits` < 16).
-    #[inline(always)]
-    pub fn lane_mask(bits: u32) -> M4 {
+    pub fn lane_mask(bits: u32) -> M<W> {
         /// Lane l all ones where bit l of the index is set.
         static MASKS: [[u64; 4]; 16] = {
             let mut m = [[0; 4]; 16];
@@ -97,28 +105,91 @@ impl F4 {
             m
         };
         unsafe {
-            M4(_mm256_loadu_pd(
-                MASKS[bits as usize & 15].as_ptr() as *const f64
-            ))
+            M(each(|g| {
+                _mm256_loadu_pd(MASKS[(bits >> (4 * g)) as usize & 15].as_ptr() as *const f64)
+            }))
         }
     }
     /// `f64::max(self, b)` per lane for lanes that are not NaN.
     #[inline(always)]
-    pub fn max(self, b: F4) -> F4 {
-        unsafe { F4(_mm256_max_pd(self.0, b.0)) }
+    pub fn max(self, b: Self) -> Self {
+        unsafe { F(each(|g| _mm256_max_pd(self.0[g], b.0[g]))) }
     }
     /// `f64::min(self, b)` per lane for lanes that are not NaN.
     #[inline(always)]
-    pub fn min(self, b: F4) -> F4 {
-        unsafe { F4(_mm256_min_pd(self.0, b.0)) }
+    pub fn min(self, b: Self) -> Self {
+        unsafe { F(each(|g| _mm256_min_pd(self.0[g], b.0[g]))) }
+    }
+    /// `f64::max(self, 0.0)` per lane (0 for a NaN lane).
+    #[inline(always)]
+    pub fn max_zero(self) -> Self {
+        // maxpd returns its second operand when either is NaN.
+        unsafe { F(each(|g| _mm256_max_pd(self.0[g], _mm256_setzero_pd()))) }
+    }
+    /// Register g as a one-register value.
+    #[inline(always)]
+    pub fn part(self, g: usize) -> F4 {
+        F([self.0[g]])
+    }
+    /// self < b.
+    #[inline(always)]
+    pub fn lt(self, b: Self) -> M<W> {
+        unsafe { M(each(|g| _mm256_cmp_pd::<_CMP_LT_OQ>(self.0[g], b.0[g]))) }
+    }
+    /// self <= b.
+    #[inline(always)]
+    pub fn le(self, b: Self) -> M<W> {
+        unsafe { M(each(|g| _mm256_cmp_pd::<_CMP_LE_OQ>(self.0[g], b.0[g]))) }
+    }
+    /// self > b.
+    #[inline(always)]
+    pub fn gt(self, b: Self) -> M<W> {
+        unsafe { M(each(|g| _mm256_cmp_pd::<_CMP_GT_OQ>(self.0[g], b.0[g]))) }
+    }
+    /// self == b.
+    #[inline(always)]
+    pub fn eq(self, b: Self) -> M<W> {
+        unsafe { M(each(|g| _mm256_cmp_pd::<_CMP_EQ_OQ>(self.0[g], b.0[g]))) }
+    }
+}
+
+impl F4 {
+    /// Four values `p[o[l]]`.
+    ///
+    /// # Safety
+    /// `p.add(o[l])` is valid for reading an f64 for every lane l.
+    #[inline(always)]
+    pub unsafe fn gather4(p: *const f64, o: [usize; 4]) -> F4 {
+        F([gather1(p, o)])
+    }
+    /// Loads `p[0..3]` into lanes 0–2 (lane 3 is 0).
+    ///
+    /// # Safety
+    /// `p` is valid for reading three f64.
+    #[inline(always)]
+    pub unsafe fn load3(p: *const f64) -> F4 {
+        let hi = _mm_load_sd(p.add(2));
+        F([_mm256_insertf128_pd::<1>(
+            _mm256_castpd128_pd256(_mm_loadu_pd(p)),
+            hi,
+        )])
+    }
+    /// Stores lanes 0–2 to `p[0..3]`.
+    ///
+    /// # Safety
+    /// `p` is valid for writing three f64.
+    #[inline(always)]
+    pub unsafe fn store3(self, p: *mut f64) {
+        _mm_storeu_pd(p, _mm256_castpd256_pd128(self.0[0]));
+        _mm_store_sd(p.add(2), _mm256_extractf128_pd::<1>(self.0[0]));
     }
     /// Largest lane (lanes not NaN).
     #[inline(always)]
     pub fn max_lane(self) -> f64 {
         unsafe {
             let m = _mm_max_pd(
-                _mm256_castpd256_pd128(self.0),
-                _mm256_extractf128_pd::<1>(self.0),
+                _mm256_castpd256_pd128(self.0[0]),
+                _mm256_extractf128_pd::<1>(self.0[0]),
             );
             _mm_cvtsd_f64(_mm_max_sd(m, _mm_unpackhi_pd(m, m)))
         }
@@ -126,61 +197,52 @@ impl F4 {
     /// The lanes as an array.
     #[inline(always)]
     pub fn to_array(self) -> [f64; 4] {
-        unsafe { std::mem::transmute(self.0) }
-    }
-    /// `f64::max(self, 0.0)` per lane (0 for a NaN lane).
-    #[inline(always)]
-    pub fn max_zero(self) -> F4 {
-        // maxpd returns its second operand when either is NaN.
-        unsafe { F4(_mm256_max_pd(self.0, _mm256_setzero_pd())) }
-    }
-    /// self < b.
-    #[inline(always)]
-    pub fn lt(self, b: F4) -> M4 {
-        unsafe { M4(_mm256_cmp_pd::<_CMP_LT_OQ>(self.0, b.0)) }
-    }
-    /// self <= b.
-    #[inline(always)]
-    pub fn le(self, b: F4) -> M4 {
-        unsafe { M4(_mm256_cmp_pd::<_CMP_LE_OQ>(self.0, b.0)) }
-    }
-    /// self > b.
-    #[inline(always)]
-    pub fn gt(self, b: F4) -> M4 {
-        unsafe { M4(_mm256_cmp_pd::<_CMP_GT_OQ>(self.0, b.0)) }
-    }
-    /// self == b.
-    #[inline(always)]
-    pub fn eq(self, b: F4) -> M4 {
-        unsafe { M4(_mm256_cmp_pd::<_CMP_EQ_OQ>(self.0, b.0)) }
+        unsafe { std::mem::transmute(self.0[0]) }
     }
 }
 
-impl M4 {
+impl<const W: usize> M<W> {
     /// All lanes set where `b`, else none.
     #[inline(always)]
-    pub fn splat(b: bool) -> M4 {
-        unsafe { M4(_mm256_castsi256_pd(_mm256_set1_epi64x(-(b as i64)))) }
+    pub fn splat(b: bool) -> Self {
+        unsafe {
+            M(each(|_| {
+                _mm256_castsi256_pd(_mm256_set1_epi64x(-(b as i64)))
+            }))
+        }
     }
     /// Per lane: `a` where the mask is set, else `b`.
     #[inline(always)]
-    pub fn select(self, a: F4, b: F4) -> F4 {
-        unsafe { F4(_mm256_blendv_pd(b.0, a.0, self.0)) }
+    pub fn select(self, a: F<W>, b: F<W>) -> F<W> {
+        unsafe { F(each(|g| _mm256_blendv_pd(b.0[g], a.0[g], self.0[g]))) }
     }
-    /// Bit l set when lane l is set.
+    /// Bit k set when lane k is set.
     #[inline(always)]
     pub fn bits(self) -> u32 {
-        unsafe { _mm256_movemask_pd(self.0) as u32 }
+        let mut b = 0;
+        for g in 0..W {
+            b |= unsafe { (_mm256_movemask_pd(self.0[g]) as u32) << (4 * g) };
+        }
+        b
+    }
+    /// Per lane: vector `a` where the mask is set, else `b`.
+    #[inline(always)]
+    pub fn select_v(self, a: V<W>, b: V<W>) -> V<W> {
+        V {
+            x: self.select(a.x, b.x),
+            y: self.select(a.y, b.y),
+            z: self.select(a.z, b.z),
+        }
     }
 }
 
 macro_rules! binop {
     ($tr:ident, $f:ident, $intr:ident) => {
-        impl $tr for F4 {
-            type Output = F4;
+        impl<const W: usize> $tr for F<W> {
+            type Output = Self;
             #[inline(always)]
-            fn $f(self, b: F4) -> F4 {
-                unsafe { F4($intr(self.0, b.0)) }
+            fn $f(self, b: Self) -> Self {
+                unsafe { F(each(|g| $intr(self.0[g], b.0[g]))) }
             }
         }
     };
@@ -190,112 +252,115 @@ binop!(Sub, sub, _mm256_sub_pd);
 binop!(Mul, mul, _mm256_mul_pd);
 binop!(Div, div, _mm256_div_pd);
 
-impl AddAssign for F4 {
+impl<const W: usize> AddAssign for F<W> {
     #[inline(always)]
-    fn add_assign(&mut self, b: F4) {
+    fn add_assign(&mut self, b: Self) {
         *self = *self + b;
     }
 }
 
-impl Neg for F4 {
-    type Output = F4;
+impl<const W: usize> Neg for F<W> {
+    type Output = Self;
     #[inline(always)]
-    fn neg(self) -> F4 {
-        unsafe { F4(_mm256_xor_pd(_mm256_set1_pd(-0.0), self.0)) }
+    fn neg(self) -> Self {
+        unsafe { F(each(|g| _mm256_xor_pd(_mm256_set1_pd(-0.0), self.0[g]))) }
     }
 }
 
-/// Four 3-vectors, one per lane.
+/// 4W 3-vectors, one per lane.
 #[derive(Clone, Copy)]
-pub struct V4 {
+pub struct V<const W: usize> {
     /// x components.
-    pub x: F4,
+    pub x: F<W>,
     /// y components.
-    pub y: F4,
+    pub y: F<W>,
     /// z components.
-    pub z: F4,
+    pub z: F<W>,
 }
 
-impl V4 {
+impl<const W: usize> V<W> {
     /// (x, x, x) in every lane.
     #[inline(always)]
-    pub fn splat(x: f64) -> V4 {
-        V4 {
-            x: F4::splat(x),
-            y: F4::splat(x),
-            z: F4::splat(x),
+    pub fn splat(x: f64) -> Self {
+        V {
+            x: F::splat(x),
+            y: F::splat(x),
+            z: F::splat(x),
         }
     }
     /// The zero vector in every lane.
     #[inline(always)]
-    pub fn zero() -> V4 {
-        V4 {
-            x: F4::zero(),
-            y: F4::zero(),
-            z: F4::zero(),
+    pub fn zero() -> Self {
+        V {
+            x: F::zero(),
+            y: F::zero(),
+            z: F::zero(),
         }
     }
-    /// The 3-vectors at `p[3 o[l]..3 o[l] + 3]` (an array of `[f64; 3]`).
+    /// The 3-vectors at `p[3 o[g][l]..3 o[g][l] + 3]` (an array of
+    /// `[f64; 3]`).
     ///
     /// # Safety
     /// Those elements are valid for reading.
     #[inline(always)]
-    pub unsafe fn gather(p: *const f64, o: [usize; 4]) -> V4 {
-        let at = |l: usize| p.add(3 * o[l]);
-        let xy = |a: usize, b: usize| {
-            _mm256_insertf128_pd::<1>(
-                _mm256_castpd128_pd256(_mm_loadu_pd(at(a))),
-                _mm_loadu_pd(at(b)),
-            )
-        };
-        // (x0 y0 x2 y2) and (x1 y1 x3 y3).
-        let (a, b) = (xy(0, 2), xy(1, 3));
-        V4 {
-            x: F4(_mm256_unpacklo_pd(a, b)),
-            y: F4(_mm256_unpackhi_pd(a, b)),
-            z: F4::gather(p.add(2), [3 * o[0], 3 * o[1], 3 * o[2], 3 * o[3]]),
+    pub unsafe fn gather(p: *const f64, o: Offsets<W>) -> Self {
+        let mut x = [_mm256_setzero_pd(); W];
+        let (mut y, mut z) = (x, x);
+        for g in 0..W {
+            let at = |l: usize| p.add(3 * o[g][l]);
+            let xy = |a: usize, b: usize| {
+                _mm256_insertf128_pd::<1>(
+                    _mm256_castpd128_pd256(_mm_loadu_pd(at(a))),
+                    _mm_loadu_pd(at(b)),
+                )
+            };
+            // (x0 y0 x2 y2) and (x1 y1 x3 y3).
+            let (a, b) = (xy(0, 2), xy(1, 3));
+            x[g] = _mm256_unpacklo_pd(a, b);
+            y[g] = _mm256_unpackhi_pd(a, b);
+            z[g] = gather1(p.add(2), o[g].map(|k| 3 * k));
+        }
+        V {
+            x: F(x),
+            y: F(y),
+            z: F(z),
         }
     }
-    /// Stores lane l to `p[3 o[l]..3 o[l] + 3]`, lanes in order.
+    /// Stores lane 4g + l to `p[3 o[g][l]..3 o[g][l] + 3]`, lanes in order.
     ///
     /// # Safety
     /// Those elements are valid for writing.
     #[inline(always)]
-    pub unsafe fn scatter(self, p: *mut f64, o: [usize; 4]) {
-        let l = self.lanes();
-        for (v, &o) in l.iter().zip(&o) {
-            v.store3(p.add(3 * o));
+    pub unsafe fn scatter(self, p: *mut f64, o: Offsets<W>) {
+        for (g, o) in o.iter().enumerate() {
+            for (v, &o) in self.part(g).lanes().iter().zip(o) {
+                v.store3(p.add(3 * o));
+            }
         }
     }
-    /// Lane l as (x, y, z, 0), for l = 0..4.
+    /// Register g of each component as a four-lane vector.
     #[inline(always)]
-    pub fn lanes(self) -> [F4; 4] {
-        unsafe {
-            let (x, y, z, o) = (self.x.0, self.y.0, self.z.0, _mm256_setzero_pd());
-            let (xy02, xy13) = (_mm256_unpacklo_pd(x, y), _mm256_unpackhi_pd(x, y));
-            let (z02, z13) = (_mm256_unpacklo_pd(z, o), _mm256_unpackhi_pd(z, o));
-            [
-                F4(_mm256_permute2f128_pd::<0x20>(xy02, z02)),
-                F4(_mm256_permute2f128_pd::<0x20>(xy13, z13)),
-                F4(_mm256_permute2f128_pd::<0x31>(xy02, z02)),
-                F4(_mm256_permute2f128_pd::<0x31>(xy13, z13)),
-            ]
+    pub fn part(self, g: usize) -> V4 {
+        V {
+            x: self.x.part(g),
+            y: self.y.part(g),
+            z: self.z.part(g),
         }
     }
     /// self · b = (x·x + y·y) + z·z, as nalgebra sums it.
     #[inline(always)]
-    pub fn dot(self, b: V4) -> F4 {
+    pub fn dot(self, b: Self) -> F<W> {
         self.x * b.x + self.y * b.y + self.z * b.z
     }
     /// |self|².
     #[inline(always)]
-    pub fn norm_squared(self) -> F4 {
+    pub fn norm_squared(self) -> F<W> {
         self.dot(self)
     }
     /// self × b, as nalgebra forms it.
     #[inline(always)]
-    pub fn cross(self, b: V4) -> V4 {
-        V4 {
+    pub fn cross(self, b: Self) -> Self {
+        V {
             x: self.y * b.z - self.z * b.y,
             y: self.z * b.x - self.x * b.z,
             z: self.x * b.y - self.y * b.x,
@@ -303,8 +368,8 @@ impl V4 {
     }
     /// self · s per component.
     #[inline(always)]
-    pub fn scale(self, s: F4) -> V4 {
-        V4 {
+    pub fn scale(self, s: F<W>) -> Self {
+        V {
             x: self.x * s,
             y: self.y * s,
             z: self.z * s,
@@ -312,8 +377,8 @@ impl V4 {
     }
     /// self / s per component.
     #[inline(always)]
-    pub fn div(self, s: F4) -> V4 {
-        V4 {
+    pub fn div(self, s: F<W>) -> Self {
+        V {
             x: self.x / s,
             y: self.y / s,
             z: self.z / s,
@@ -321,23 +386,29 @@ impl V4 {
     }
 }
 
-impl M4 {
-    /// Per lane: vector `a` where the mask is set, else `b`.
+impl V4 {
+    /// Lane l as (x, y, z, 0), for l = 0..4.
     #[inline(always)]
-    pub fn select_v(self, a: V4, b: V4) -> V4 {
-        V4 {
-            x: self.select(a.x, b.x),
-            y: self.select(a.y, b.y),
-            z: self.select(a.z, b.z),
+    pub fn lanes(self) -> [F4; 4] {
+        unsafe {
+            let (x, y, z, o) = (self.x.0[0], self.y.0[0], self.z.0[0], _mm256_setzero_pd());
+            let (xy02, xy13) = (_mm256_unpacklo_pd(x, y), _mm256_unpackhi_pd(x, y));
+            let (z02, z13) = (_mm256_unpacklo_pd(z, o), _mm256_unpackhi_pd(z, o));
+            [
+                F([_mm256_permute2f128_pd::<0x20>(xy02, z02)]),
+                F([_mm256_permute2f128_pd::<0x20>(xy13, z13)]),
+                F([_mm256_permute2f128_pd::<0x31>(xy02, z02)]),
+                F([_mm256_permute2f128_pd::<0x31>(xy13, z13)]),
+            ]
         }
     }
 }
 
-impl Add for V4 {
-    type Output = V4;
+impl<const W: usize> Add for V<W> {
+    type Output = Self;
     #[inline(always)]
-    fn add(self, b: V4) -> V4 {
-        V4 {
+    fn add(self, b: Self) -> Self {
+        V {
             x: self.x + b.x,
             y: self.y + b.y,
             z: self.z + b.z,
@@ -345,11 +416,11 @@ impl Add for V4 {
     }
 }
 
-impl Sub for V4 {
-    type Output = V4;
+impl<const W: usize> Sub for V<W> {
+    type Output = Self;
     #[inline(always)]
-    fn sub(self, b: V4) -> V4 {
-        V4 {
+    fn sub(self, b: Self) -> Self {
+        V {
             x: self.x - b.x,
             y: self.y - b.y,
             z: self.z - b.z,
@@ -357,11 +428,11 @@ impl Sub for V4 {
     }
 }
 
-impl Neg for V4 {
-    type Output = V4;
+impl<const W: usize> Neg for V<W> {
+    type Output = Self;
     #[inline(always)]
-    fn neg(self) -> V4 {
-        V4 {
+    fn neg(self) -> Self {
+        V {
             x: -self.x,
             y: -self.y,
             z: -self.z,

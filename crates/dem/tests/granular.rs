@@ -180,6 +180,94 @@ fn one_size_and_simd_kernels_give_the_general_kernel_bitwise() {
     }
 }
 
+/// A simple cubic lattice of `side`³ spheres (spacing 1.98 r, so each
+/// overlaps its six neighbours) with small random velocities in a closed
+/// box that presses on the outer layers: a chunk of 256 particles has about 750 touching pairs, more
+/// than one stage-2 batch of the lane kernel.
+fn dense_lattice(side: usize, rolling: RollingModel, energy: bool, min_ratio: f64) -> World {
+    let r = 0.01;
+    let a = 1.98 * r;
+    let cfg = WorldConfig {
+        dt: 2e-5,
+        gravity: [0.0, 0.0, -9.81],
+        rolling,
+        track_energy: energy,
+        ..Default::default()
+    };
+    let mut w = World::new(cfg, soil(), props(0.66, 0.6, 0.25));
+    let edge = a * (side - 1) as f64 + 1.98 * r;
+    w.add_body(Body::new(
+        Box::new(BoxContainer::closed(V3::zeros(), V3::repeat(edge))),
+        soil(),
+        props(0.5, 0.6, 0.01),
+        BodyState::at_rest(Pose::at(V3::zeros())),
+        BodyMotion::Static,
+    ));
+    let mut rng = Rng::new(11);
+    for ix in 0..side {
+        for iy in 0..side {
+            for iz in 0..side {
+                let p = V3::new(ix as f64, iy as f64, iz as f64) * a + V3::repeat(r);
+                w.add_particle(ParticleInit {
+                    velocity: V3::new(
+                        rng.range(-0.05, 0.05),
+                        rng.range(-0.05, 0.05),
+                        rng.range(-0.05, 0.05),
+                    ),
+                    angular_velocity: V3::new(
+                        rng.range(-5.0, 5.0),
+                        rng.range(-5.0, 5.0),
+                        rng.range(-5.0, 5.0),
+                    ),
+                    ..ParticleInit::at_rest(p, r * rng.range(min_ratio, 1.0))
+                });
+            }
+        }
+    }
+    w
+}
+
+/// Regression: the lane kernel evaluates whole groups of a full batch and
+/// carries the rest into the next one; in a gas no batch fills, so the
+/// carry is only exercised in a dense pack.
+#[test]
+fn simd_kernel_gives_the_general_kernel_bitwise_in_a_dense_pack() {
+    for (rolling, energy, min_ratio) in [
+        (RollingModel::Cdt, false, 1.0),
+        (RollingModel::Cdt, true, 1.0),
+        (RollingModel::Cdt, true, 0.99),
+        (RollingModel::None, false, 0.99),
+    ] {
+        let run = |threads: usize, uniform: bool, simd: bool| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let mut w = dense_lattice(12, rolling, energy, min_ratio);
+            w.set_uniform_kernel(uniform);
+            w.set_simd_kernel(simd);
+            pool.install(|| w.advance(60)).unwrap();
+            let e = if energy {
+                energy_of_step(&w)
+            } else {
+                w.energy()
+            };
+            (Snapshot::from_world(&w), e, w.diagnostics())
+        };
+        let (a, ea, da) = run(1, false, false);
+        assert!(
+            da.active_contacts > 2 * 12 * 12 * 12,
+            "{} contacts: the pack must be dense",
+            da.active_contacts
+        );
+        for (threads, uniform, simd) in [(1, true, true), (2, false, true), (2, true, true)] {
+            let (b, eb, db) = run(threads, uniform, simd);
+            assert_eq!(da, db);
+            assert_bitwise_equal((&a, &ea), (&b, &eb));
+        }
+    }
+}
+
 /// The energy report of a world just stepped, after checking that the
 /// stored energy its last force pass summed (pair and wall contacts) is
 /// bitwise the one recomputed from the state.

@@ -8,12 +8,14 @@
 //!    group may span rows): positions gathered, |x_j − x_i|² against
 //!    (r_i + r_j)² per lane; a pair that does not touch is reset as in
 //!    `pair_rows`, a touching one appends its slot and row to the batch;
-//! 2. [`resolve4`] over the batch, four touching pairs per instruction (the
-//!    states of both particles gathered again, ξ loaded as is: it is zero
-//!    where `on == 0`, the `PairStore` invariant), each pair's reaction
+//! 2. [`resolve_lanes`] over the batch, [`GROUP`] touching pairs at a time
+//!    (two registers per value; the pairs past the last whole group wait
+//!    for the next batch, except at the chunk's end): the states of both
+//!    particles gathered again, ξ loaded as is (it is zero where
+//!    `on == 0`, the `PairStore` invariant), each pair's reaction
 //!    (`NO_REACTION` when it is not active), history and flag stored, and
-//!    each lane's force and torque added to its
-//!    row in pair order, so every row sums gravity, then its pairs in order.
+//!    each lane's force and torque added to its row in pair order, so
+//!    every row sums gravity, then its pairs in order.
 //!    A lane that is not active adds −0, which leaves a sum bitwise
 //!    unchanged (x + (−0) = x, also for x = ±0): no branch on activity.
 //!    With energy tracking each lane's (damping, friction, rolling, 0)
@@ -23,9 +25,9 @@
 //!    active lane's stored elastic energy to the chunk's, in pair order.
 
 use super::{PairCtx, CHUNK, NO_REACTION, V3};
-use crate::contact::lanes::{resolve4, Coeffs4, Geometry4};
+use crate::contact::lanes::{resolve_lanes, Coeffs, Geometry};
 use crate::contact::{ConstantDirectionalTorque, Features, HertzMindlin, NoRolling, RollingLaw};
-use crate::simd::{F4, M4, V4};
+use crate::simd::{Offsets, F4, M4, V4};
 use std::any::TypeId;
 
 /// Whether `F` has a lane kernel: Hertz–Mindlin with CDT rolling or none.
@@ -87,7 +89,7 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
         u,
         ..
     } = *ctx;
-    let c = Coeffs4::new(&ctx.c, ctx.dt);
+    let c = Coeffs::new(&ctx.c, ctx.dt);
     let (r0, r1) = (ch * CHUNK, ((ch + 1) * CHUNK).min(n));
     // SAFETY (whole function): rows r0..r1 < n are this chunk's; row_ptr
     // has n + 1 entries; partners < n; pair slots kb..ke are this chunk's.
@@ -127,11 +129,11 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
             li[l] = *pair_row.get_unchecked(kk) as usize;
             lj[l] = *partner.get_unchecked(kk) as usize;
         }
-        let d = V4::gather(pos, lj) - V4::gather(pos, li);
+        let d = V4::gather(pos, [lj]) - V4::gather(pos, [li]);
         let cut2 = if U {
             F4::splat(u.cut2)
         } else {
-            let cut = F4::gather(radius.as_ptr(), li) + F4::gather(radius.as_ptr(), lj);
+            let cut = F4::gather4(radius.as_ptr(), li) + F4::gather4(radius.as_ptr(), lj);
             cut * cut
         };
         let all = (1u32 << lanes) - 1;
@@ -159,11 +161,11 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
         }
         b.len = len;
         if len > BATCH - 4 {
-            evaluate::<F, U>(&mut b, ctx, &c, &mut acc);
+            evaluate::<F, U>(&mut b, ctx, &c, &mut acc, false);
         }
     }
     if b.len > 0 {
-        evaluate::<F, U>(&mut b, ctx, &c, &mut acc);
+        evaluate::<F, U>(&mut b, ctx, &c, &mut acc, true);
     }
     acc.sums.flush(ctx);
     let mo = if U {
@@ -174,16 +176,32 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
     (acc.diss.to_array(), mo, acc.active, acc.stored)
 }
 
-/// Stage 2 over the batch, four pairs at a time (a last group of fewer
-/// repeats its last pair; the repeats store the same values to the same
-/// slot and add nothing); empties the batch.
+/// Registers per lane value in stage 2: two groups of four contacts run
+/// in interleaved instruction pairs, so one group's long chain of square
+/// roots and divisions overlaps the other's. `cosim bench dem` on one
+/// thread: 0.1074 → 0.1035 µs per particle-step at 1e4 (one register →
+/// two); three registers spill more and took 0.112 µs.
+const EVAL_W: usize = 2;
+/// Contacts per stage-2 group.
+const GROUP: usize = 4 * EVAL_W;
+/// Stage-2 lane values.
+type Fe = crate::simd::F<EVAL_W>;
+/// Stage-2 lane vectors.
+type Ve = crate::simd::V<EVAL_W>;
+
+/// Stage 2 over the batch, [`GROUP`] pairs at a time. Unless `last`, only
+/// whole groups are evaluated and the rest of the batch is moved to its
+/// front; with `last` a final group of fewer repeats its last pair (the
+/// repeats store the same values to the same slot and add nothing) and the
+/// batch is emptied.
 #[target_feature(enable = "avx")]
 #[inline(never)]
 unsafe fn evaluate<F: Features, const U: bool>(
     b: &mut Batch,
     ctx: &PairCtx,
-    c: &Coeffs4,
+    c: &Coeffs<EVAL_W>,
     acc: &mut Acc,
+    last: bool,
 ) {
     let PairCtx {
         partner,
@@ -203,117 +221,138 @@ unsafe fn evaluate<F: Features, const U: bool>(
     let (pos, vel, omega) = (f64s(pos), f64s(vel), f64s(omega));
     let (radius, inv_m) = (radius.as_ptr(), inv_m.as_ptr());
     let (xi, fj, tj) = (xi.0 as *mut f64, fj.0 as *mut f64, tj.0 as *mut f64);
-    let half = F4::splat(0.5);
-    let one = F4::splat(1.0);
-    let neg0 = V4::splat(-0.0);
-    for at in (0..b.len).step_by(4) {
-        let valid = (1u32 << (b.len - at).min(4)) - 1;
-        let (mut lk, mut li, mut lj) = ([0usize; 4], [0usize; 4], [0usize; 4]);
-        for l in 0..4 {
-            let e = (at + l).min(b.len - 1);
-            lk[l] = *b.k.get_unchecked(e) as usize;
-            li[l] = *b.row.get_unchecked(e) as usize;
-            lj[l] = *partner.get_unchecked(lk[l]) as usize;
+    let half = Fe::splat(0.5);
+    let one = Fe::splat(1.0);
+    let neg0 = Ve::splat(-0.0);
+    let end = if last { b.len } else { b.len / GROUP * GROUP };
+    for at in (0..end).step_by(GROUP) {
+        let valid = ((1u64 << (end - at).min(GROUP)) - 1) as u32;
+        let mut lk: Offsets<EVAL_W> = [[0; 4]; EVAL_W];
+        let (mut li, mut lj) = (lk, lk);
+        for g in 0..EVAL_W {
+            for l in 0..4 {
+                let e = (at + 4 * g + l).min(end - 1);
+                lk[g][l] = *b.k.get_unchecked(e) as usize;
+                li[g][l] = *b.row.get_unchecked(e) as usize;
+                lj[g][l] = *partner.get_unchecked(lk[g][l]) as usize;
+            }
         }
-        let d = V4::gather(pos, lj) - V4::gather(pos, li);
+        let d = Ve::gather(pos, lj) - Ve::gather(pos, li);
         let dist = d.norm_squared().sqrt();
         let (ri, rj, mi, mj) = if U {
-            let (r, m) = (F4::splat(u.r), F4::splat(u.inv_m));
+            let (r, m) = (Fe::splat(u.r), Fe::splat(u.inv_m));
             (r, r, m, m)
         } else {
             (
-                F4::gather(radius, li),
-                F4::gather(radius, lj),
-                F4::gather(inv_m, li),
-                F4::gather(inv_m, lj),
+                Fe::gather(radius, li),
+                Fe::gather(radius, lj),
+                Fe::gather(inv_m, li),
+                Fe::gather(inv_m, lj),
             )
         };
         let nrm = d.scale(one / dist);
         let delta = ri + rj - dist;
         let (rci, rcj) = (ri - half * delta, rj - half * delta);
-        let (wi, wj) = (V4::gather(omega, li), V4::gather(omega, lj));
-        let dv = V4::gather(vel, li) - V4::gather(vel, lj);
+        let (wi, wj) = (Ve::gather(omega, li), Ve::gather(omega, lj));
+        let dv = Ve::gather(vel, li) - Ve::gather(vel, lj);
         let v_rel = dv + (wi.scale(rci) + wj.scale(rcj)).cross(nrm);
-        let geom = Geometry4 {
+        let geom = Geometry {
             n: nrm,
             delta,
             r_eff: if U {
-                F4::splat(u.r_eff)
+                Fe::splat(u.r_eff)
             } else {
                 ri * rj / (ri + rj)
             },
             m_eff: if U {
-                F4::splat(u.m_eff)
+                Fe::splat(u.m_eff)
             } else {
                 one / (mi + mj)
             },
             v_rel,
             w_rel: wi - wj,
             rolling_inertia: if !F::Rolling::ENABLED {
-                F4::zero()
+                Fe::zero()
             } else if U {
-                F4::splat(u.rolling_inertia)
+                Fe::splat(u.rolling_inertia)
             } else {
                 // super::rolling_inertia for a law without rolling state.
                 let (a1, a2) = (ri * ri * mj, rj * rj * mi);
-                F4::splat(1.4) * ri * ri * rj * rj / (a1 + a2)
+                Fe::splat(1.4) * ri * ri * rj * rj / (a1 + a2)
             },
         };
-        let out = resolve4::<F>(c, &geom, V4::gather(xi, lk));
+        let out = resolve_lanes::<F, EVAL_W>(c, &geom, Ve::gather(xi, lk));
         let arm = nrm.cross(out.tangential);
         out.active.select_v(-out.force, neg0).scatter(fj, lk);
         out.active
             .select_v(arm.scale(rcj) - out.rolling_torque, neg0)
             .scatter(tj, lk);
-        out.active.select_v(out.xi, V4::zero()).scatter(xi, lk);
+        out.active.select_v(out.xi, Ve::zero()).scatter(xi, lk);
         let bits = out.active.bits();
-        for l in 0..4 {
-            *on.at(lk[l]) = (bits >> l) as u8 & 1;
+        for (e, &k) in lk.as_flattened().iter().enumerate() {
+            *on.at(k) = (bits >> e) as u8 & 1;
         }
         let bits = bits & valid;
-        let active = F4::lane_mask(bits);
-        acc.active += (0x4332_3221_3221_2110u64 >> (4 * bits)) as u32 & 0xf;
+        let active = Fe::lane_mask(bits);
+        for g in 0..EVAL_W {
+            let nib = (bits >> (4 * g)) & 15;
+            acc.active += (0x4332_3221_3221_2110u64 >> (4 * nib)) as u32 & 0xf;
+        }
         if U {
             // δ/r is largest where δ is (every active δ > 0).
-            acc.mo_u = acc.mo_u.max(active.select(delta, F4::zero()));
+            let top = active.select(delta, Fe::zero());
+            for g in 0..EVAL_W {
+                acc.mo_u = acc.mo_u.max(top.part(g));
+            }
         } else {
             // Largest δ/r_min as a fraction, without a division, in pair order.
-            let (dl, rm) = (delta.to_array(), ri.min(rj).to_array());
-            for l in 0..4 {
-                if (bits >> l) & 1 != 0 && dl[l] * acc.mo_den > acc.mo_num * rm[l] {
-                    (acc.mo_num, acc.mo_den) = (dl[l], rm[l]);
+            let rmin = ri.min(rj);
+            for g in 0..EVAL_W {
+                let (dl, rm) = (delta.part(g).to_array(), rmin.part(g).to_array());
+                for l in 0..4 {
+                    if (bits >> (4 * g + l)) & 1 != 0 && dl[l] * acc.mo_den > acc.mo_num * rm[l] {
+                        (acc.mo_num, acc.mo_den) = (dl[l], rm[l]);
+                    }
                 }
             }
         }
         if F::ENERGY {
             let [damping, friction, rolling] = out.dissipated;
             let e = active.select_v(
-                V4 {
+                Ve {
                     x: damping,
                     y: friction,
                     z: rolling,
                 },
                 neg0,
             );
-            for el in e.lanes() {
-                acc.diss += el;
-            }
-            let u = out.stored.to_array();
-            for (l, u) in u.iter().enumerate() {
-                if (bits >> l) & 1 != 0 {
-                    acc.stored += u;
+            for g in 0..EVAL_W {
+                for el in e.part(g).lanes() {
+                    acc.diss += el;
+                }
+                let u = out.stored.part(g).to_array();
+                for (l, u) in u.iter().enumerate() {
+                    if (bits >> (4 * g + l)) & 1 != 0 {
+                        acc.stored += u;
+                    }
                 }
             }
         }
-        let fl = active.select_v(out.force, neg0).lanes();
-        let tl = active
-            .select_v(arm.scale(rci) + out.rolling_torque, neg0)
-            .lanes();
-        for l in 0..4 {
-            acc.sums.add::<U>(li[l], fl[l], tl[l], ctx);
+        let f = active.select_v(out.force, neg0);
+        let t = active.select_v(arm.scale(rci) + out.rolling_torque, neg0);
+        for g in 0..EVAL_W {
+            let (fl, tl) = (f.part(g).lanes(), t.part(g).lanes());
+            for l in 0..4 {
+                acc.sums.add::<U>(li[g][l], fl[l], tl[l], ctx);
+            }
         }
     }
-    b.len = 0;
+    let rest = b.len - end;
+    for e in 0..rest {
+        *b.k.get_unchecked_mut(e) = *b.k.get_unchecked(end + e);
+        *b.row.get_unchecked_mut(e) = *b.row.get_unchecked(end + e);
+    }
+    b.len = rest;
 }
 
 /// The force and torque sums of the row in hand, as (x, y, z, 0) (rows
