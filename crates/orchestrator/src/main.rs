@@ -8,6 +8,7 @@ use clap::{Parser, Subcommand};
 mod checkpoint;
 mod children;
 mod conformance;
+mod huge_pages;
 mod lockstep;
 mod metrics;
 mod output;
@@ -152,6 +153,7 @@ fn check_presets(scene: &std::path::Path) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
+    huge_pages::reexec_with_huge_pages();
     let cli = Cli::parse();
     match cli.command {
         Command::Run {

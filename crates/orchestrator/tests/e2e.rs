@@ -96,12 +96,22 @@ fn run_ok(scene: impl AsRef<std::ffi::OsStr>, tag: &str) -> PathBuf {
 }
 
 fn start_and_wait_for_rows(dir: &Path, min_rows: usize) -> (Child, u32, u32) {
+    start_with_env_and_wait_for_rows(dir, min_rows, &[])
+}
+
+/// [`start_and_wait_for_rows`] with variables added to the environment.
+fn start_with_env_and_wait_for_rows(
+    dir: &Path,
+    min_rows: usize,
+    env: &[(&str, &str)],
+) -> (Child, u32, u32) {
     let child = cosim(&[
         "run",
         small_scene().to_str().unwrap(),
         "-o",
         dir.to_str().unwrap(),
     ])
+    .envs(env.iter().copied())
     .stdout(Stdio::piped())
     .stderr(Stdio::piped())
     .spawn()
@@ -431,6 +441,40 @@ fn ctrl_c_stops_the_run_cleanly() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("interrupted"));
     assert!(!alive(dem) && !alive(mb));
     no_run_files(&dir);
+}
+
+/// `cosim` executes itself again with glibc's huge-page tunable (see
+/// `huge_pages.rs`), its servers inherit it, and `COSIM_HUGE_PAGES=0`
+/// leaves the environment alone.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[test]
+fn a_run_and_its_servers_start_with_glibcs_huge_page_tunable() {
+    let environ = |pid: u32| std::fs::read(format!("/proc/{pid}/environ")).unwrap();
+    let has_tunable = |env: &[u8]| {
+        env.split(|&b| b == 0).any(|var| {
+            var.starts_with(b"GLIBC_TUNABLES=")
+                && String::from_utf8_lossy(var).contains("glibc.malloc.hugetlb=1")
+        })
+    };
+    let dir = out_dir("thp-on");
+    let (child, dem, mb) = start_and_wait_for_rows(&dir, 5);
+    let (orchestrator, server) = (environ(child.id()), environ(dem));
+    unsafe { libc_kill(child.id() as i32, 2) };
+    let _ = wait_output(child, Duration::from_secs(10));
+    assert!(!alive(dem) && !alive(mb));
+    assert!(
+        has_tunable(&orchestrator),
+        "orchestrator environment lacks it"
+    );
+    assert!(has_tunable(&server), "DEM server environment lacks it");
+
+    let dir = out_dir("thp-off");
+    let (child, dem, mb) = start_with_env_and_wait_for_rows(&dir, 5, &[("COSIM_HUGE_PAGES", "0")]);
+    let (orchestrator, server) = (environ(child.id()), environ(dem));
+    unsafe { libc_kill(child.id() as i32, 2) };
+    let _ = wait_output(child, Duration::from_secs(10));
+    assert!(!alive(dem) && !alive(mb));
+    assert!(!has_tunable(&orchestrator) && !has_tunable(&server));
 }
 
 #[test]
