@@ -205,16 +205,27 @@ impl<const W: usize> M<W> {
     /// All lanes set where `b`, else none.
     #[inline(always)]
     pub fn splat(b: bool) -> Self {
+        // A load: without AVX2 a broadcast of -(b as i64) takes eight
+        // integer shuffles and shifts.
+        static BOTH: [[u64; 4]; 2] = [[0; 4], [u64::MAX; 4]];
         unsafe {
             M(each(|_| {
-                _mm256_castsi256_pd(_mm256_set1_epi64x(-(b as i64)))
+                _mm256_loadu_pd(BOTH[b as usize].as_ptr() as *const f64)
             }))
         }
     }
     /// Per lane: `a` where the mask is set, else `b`.
     #[inline(always)]
     pub fn select(self, a: F<W>, b: F<W>) -> F<W> {
-        unsafe { F(each(|g| _mm256_blendv_pd(b.0[g], a.0[g], self.0[g]))) }
+        // (m ∧ a) ∨ (¬m ∧ b): masks are all ones or all zeros per lane.
+        unsafe {
+            F(each(|g| {
+                _mm256_or_pd(
+                    _mm256_and_pd(self.0[g], a.0[g]),
+                    _mm256_andnot_pd(self.0[g], b.0[g]),
+                )
+            }))
+        }
     }
     /// Bit k set when lane k is set.
     #[inline(always)]
