@@ -155,20 +155,8 @@ fn one_size_and_simd_kernels_give_the_general_kernel_bitwise() {
         (RollingModel::None, true, 1.0),
     ] {
         let run = |threads: usize, uniform: bool, simd: bool| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            let mut w = gas_in_box_sized(1500, 9.81, rolling, energy, min_ratio);
-            w.set_uniform_kernel(uniform);
-            w.set_simd_kernel(simd);
-            pool.install(|| w.advance(400)).unwrap();
-            let e = if energy {
-                energy_of_step(&w)
-            } else {
-                w.energy()
-            };
-            (Snapshot::from_world(&w), e, w.diagnostics())
+            let w = gas_in_box_sized(1500, 9.81, rolling, energy, min_ratio);
+            run_with_kernel(w, threads, uniform, simd, 400)
         };
         let (a, ea, da) = run(1, false, false);
         assert!(da.active_contacts > 0);
@@ -239,20 +227,8 @@ fn simd_kernel_gives_the_general_kernel_bitwise_in_a_dense_pack() {
         (RollingModel::None, false, 0.99),
     ] {
         let run = |threads: usize, uniform: bool, simd: bool| {
-            let pool = rayon::ThreadPoolBuilder::new()
-                .num_threads(threads)
-                .build()
-                .unwrap();
-            let mut w = dense_lattice(12, rolling, energy, min_ratio);
-            w.set_uniform_kernel(uniform);
-            w.set_simd_kernel(simd);
-            pool.install(|| w.advance(60)).unwrap();
-            let e = if energy {
-                energy_of_step(&w)
-            } else {
-                w.energy()
-            };
-            (Snapshot::from_world(&w), e, w.diagnostics())
+            let w = dense_lattice(12, rolling, energy, min_ratio);
+            run_with_kernel(w, threads, uniform, simd, 60)
         };
         let (a, ea, da) = run(1, false, false);
         assert!(
@@ -266,6 +242,35 @@ fn simd_kernel_gives_the_general_kernel_bitwise_in_a_dense_pack() {
             assert_bitwise_equal((&a, &ea), (&b, &eb));
         }
     }
+}
+
+/// Steps `w` on `threads` threads with the kernel choice given; returns its
+/// state, energy report (checked against the force pass's stored energy
+/// when it tracks energy) and diagnostics.
+fn run_with_kernel(
+    mut w: World,
+    threads: usize,
+    uniform: bool,
+    simd: bool,
+    steps: usize,
+) -> (
+    Snapshot,
+    cosim_dem::energy::EnergyReport,
+    cosim_dem::world::StepDiagnostics,
+) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    w.set_uniform_kernel(uniform);
+    w.set_simd_kernel(simd);
+    pool.install(|| w.advance(steps)).unwrap();
+    let e = if w.config().track_energy {
+        energy_of_step(&w)
+    } else {
+        w.energy()
+    };
+    (Snapshot::from_world(&w), e, w.diagnostics())
 }
 
 /// The energy report of a world just stepped, after checking that the
