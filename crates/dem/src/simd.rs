@@ -162,6 +162,14 @@ impl F4 {
     pub unsafe fn gather4(p: *const f64, o: [usize; 4]) -> F4 {
         F([gather1(p, o)])
     }
+    /// Loads `p[0..4]` (one unaligned load).
+    ///
+    /// # Safety
+    /// `p` is valid for reading four f64.
+    #[inline(always)]
+    pub unsafe fn load4(p: *const f64) -> F4 {
+        F([_mm256_loadu_pd(p)])
+    }
     /// Loads `p[0..3]` into lanes 0–2 (lane 3 is 0).
     ///
     /// # Safety

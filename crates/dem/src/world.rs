@@ -631,7 +631,8 @@ struct GatherCtx<'a> {
     slots: Ptr<[BodySlot; BODY_SLOTS]>,
     trans_ptr: &'a [u32],
     trans_pair: &'a [u32],
-    /// Reactions, one slot past the pairs holding NO_REACTION (`spare`).
+    /// Reactions, two slots past the pairs holding NO_REACTION (`spare` is
+    /// the first).
     fj: Ptr<V3>,
     tj: Ptr<V3>,
     spare: usize,
@@ -655,7 +656,40 @@ struct GatherCtx<'a> {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 unsafe fn gather_chunk_avx<F: Features>(ctx: &GatherCtx, ch: usize) {
-    gather_chunk::<F>(ctx, ch)
+    gather_chunk::<F, true>(ctx, ch)
+}
+
+/// Particle `i`'s force and torque after its pair sums (pass 1) plus the
+/// reactions of its transposed entries `q0..q1`, as the portable loop of
+/// [`gather_chunk`] adds them: the same adds per component, three lanes of
+/// one register each (the fourth, the next stored x, is discarded), which
+/// is why the reaction arrays have a second slot past the pairs.
+///
+/// # Safety
+/// As [`gather_chunk`]; the CPU supports AVX.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn reactions_avx(ctx: &GatherCtx, i: usize, q0: usize, q1: usize) -> (V3, V3) {
+    use crate::simd::F4;
+    let (trans_pair, fj, tj) = (ctx.trans_pair, ctx.fj.0 as *const f64, ctx.tj.0 as *const f64);
+    let mut f = F4::load3(ctx.force.at(i).as_ptr());
+    let mut t = F4::load3(ctx.torque.at(i).as_ptr());
+    if let Some(last) = trans_pair.len().checked_sub(1) {
+        for l in 0..UNROLLED_REACTIONS {
+            let q = q0 + l;
+            let k = *trans_pair.get_unchecked(q.min(last)) as usize;
+            let k = if q < q1 { k } else { ctx.spare };
+            f += F4::load4(fj.add(3 * k));
+            t += F4::load4(tj.add(3 * k));
+        }
+    }
+    for q in q0 + UNROLLED_REACTIONS..q1 {
+        let k = *trans_pair.get_unchecked(q) as usize;
+        f += F4::load4(fj.add(3 * k));
+        t += F4::load4(tj.add(3 * k));
+    }
+    let (f, t) = (f.to_array(), t.to_array());
+    (V3::new(f[0], f[1], f[2]), V3::new(t[0], t[1], t[2]))
 }
 
 /// Pass 2 over the particles of chunk `ch`: adds the reactions of its
@@ -666,7 +700,7 @@ unsafe fn gather_chunk_avx<F: Features>(ctx: &GatherCtx, ch: usize) {
 /// Array lengths as asserted in [`World::compute_forces`]; chunks run
 /// concurrently write disjoint particles and their own accumulators.
 #[inline(always)]
-unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
+unsafe fn gather_chunk<F: Features, const AVX: bool>(ctx: &GatherCtx, ch: usize) {
     let GatherCtx {
         n,
         dt,
@@ -706,31 +740,42 @@ unsafe fn gather_chunk<F: Features>(ctx: &GatherCtx, ch: usize) {
     let mut stored = a.stored;
     let mut finite_probe = V3::zeros();
     for i in ch * CHUNK..((ch + 1) * CHUNK).min(n) {
-        let (mut f, mut t) = (*force.at(i), *torque.at(i));
         let (q0, q1) = (
             *trans_ptr.get_unchecked(i) as usize,
             *trans_ptr.get_unchecked(i + 1) as usize,
         );
-        // A fixed number of entries, the ones past the particle's reading
-        // the spare slot (NO_REACTION): no branch on how many it has, which
-        // varies from particle to particle; then the rare rest.
-        if let Some(last) = trans_pair.len().checked_sub(1) {
-            for l in 0..UNROLLED_REACTIONS {
-                // SAFETY: trans_pair holds pair indices < spare; its
-                // index is clamped to its length. Pairs that are not
-                // active, and the spare slot, hold NO_REACTION.
-                let q = q0 + l;
-                let k = *trans_pair.get_unchecked(q.min(last)) as usize;
-                let k = if q < q1 { k } else { spare };
+        let (mut f, mut t) = if AVX {
+            #[cfg(target_arch = "x86_64")]
+            {
+                reactions_avx(ctx, i, q0, q1)
+            }
+            #[cfg(not(target_arch = "x86_64"))]
+            unreachable!()
+        } else {
+            let (mut f, mut t) = (*force.at(i), *torque.at(i));
+            // A fixed number of entries, the ones past the particle's
+            // reading the spare slot (NO_REACTION): no branch on how many
+            // it has, which varies from particle to particle; then the
+            // rare rest.
+            if let Some(last) = trans_pair.len().checked_sub(1) {
+                for l in 0..UNROLLED_REACTIONS {
+                    // SAFETY: trans_pair holds pair indices < spare; its
+                    // index is clamped to its length. Pairs that are not
+                    // active, and the spare slot, hold NO_REACTION.
+                    let q = q0 + l;
+                    let k = *trans_pair.get_unchecked(q.min(last)) as usize;
+                    let k = if q < q1 { k } else { spare };
+                    f += fj.get(k);
+                    t += tj.get(k);
+                }
+            }
+            for q in q0 + UNROLLED_REACTIONS..q1 {
+                let k = *trans_pair.get_unchecked(q) as usize;
                 f += fj.get(k);
                 t += tj.get(k);
             }
-        }
-        for q in q0 + UNROLLED_REACTIONS..q1 {
-            let k = *trans_pair.get_unchecked(q) as usize;
-            f += fj.get(k);
-            t += tj.get(k);
-        }
+            (f, t)
+        };
         let mask = always | (*near.get_unchecked(i) & cullable);
         // Bodies from index 64 on are never culled.
         if nb > 0 && (mask != 0 || nb > 64) {
@@ -1511,8 +1556,9 @@ impl World {
         assert!(pr.list.row_ptr.len() == n + 1 && pr.list.trans_ptr.len() == n + 1);
         assert!(pr.list.pair_row.len() == np && pr.list.chunk_reach.len() == nc);
         assert!(pr.xi.len() == np && pr.on.len() == np);
-        // One slot past the pairs: NO_REACTION for pass 2's unrolled loop.
-        assert!(pr.fj.len() == np + 1 && pr.tj.len() == np + 1);
+        // Two slots past the pairs: NO_REACTION for pass 2's unrolled loop,
+        // and the fourth lane of its load of the last.
+        assert!(pr.fj.len() == np + 2 && pr.tj.len() == np + 2);
         assert!(!F::Rolling::HAS_STATE || pr.roll.len() == np);
         assert!(!F::Normal::COHESIVE || pr.bonded.len() == np);
         assert!(ps.body_slots.len() == n && ps.radius.len() == n && self.body_near.len() == n);
@@ -1609,7 +1655,7 @@ impl World {
                     gather_chunk_avx::<F>(&gctx, ch);
                     return;
                 }
-                gather_chunk::<F>(&gctx, ch)
+                gather_chunk::<F, false>(&gctx, ch)
             }
         };
         let reach = &pr.list.chunk_reach[..];
@@ -1765,8 +1811,8 @@ impl World {
         fit(&mut pr.bonded, if cohesive { np } else { 0 }, false);
         // Pass 1 writes the reaction of every pair that touches; the others
         // must hold NO_REACTION.
-        fit(&mut pr.fj, np + 1, NO_REACTION);
-        fit(&mut pr.tj, np + 1, NO_REACTION);
+        fit(&mut pr.fj, np + 2, NO_REACTION);
+        fit(&mut pr.tj, np + 2, NO_REACTION);
         fit(&mut pr.on, np, 0);
         if old_valid && !self.spare_pairs.list.is_empty() {
             // Carry the history of every pair that was active: by ids to the

@@ -331,8 +331,8 @@ impl World {
             bonded: s.pair_bonded.clone(),
             // Pass 1 writes the reactions of touching pairs before pass 2
             // reads them; the others hold NO_REACTION.
-            fj: vec![super::NO_REACTION; np + 1],
-            tj: vec![super::NO_REACTION; np + 1],
+            fj: vec![super::NO_REACTION; np + 2],
+            tj: vec![super::NO_REACTION; np + 2],
             on: s.pair_on.clone(),
         };
         self.spare_pairs = PairStore::default();
