@@ -671,7 +671,11 @@ unsafe fn gather_chunk_avx<F: Features>(ctx: &GatherCtx, ch: usize) {
 #[inline(always)]
 unsafe fn reactions_avx(ctx: &GatherCtx, i: usize, q0: usize, q1: usize) -> (V3, V3) {
     use crate::simd::F4;
-    let (trans_pair, fj, tj) = (ctx.trans_pair, ctx.fj.0 as *const f64, ctx.tj.0 as *const f64);
+    let (trans_pair, fj, tj) = (
+        ctx.trans_pair,
+        ctx.fj.0 as *const f64,
+        ctx.tj.0 as *const f64,
+    );
     let mut f = F4::load3(ctx.force.at(i).as_ptr());
     let mut t = F4::load3(ctx.torque.at(i).as_ptr());
     if let Some(last) = trans_pair.len().checked_sub(1) {
