@@ -659,6 +659,34 @@ unsafe fn gather_chunk_avx<F: Features>(ctx: &GatherCtx, ch: usize) {
     gather_chunk::<F, true>(ctx, ch)
 }
 
+/// Calls `add` with the reaction slot of each of a particle's transposed
+/// entries `q0..q1`, in order: a fixed number of entries, the ones past
+/// the particle's giving the spare slot (which holds NO_REACTION), so there
+/// is no branch on how many it has, which varies from particle to
+/// particle; then the rare rest.
+///
+/// # Safety
+/// `q0..q1` lie in `trans_pair`, whose entries are pair indices < `spare`.
+#[inline(always)]
+unsafe fn each_reaction(
+    trans_pair: &[u32],
+    spare: usize,
+    q0: usize,
+    q1: usize,
+    mut add: impl FnMut(usize),
+) {
+    if let Some(last) = trans_pair.len().checked_sub(1) {
+        for l in 0..UNROLLED_REACTIONS {
+            let q = q0 + l;
+            let k = *trans_pair.get_unchecked(q.min(last)) as usize;
+            add(if q < q1 { k } else { spare });
+        }
+    }
+    for q in q0 + UNROLLED_REACTIONS..q1 {
+        add(*trans_pair.get_unchecked(q) as usize);
+    }
+}
+
 /// Particle `i`'s force and torque after its pair sums (pass 1) plus the
 /// reactions of its transposed entries `q0..q1`, as the portable loop of
 /// [`gather_chunk`] adds them: the same adds per component, three lanes of
@@ -671,27 +699,13 @@ unsafe fn gather_chunk_avx<F: Features>(ctx: &GatherCtx, ch: usize) {
 #[inline(always)]
 unsafe fn reactions_avx(ctx: &GatherCtx, i: usize, q0: usize, q1: usize) -> (V3, V3) {
     use crate::simd::F4;
-    let (trans_pair, fj, tj) = (
-        ctx.trans_pair,
-        ctx.fj.0 as *const f64,
-        ctx.tj.0 as *const f64,
-    );
+    let (fj, tj) = (ctx.fj.0 as *const f64, ctx.tj.0 as *const f64);
     let mut f = F4::load3(ctx.force.at(i).as_ptr());
     let mut t = F4::load3(ctx.torque.at(i).as_ptr());
-    if let Some(last) = trans_pair.len().checked_sub(1) {
-        for l in 0..UNROLLED_REACTIONS {
-            let q = q0 + l;
-            let k = *trans_pair.get_unchecked(q.min(last)) as usize;
-            let k = if q < q1 { k } else { ctx.spare };
-            f += F4::load4(fj.add(3 * k));
-            t += F4::load4(tj.add(3 * k));
-        }
-    }
-    for q in q0 + UNROLLED_REACTIONS..q1 {
-        let k = *trans_pair.get_unchecked(q) as usize;
+    each_reaction(ctx.trans_pair, ctx.spare, q0, q1, |k| {
         f += F4::load4(fj.add(3 * k));
         t += F4::load4(tj.add(3 * k));
-    }
+    });
     let (f, t) = (f.to_array(), t.to_array());
     (V3::new(f[0], f[1], f[2]), V3::new(t[0], t[1], t[2]))
 }
@@ -757,27 +771,10 @@ unsafe fn gather_chunk<F: Features, const AVX: bool>(ctx: &GatherCtx, ch: usize)
             unreachable!()
         } else {
             let (mut f, mut t) = (*force.at(i), *torque.at(i));
-            // A fixed number of entries, the ones past the particle's
-            // reading the spare slot (NO_REACTION): no branch on how many
-            // it has, which varies from particle to particle; then the
-            // rare rest.
-            if let Some(last) = trans_pair.len().checked_sub(1) {
-                for l in 0..UNROLLED_REACTIONS {
-                    // SAFETY: trans_pair holds pair indices < spare; its
-                    // index is clamped to its length. Pairs that are not
-                    // active, and the spare slot, hold NO_REACTION.
-                    let q = q0 + l;
-                    let k = *trans_pair.get_unchecked(q.min(last)) as usize;
-                    let k = if q < q1 { k } else { spare };
-                    f += fj.get(k);
-                    t += tj.get(k);
-                }
-            }
-            for q in q0 + UNROLLED_REACTIONS..q1 {
-                let k = *trans_pair.get_unchecked(q) as usize;
+            each_reaction(trans_pair, spare, q0, q1, |k| {
                 f += fj.get(k);
                 t += tj.get(k);
-            }
+            });
             (f, t)
         };
         let mask = always | (*near.get_unchecked(i) & cullable);
