@@ -579,21 +579,29 @@ unsafe fn kick_drift_chunk<F: Features, const PENDING: bool>(k: &KickCtx, c: usi
     } = *k;
     let mut wg = 0.0;
     let mut md = 0.0f64;
+    // Every load of a particle comes before its stores: where the arrays
+    // lie a multiple of 4 KiB apart, a load after a store to another array
+    // at the same offset waits for it (1e4 bench: 0.109 against 0.098 µs
+    // per particle-step with one such layout).
     for i in c * CHUNK..((c + 1) * CHUNK).min(n) {
-        let (x, v, w) = (pos.at(i), vel.at(i), omega.at(i));
+        let (mut x, mut v, mut w) = (*pos.at(i), *vel.at(i), *omega.at(i));
         let (f, t) = (*force.at(i), *torque.at(i));
         let (im, ii) = (*inv_m.at(i), *inv_i.at(i));
+        let built = *pab.at(i);
         if PENDING {
-            half_kick(v, &f, im, dt);
-            half_kick(w, &t, ii, dt);
+            half_kick(&mut v, &f, im, dt);
+            half_kick(&mut w, &t, ii, dt);
         }
-        half_kick(v, &f, im, dt);
-        half_kick(w, &t, ii, dt);
-        let dx = drift(x, v, dt);
+        half_kick(&mut v, &f, im, dt);
+        half_kick(&mut w, &t, ii, dt);
+        let dx = drift(&mut x, &v, dt);
+        *vel.at(i) = v;
+        *omega.at(i) = w;
+        *pos.at(i) = x;
         if F::ENERGY {
             wg += g.dot(&dx) / im;
         }
-        md = md.max((*x - *pab.at(i)).norm_squared());
+        md = md.max((x - built).norm_squared());
     }
     (wg, md)
 }
