@@ -1383,7 +1383,8 @@ impl World {
             let r = dispatch!(self, step_impl(s, t, last));
             if r.is_err() {
                 // A fused drift has only happened on a step that failed
-                // with non-finite forces: the state is not used further.
+                // with non-finite forces or the overlap check: the state is
+                // not used further.
                 self.drifted = false;
                 if self.kick_pending {
                     self.finish_kick();
@@ -1477,8 +1478,10 @@ impl World {
         let every = self.config.guard.every.max(1) as u64;
         let guard_due = (self.steps + 1).is_multiple_of(every);
         // The next step's kicks and drift ride on pass 2 unless the step
-        // ends the advance or the guard looks at its state.
-        let fuse = !last && !guard_due;
+        // ends the advance or the guard checks its energy (full-step
+        // velocities); after a failed check the state is not used further.
+        let full_step = guard_due && F::ENERGY && self.config.guard.check_energy_growth;
+        let fuse = !last && !full_step;
         self.compute_forces::<F>(fuse)?;
         self.ledger.work_gravity += wg;
         self.time = t;
@@ -1488,7 +1491,7 @@ impl World {
             self.drifted = true;
         } else {
             self.kick_pending = true;
-            if last || (guard_due && F::ENERGY && self.config.guard.check_energy_growth) {
+            if last || full_step {
                 self.finish_kick();
             }
         }
