@@ -55,8 +55,10 @@ mod checkpoint;
 #[cfg(target_arch = "x86_64")]
 mod pair_lanes;
 mod schedule;
+mod wavefront;
 pub use checkpoint::{BodyRecord, BodyStateRecord, SlotState, WorldState};
 use schedule::Schedule;
+use wavefront::Wavefront;
 
 type V3 = Vector3<f64>;
 
@@ -422,6 +424,11 @@ pub struct World {
     /// summed it, while the state is the one that pass saw (see
     /// [`World::step_energy`]) [J].
     pass_stored: Option<f64>,
+    /// Steps in groups swept together, and what a group saves (see
+    /// [`wavefront`]).
+    wave: Wavefront,
+    /// `steps` at the last rebuild.
+    rebuild_step: u64,
 }
 
 /// Clears `v` and fills it with `n` copies of `x`, growing the allocation
@@ -1166,6 +1173,8 @@ impl World {
             scratch_ids: Vec::new(),
             schedule: Schedule::default(),
             pass_stored: None,
+            wave: Wavefront::default(),
+            rebuild_step: 0,
             spare_pairs: PairStore::default(),
             uniform: None,
             uniform_kernel: true,
@@ -1216,6 +1225,29 @@ impl World {
     pub fn set_uniform_kernel(&mut self, on: bool) {
         self.uniform_kernel = on;
     }
+    /// Steps per group swept together on one thread (see the `wavefront`
+    /// module; results are bitwise those of single steps): `None` (the
+    /// default) groups 6 where the state is 32 MiB or more, `Some(1)`
+    /// never groups.
+    pub fn set_wavefront_steps(&mut self, steps: Option<usize>) {
+        self.wave.steps = steps;
+    }
+
+    /// Whether a group is tried only where the displacement since the last
+    /// rebuild, extrapolated, stays under half the skin (`true`, the
+    /// default); `false` tries every eligible group, so groups that need a
+    /// rebuild are rolled back (for tests).
+    #[doc(hidden)]
+    pub fn set_wavefront_prediction(&mut self, on: bool) {
+        self.wave.predict = on;
+    }
+
+    /// Groups of steps completed and rolled back (and then run step by
+    /// step) so far.
+    pub fn wavefront_groups(&self) -> (u64, u64) {
+        (self.wave.completed, self.wave.rolled_back)
+    }
+
     /// Lets pass 1 use (`true`, the default) or not its AVX copy on CPUs
     /// that have AVX; results are the same either way (for tests).
     #[doc(hidden)]
@@ -1376,7 +1408,31 @@ impl World {
         }
         let t0 = self.time;
         let dt = self.config.dt;
-        for k in 0..n {
+        // A state saved by an earlier advance may since have been changed
+        // through the public arrays.
+        self.wave.saved = None;
+        let mut k = 0;
+        while k < n {
+            let group = self.group_len(k, n);
+            if group > 1 {
+                match dispatch!(self, step_group(k, group, n, t0)) {
+                    Ok(None) => {
+                        k += group;
+                        continue;
+                    }
+                    Ok(Some(from)) => {
+                        k = from;
+                        continue;
+                    }
+                    Err(e) => {
+                        self.wave.saved = None;
+                        // The overlap check failed after a group's step:
+                        // the state is not used further.
+                        self.drifted = false;
+                        return Err(e);
+                    }
+                }
+            }
             let s = (k + 1) as f64 / n as f64;
             let t = t0 + (k + 1) as f64 * dt;
             let last = k + 1 == n;
@@ -1391,7 +1447,9 @@ impl World {
                 }
             }
             r?;
+            k += 1;
         }
+        self.wave.saved = None;
         for b in &mut self.bodies {
             if let BodyMotion::Coupled = b.motion {
                 b.state = b.interval_end;
@@ -1399,6 +1457,180 @@ impl World {
             }
         }
         Ok(())
+    }
+
+    /// Steps of `advance(n)` from its step `k` on to run as one group (see
+    /// [`wavefront`]); 0 for none. A group runs on one thread, among
+    /// static bodies only, after a fused step that needs no rebuild; it
+    /// holds only fused steps (neither the advance's last nor one the guard
+    /// checks) and as many as the displacement since the last rebuild,
+    /// extrapolated linearly, allows before half the skin.
+    fn group_len(&mut self, k: usize, n: usize) -> usize {
+        let steps = self.wave.steps.unwrap_or_else(|| {
+            if self.memory_bytes() >= wavefront::AUTO_MIN_STATE_BYTES {
+                wavefront::AUTO_STEPS
+            } else {
+                1
+            }
+        });
+        let eligible = steps > 1
+            && rayon::current_num_threads() == 1
+            && self.drifted
+            && !self.needs_rebuild
+            && !self.wave.hold
+            && self.bodies.len() <= 64
+            && self
+                .bodies
+                .iter()
+                .all(|b| matches!(b.motion, BodyMotion::Static));
+        let since = self.steps - self.rebuild_step;
+        if !eligible || since == 0 {
+            return 0;
+        }
+        let every = self.config.guard.every.max(1) as u64;
+        let energy_guard = self.config.track_energy && self.config.guard.check_energy_growth;
+        let mut g = 0;
+        while g < steps
+            && k + g + 1 < n
+            && !(energy_guard && (self.steps + g as u64 + 1).is_multiple_of(every))
+        {
+            g += 1;
+        }
+        let disp = self
+            .chunk_acc
+            .iter()
+            .fold(0.0f64, |m, a| m.max(a.max_disp2))
+            .sqrt();
+        let predicted = disp * (since + g as u64) as f64 > 0.5 * self.skin * since as f64;
+        if g < 2 || (self.wave.predict && predicted) {
+            return 0;
+        }
+        g
+    }
+
+    /// Runs steps `k..k + count` of `advance(n)` from `t0` as one group
+    /// (see [`wavefront`]). Returns `None` when done, or the step to go on
+    /// from, one by one, when a step of the group needed a rebuild first or
+    /// had non-finite forces and the saved state was put back.
+    fn step_group<F: Features>(
+        &mut self,
+        k: usize,
+        count: usize,
+        n: usize,
+        t0: f64,
+    ) -> Result<Option<usize>, StabilityError> {
+        self.ensure_chunks();
+        let save = self
+            .wave
+            .saved
+            .as_ref()
+            .is_none_or(|s| s.groups >= wavefront::SAVE_EVERY);
+        if save {
+            self.wave.saved = Some(wavefront::SavedStep {
+                k,
+                groups: 0,
+                time: self.time,
+                steps: self.steps,
+                ledger: self.ledger,
+                diag: self.diag,
+                guard_last_energy: self.guard_last_energy,
+                chunk_acc: self.chunk_acc.clone(),
+                bodies: self.bodies.iter().map(|b| (b.state, b.wrench)).collect(),
+            });
+        }
+        self.force_passes::<F>(true, count, save);
+        let (nc, nb) = (self.chunk_acc.len(), self.bodies.len());
+        let half_skin2 = 0.25 * self.skin * self.skin;
+        let sound = (0..count).all(|f| {
+            let accs = self.wave.front(f, nc, nb).0;
+            !accs.iter().any(|a| a.nonfinite)
+                && (f + 1 == count || accs.iter().all(|a| a.max_disp2 <= half_skin2))
+        });
+        if !sound {
+            let from = self.restore_saved();
+            self.wave.hold = true;
+            self.wave.rolled_back += 1;
+            return Ok(Some(from));
+        }
+        let dt = self.config.dt;
+        let every = self.config.guard.every.max(1) as u64;
+        for f in 0..count {
+            let step = k + f + 1;
+            let (s, t) = (step as f64 / n as f64, t0 + step as f64 * dt);
+            let before = if f == 0 {
+                &self.chunk_acc[..]
+            } else {
+                self.wave.front(f - 1, nc, nb).0
+            };
+            let wg: f64 = before.iter().map(|a| a.work_gravity).sum();
+            for b in &mut self.bodies {
+                b.update_state(s, t, dt);
+            }
+            self.finish_step::<F>(true, Some(f))
+                .expect("finite forces were checked");
+            self.ledger.work_gravity += wg;
+            self.time = t;
+            self.steps += 1;
+            self.diag.steps = self.steps;
+            if self.steps.is_multiple_of(every) {
+                self.guard_check::<F>()?;
+            }
+        }
+        let last = self.wave.front(count - 1, nc, nb).0;
+        self.chunk_acc.copy_from_slice(last);
+        if let Some(s) = &mut self.wave.saved {
+            s.groups += 1;
+        }
+        self.wave.completed += 1;
+        self.drifted = true;
+        self.kick_pending = false;
+        Ok(None)
+    }
+
+    /// Puts back the saved state (see [`wavefront`]), with NO_REACTION on
+    /// every pair that was not active then (the `PairStore` invariant), and
+    /// drops it; returns the `advance` step it was saved before.
+    fn restore_saved(&mut self) -> usize {
+        let saved = self.wave.saved.take().expect("a group saves first");
+        self.time = saved.time;
+        self.steps = saved.steps;
+        self.ledger = saved.ledger;
+        self.diag = saved.diag;
+        self.guard_last_energy = saved.guard_last_energy;
+        self.chunk_acc.copy_from_slice(&saved.chunk_acc);
+        for (b, (state, wrench)) in self.bodies.iter_mut().zip(&saved.bodies) {
+            b.state = *state;
+            b.wrench = *wrench;
+        }
+        self.drifted = true;
+        self.kick_pending = false;
+        let (w, ps, pr) = (&self.wave, &mut self.particles, &mut self.pairs);
+        ps.pos.copy_from_slice(&w.pos);
+        ps.vel.copy_from_slice(&w.vel);
+        ps.omega.copy_from_slice(&w.omega);
+        pr.xi.copy_from_slice(&w.xi);
+        pr.on.copy_from_slice(&w.on);
+        if !w.roll.is_empty() {
+            pr.roll.copy_from_slice(&w.roll);
+        }
+        if !w.bonded.is_empty() {
+            pr.bonded.copy_from_slice(&w.bonded);
+        }
+        for (slots, &near) in ps.body_slots.iter_mut().zip(&self.body_near) {
+            if near & self.body_cullable != 0 {
+                *slots = [BodySlot::default(); BODY_SLOTS];
+            }
+        }
+        for (i, slots) in &w.slots {
+            ps.body_slots[*i as usize] = *slots;
+        }
+        for (k, &on) in pr.on.iter().enumerate() {
+            if on == 0 {
+                pr.fj[k] = NO_REACTION;
+                pr.tj[k] = NO_REACTION;
+            }
+        }
+        saved.k
     }
 
     fn ensure_chunks(&mut self) {
@@ -1542,6 +1774,16 @@ impl World {
     /// first half kick and drift (the next step's kick–drift pass, done
     /// while the chunk is in cache: bitwise the same operations).
     fn compute_forces<F: Features>(&mut self, fuse: bool) -> Result<(), StabilityError> {
+        self.force_passes::<F>(fuse, 1, false);
+        self.finish_step::<F>(fuse, None)
+    }
+
+    /// Passes 1 and 2 of [`Self::compute_forces`] for `fronts` steps: one
+    /// in the order of [`Schedule`], results in `chunk_acc` and
+    /// `chunk_wrench`; more as a group on one thread (see [`wavefront`]),
+    /// each step fused, results per front in `wave`, which first saves the
+    /// state where `save`.
+    fn force_passes<F: Features>(&mut self, fuse: bool, fronts: usize, save: bool) {
         let dt = self.config.dt;
         let n = self.particles.len();
         self.ensure_chunks();
@@ -1629,7 +1871,7 @@ impl World {
             bcoef: &self.body_coeffs[..],
             kick: fuse.then_some(k),
         };
-        let pass1 = |ch: usize| {
+        let pass1 = |acc: Ptr<ChunkAcc>, ch: usize| {
             // SAFETY: each chunk writes only its own accumulator, the force
             // and torque of its own rows and the pair slots of its own rows;
             // it reads the kinematics of chunks whose pass 2 the schedule
@@ -1657,29 +1899,94 @@ impl World {
             a.active = active;
             a.stored = stored;
         };
-        let gather = |ch: usize| {
+        let gather = |gctx: &GatherCtx, ch: usize| {
             // SAFETY: each chunk writes only its own accumulators, body
             // wrench slots and particles, after pass 1 of every chunk with
             // a pair into it; lengths as asserted above.
             unsafe {
                 #[cfg(target_arch = "x86_64")]
                 if avx {
-                    gather_chunk_avx::<F>(&gctx, ch);
+                    gather_chunk_avx::<F>(gctx, ch);
                     return;
                 }
-                gather_chunk::<F, false>(&gctx, ch)
+                gather_chunk::<F, false>(gctx, ch)
             }
         };
         let reach = &pr.list.chunk_reach[..];
-        self.schedule
-            .plan(reach, &pr.list.row_ptr, CHUNK, rayon::current_num_threads());
-        self.schedule.run(reach, &pass1, &gather);
+        if fronts == 1 {
+            self.schedule
+                .plan(reach, &pr.list.row_ptr, CHUNK, rayon::current_num_threads());
+            self.schedule
+                .run(reach, &|ch| pass1(acc, ch), &|ch| gather(&gctx, ch));
+            return;
+        }
+        assert!(fuse && nb <= 64 && gctx.always == 0);
+        let w = &mut self.wave;
+        w.prepare(
+            fronts,
+            n,
+            np,
+            nc,
+            nb,
+            F::Rolling::HAS_STATE,
+            F::Normal::COHESIVE,
+            save,
+        );
+        let (wacc, wcw) = (w.acc.as_mut_ptr(), w.wrench.as_mut_ptr());
+        let lag = wavefront::lag(reach);
+        for c in 0..nc + (fronts - 1) * lag {
+            for f in 0..fronts {
+                let Some(ch) = c.checked_sub(f * lag) else {
+                    break;
+                };
+                if ch >= nc {
+                    continue;
+                }
+                // SAFETY: front f's regions lie inside the prepared
+                // buffers; front 0 saves each chunk before any pass of the
+                // group touches it; the order of the fronts is that of
+                // separate steps for every chunk (module documentation of
+                // `wavefront`).
+                unsafe {
+                    if f == 0 && save {
+                        w.save_chunk(&pctx, &gctx, ch);
+                    }
+                    let fa = Ptr(wacc.add(f * nc));
+                    let fg = GatherCtx {
+                        acc: fa,
+                        cw: Ptr(wcw.add(f * nc * nb.max(1))),
+                        ..gctx
+                    };
+                    pass1(fa, ch);
+                    gather(&fg, ch);
+                }
+            }
+        }
+        wavefront::fence();
+    }
+
+    /// Sums the chunks' results of the step just passed (front `front` of a
+    /// group, else `chunk_acc` and `chunk_wrench`) into the bodies'
+    /// wrenches, the ledger and the diagnostics; fails on non-finite
+    /// forces.
+    fn finish_step<F: Features>(
+        &mut self,
+        fuse: bool,
+        front: Option<usize>,
+    ) -> Result<(), StabilityError> {
+        let dt = self.config.dt;
+        let nb = self.bodies.len();
+        let nc = self.chunk_acc.len();
+        let (accs, wrench) = match front {
+            Some(f) => self.wave.front(f, nc, nb),
+            None => (&self.chunk_acc[..], &self.chunk_wrench[..]),
+        };
         let mut active = 0usize;
         let mut mo = 0.0f64;
         let mut nonfinite = false;
         let mut d = [0.0; 4];
         let mut wb = 0.0;
-        for a in &self.chunk_acc {
+        for a in accs {
             active += a.active as usize;
             mo = mo.max(a.max_overlap_ratio);
             nonfinite |= a.nonfinite;
@@ -1697,7 +2004,7 @@ impl World {
             let mut fsum = V3::zeros();
             let mut tsum = V3::zeros();
             for ch in 0..nc {
-                let w = self.chunk_wrench[ch * nb + b];
+                let w = wrench[ch * nb + b];
                 fsum += w[0];
                 tsum += w[1];
             }
@@ -1711,8 +2018,7 @@ impl World {
         }
         // Valid for the state the step ends in unless the next step's
         // drift was fused in.
-        self.pass_stored =
-            (F::ENERGY && !fuse).then(|| self.chunk_acc.iter().map(|a| a.stored).sum());
+        self.pass_stored = (F::ENERGY && !fuse).then(|| accs.iter().map(|a| a.stored).sum());
         if F::ENERGY {
             self.ledger.dissipated_damping += d[0];
             self.ledger.dissipated_friction += d[1];
@@ -1877,6 +2183,9 @@ impl World {
         self.update_body_culling();
         self.needs_rebuild = false;
         self.rebuilds += 1;
+        self.rebuild_step = self.steps;
+        self.wave.hold = false;
+        self.wave.saved = None;
         self.rebuild_seconds += t0.elapsed().as_secs_f64();
     }
 
@@ -2170,6 +2479,7 @@ impl World {
             + store(&self.pairs)
             + store(&self.spare_pairs)
             + self.body_near.capacity() * 8
+            + self.wave.memory_bytes()
             + (self.idx_of_id.capacity()
                 + self.cell_start.capacity()
                 + self.cell_of.capacity()

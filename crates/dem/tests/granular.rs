@@ -244,6 +244,60 @@ fn simd_kernel_gives_the_general_kernel_bitwise_in_a_dense_pack() {
     }
 }
 
+/// Regression for the wavefront groups (several steps per sweep of the
+/// chunks, rolled back where a step of the group needed a rebuild first):
+/// on one thread they give bitwise the results of single steps on one and
+/// on two threads, with rebuilds inside groups (a gas falling under
+/// gravity outruns the linear extrapolation of its displacement), the wall
+/// slots of a box, rolling state (EPSD) and energy tracking.
+#[test]
+fn wavefront_groups_give_single_steps_bitwise() {
+    for (rolling, energy) in [
+        (RollingModel::Cdt, false),
+        (RollingModel::Cdt, true),
+        (RollingModel::Epsd, true),
+        (RollingModel::None, false),
+    ] {
+        let run = |threads: usize, group: usize, predict: bool| {
+            let mut w = gas_in_box(1500, 9.81, rolling, energy);
+            w.set_wavefront_steps(Some(group));
+            w.set_wavefront_prediction(predict);
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            for _ in 0..4 {
+                pool.install(|| w.advance(150)).unwrap();
+            }
+            let e = if energy {
+                energy_of_step(&w)
+            } else {
+                w.energy()
+            };
+            (
+                Snapshot::from_world(&w),
+                e,
+                w.diagnostics(),
+                w.wavefront_groups(),
+            )
+        };
+        let (a, ea, da, ga) = run(1, 1, true);
+        assert_eq!(ga, (0, 0));
+        for (threads, group, predict) in [(1, 8, true), (1, 8, false), (1, 3, false), (2, 8, false)]
+        {
+            let (b, eb, db, (done, rolled_back)) = run(threads, group, predict);
+            if threads == 1 {
+                assert!(done > 20, "{done} groups done");
+                assert!(predict || rolled_back > 0, "no group rolled back");
+            } else {
+                assert_eq!((done, rolled_back), (0, 0));
+            }
+            assert_eq!(da, db);
+            assert_bitwise_equal((&a, &ea), (&b, &eb));
+        }
+    }
+}
+
 /// Steps `w` on `threads` threads with the kernel choice given; returns its
 /// state, energy report (checked against the force pass's stored energy
 /// when it tracks energy) and diagnostics.

@@ -150,6 +150,43 @@ fn sliding_sphere_decelerates_at_mu_g_and_rolls_at_five_sevenths_u0() {
     assert!(rel(w_y * r, u) < 0.01, "ωR {} vs u {u}", w_y * r);
 }
 
+/// Regression for the wavefront groups: a contact that turns non-finite
+/// inside a group stops the run at the same step as single steps do.
+#[test]
+fn a_non_finite_force_inside_a_group_stops_at_its_step() {
+    let run = |group: usize| {
+        let mut world = World::new(config(1e-5, 0.0), soil(), props(0.5, 0.5, 0.0));
+        world.set_wavefront_steps(Some(group));
+        let r = 0.01;
+        world.add_particle(ParticleInit {
+            velocity: V3::new(1.0, 0.0, 0.0),
+            ..ParticleInit::at_rest(V3::zeros(), r)
+        });
+        // Finite until it touches (0.3 mm apart, 10 µm per step).
+        world.add_particle(ParticleInit {
+            angular_velocity: V3::new(0.0, f64::NAN, 0.0),
+            ..ParticleInit::at_rest(V3::new(2.0 * r + 3e-4, 0.0, 0.0), r)
+        });
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        let err = pool.install(|| world.advance(100)).unwrap_err();
+        (err, world.wavefront_groups())
+    };
+    let (single, _) = run(1);
+    let (grouped, (done, rolled_back)) = run(8);
+    assert!(
+        matches!(single, cosim_dem::stability::StabilityError::NonFinite { step } if step > 20),
+        "{single:?}"
+    );
+    assert_eq!(format!("{single:?}"), format!("{grouped:?}"));
+    assert!(
+        done > 0 && rolled_back == 1,
+        "{done} groups, {rolled_back} rolled back"
+    );
+}
+
 #[test]
 fn a_non_finite_contact_force_stops_the_step() {
     for (v, w) in [
