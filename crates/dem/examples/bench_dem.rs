@@ -8,6 +8,6 @@ fn main() {
     let threads = a.get(1).copied().unwrap_or(1);
     let steps = a.get(2).copied().unwrap_or(200);
     let dir = std::env::temp_dir().join("cosim-dem-bench-cache");
-    let r = cosim_dem::bench::run(n, threads, steps, &dir).expect("bench");
+    let r = cosim_dem::bench::run(n, threads, steps, None, &dir).expect("bench");
     println!("{r:#?}");
 }

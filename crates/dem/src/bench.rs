@@ -27,6 +27,9 @@ pub struct BenchResult {
     pub contacts_per_particle: f64,
     /// Share of the timed wall time spent in neighbour rebuilds.
     pub rebuild_share: f64,
+    /// Groups of steps swept together (wavefront) completed and rolled
+    /// back during the timed steps.
+    pub wavefront_groups: (u64, u64),
 }
 
 /// The seed-paper soil bed spec for `particles` spheres.
@@ -76,11 +79,13 @@ pub fn bench_spec(particles: usize) -> BedSpec {
 }
 
 /// Settles (or loads) a bed of `particles`, then times `steps` steps on a
-/// pool of `threads` rayon threads.
+/// pool of `threads` rayon threads, in wavefront groups of `group_steps`
+/// (`None`: the world's default, see `World::set_wavefront_steps`).
 pub fn run(
     particles: usize,
     threads: usize,
     steps: usize,
+    group_steps: Option<usize>,
     cache_dir: &Path,
 ) -> Result<BenchResult, BedError> {
     let bed = generate_or_load(&bench_spec(particles), cache_dir)?;
@@ -89,8 +94,10 @@ pub fn run(
         .num_threads(threads.max(1))
         .build()
         .map_err(|e| BedError::Format(e.to_string()))?;
+    w.set_wavefront_steps(group_steps);
     pool.install(|| w.advance(1))?;
     let r0 = w.rebuild_seconds();
+    let g0 = w.wavefront_groups();
     let t0 = Instant::now();
     pool.install(|| w.advance(steps))?;
     let secs = t0.elapsed().as_secs_f64();
@@ -103,5 +110,9 @@ pub fn run(
         bytes_per_particle: w.memory_bytes() as f64 / n as f64,
         contacts_per_particle: w.diagnostics().active_contacts as f64 / n as f64,
         rebuild_share: (w.rebuild_seconds() - r0) / secs,
+        wavefront_groups: {
+            let g = w.wavefront_groups();
+            (g.0 - g0.0, g.1 - g0.1)
+        },
     })
 }

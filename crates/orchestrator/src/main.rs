@@ -43,6 +43,10 @@ enum BenchTarget {
         threads: usize,
         #[arg(long, default_value_t = 200)]
         steps: usize,
+        /// Steps per wavefront group on one thread (1: none; default: 8
+        /// where the DEM state is 32 MiB or more, else none).
+        #[arg(long)]
+        group_steps: Option<usize>,
         /// Folder of cached beds.
         #[arg(long, default_value = ".beds")]
         cache: PathBuf,
@@ -256,9 +260,10 @@ fn main() -> ExitCode {
                     particles,
                     threads,
                     steps,
+                    group_steps,
                     cache,
                 },
-        } => match cosim_dem::bench::run(particles, threads, steps, &cache) {
+        } => match cosim_dem::bench::run(particles, threads, steps, group_steps, &cache) {
             Ok(r) => {
                 println!(
                     "{}",
@@ -270,6 +275,8 @@ fn main() -> ExitCode {
                         "bytes_per_particle": r.bytes_per_particle,
                         "contacts_per_particle": r.contacts_per_particle,
                         "rebuild_share": r.rebuild_share,
+                        "wavefront_groups": r.wavefront_groups.0,
+                        "wavefront_rollbacks": r.wavefront_groups.1,
                     })
                 );
                 ExitCode::SUCCESS
