@@ -29,7 +29,9 @@
 //!
 //! Passes 1 and 2 run chunk by chunk in one parallel region: a chunk's
 //! pass 2 follows as soon as the pass 1 of every chunk with a pair into it
-//! is done (see [`schedule`]).
+//! is done (see [`schedule`]). On one thread, a state too large for the
+//! cache runs several steps per sweep of the chunks, each step a chunk
+//! behind the one before, with the same results (see [`wavefront`]).
 //!
 //! Reductions (body wrenches, energies, guard maxima) are made per fixed
 //! chunk of [`CHUNK`] particles and summed sequentially in chunk order, so
