@@ -31,7 +31,7 @@
 //! pass 2 follows as soon as the pass 1 of every chunk with a pair into it
 //! is done (see [`schedule`]). On one thread, a state too large for the
 //! cache runs several steps per sweep of the chunks, each step a chunk
-//! behind the one before, with the same results (see [`wavefront`]).
+//! behind the one before, with the same results (module `wavefront`).
 //!
 //! Reductions (body wrenches, energies, guard maxima) are made per fixed
 //! chunk of [`CHUNK`] particles and summed sequentially in chunk order, so
