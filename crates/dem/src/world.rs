@@ -1229,7 +1229,7 @@ impl World {
     }
     /// Steps per group swept together on one thread (see the `wavefront`
     /// module; results are bitwise those of single steps): `None` (the
-    /// default) groups 6 where the state is 32 MiB or more, `Some(1)`
+    /// default) groups 8 where the state is 32 MiB or more, `Some(1)`
     /// never groups.
     pub fn set_wavefront_steps(&mut self, steps: Option<usize>) {
         self.wave.steps = steps;
@@ -1412,7 +1412,7 @@ impl World {
         let dt = self.config.dt;
         // A state saved by an earlier advance may since have been changed
         // through the public arrays.
-        self.wave.saved = None;
+        self.wave.saved_valid = false;
         let mut k = 0;
         while k < n {
             let group = self.group_len(k, n);
@@ -1427,7 +1427,7 @@ impl World {
                         continue;
                     }
                     Err(e) => {
-                        self.wave.saved = None;
+                        self.wave.saved_valid = false;
                         // The overlap check failed after a group's step:
                         // the state is not used further.
                         self.drifted = false;
@@ -1451,7 +1451,7 @@ impl World {
             r?;
             k += 1;
         }
-        self.wave.saved = None;
+        self.wave.saved_valid = false;
         for b in &mut self.bodies {
             if let BodyMotion::Coupled = b.motion {
                 b.state = b.interval_end;
@@ -1464,9 +1464,10 @@ impl World {
     /// Steps of `advance(n)` from its step `k` on to run as one group (see
     /// [`wavefront`]); 0 for none. A group runs on one thread, among
     /// static bodies only, after a fused step that needs no rebuild; it
-    /// holds only fused steps (neither the advance's last nor one the guard
-    /// checks) and as many as the displacement since the last rebuild,
-    /// extrapolated linearly, allows before half the skin.
+    /// holds only fused steps (neither the advance's last nor one whose
+    /// guard checks energy) and runs only where the displacement since the
+    /// last rebuild, extrapolated linearly over the group, stays under half
+    /// the skin.
     fn group_len(&mut self, k: usize, n: usize) -> usize {
         let steps = self.wave.steps.unwrap_or_else(|| {
             if self.memory_bytes() >= wavefront::AUTO_MIN_STATE_BYTES {
@@ -1522,23 +1523,21 @@ impl World {
         t0: f64,
     ) -> Result<Option<usize>, StabilityError> {
         self.ensure_chunks();
-        let save = self
-            .wave
-            .saved
-            .as_ref()
-            .is_none_or(|s| s.groups >= wavefront::SAVE_EVERY);
+        let save = !self.wave.saved_valid || self.wave.saved.groups >= wavefront::SAVE_EVERY;
         if save {
-            self.wave.saved = Some(wavefront::SavedStep {
-                k,
-                groups: 0,
-                time: self.time,
-                steps: self.steps,
-                ledger: self.ledger,
-                diag: self.diag,
-                guard_last_energy: self.guard_last_energy,
-                chunk_acc: self.chunk_acc.clone(),
-                bodies: self.bodies.iter().map(|b| (b.state, b.wrench)).collect(),
-            });
+            let s = &mut self.wave.saved;
+            s.k = k;
+            s.groups = 0;
+            s.time = self.time;
+            s.steps = self.steps;
+            s.ledger = self.ledger;
+            s.diag = self.diag;
+            s.guard_last_energy = self.guard_last_energy;
+            s.chunk_acc.clone_from(&self.chunk_acc);
+            s.bodies.clear();
+            s.bodies
+                .extend(self.bodies.iter().map(|b| (b.state, b.wrench)));
+            self.wave.saved_valid = true;
         }
         self.force_passes::<F>(true, count, save);
         let (nc, nb) = (self.chunk_acc.len(), self.bodies.len());
@@ -1580,9 +1579,7 @@ impl World {
         }
         let last = self.wave.front(count - 1, nc, nb).0;
         self.chunk_acc.copy_from_slice(last);
-        if let Some(s) = &mut self.wave.saved {
-            s.groups += 1;
-        }
+        self.wave.saved.groups += 1;
         self.wave.completed += 1;
         self.drifted = true;
         self.kick_pending = false;
@@ -1593,7 +1590,9 @@ impl World {
     /// every pair that was not active then (the `PairStore` invariant), and
     /// drops it; returns the `advance` step it was saved before.
     fn restore_saved(&mut self) -> usize {
-        let saved = self.wave.saved.take().expect("a group saves first");
+        assert!(self.wave.saved_valid, "a group saves first");
+        self.wave.saved_valid = false;
+        let saved = &self.wave.saved;
         self.time = saved.time;
         self.steps = saved.steps;
         self.ledger = saved.ledger;
@@ -1606,6 +1605,7 @@ impl World {
         }
         self.drifted = true;
         self.kick_pending = false;
+        let from = saved.k;
         let (w, ps, pr) = (&self.wave, &mut self.particles, &mut self.pairs);
         ps.pos.copy_from_slice(&w.pos);
         ps.vel.copy_from_slice(&w.vel);
@@ -1632,7 +1632,7 @@ impl World {
                 pr.tj[k] = NO_REACTION;
             }
         }
-        saved.k
+        from
     }
 
     fn ensure_chunks(&mut self) {
@@ -2187,7 +2187,7 @@ impl World {
         self.rebuilds += 1;
         self.rebuild_step = self.steps;
         self.wave.hold = false;
-        self.wave.saved = None;
+        self.wave.saved_valid = false;
         self.rebuild_seconds += t0.elapsed().as_secs_f64();
     }
 

@@ -90,8 +90,11 @@ pub(super) struct Wavefront {
     /// Groups completed and rolled back.
     pub(super) completed: u64,
     pub(super) rolled_back: u64,
-    /// The saved state's steps and sums, while it is valid.
-    pub(super) saved: Option<SavedStep>,
+    /// The saved state's steps and sums (buffers reused).
+    pub(super) saved: SavedStep,
+    /// Whether the saved state is that of the current `advance` and
+    /// neighbour list.
+    pub(super) saved_valid: bool,
     pub(super) pos: Vec<V3>,
     pub(super) vel: Vec<V3>,
     pub(super) omega: Vec<V3>,
@@ -116,7 +119,8 @@ impl Default for Wavefront {
             predict: true,
             completed: 0,
             rolled_back: 0,
-            saved: None,
+            saved: SavedStep::default(),
+            saved_valid: false,
             pos: Vec::new(),
             vel: Vec::new(),
             omega: Vec::new(),
@@ -177,6 +181,7 @@ impl Wavefront {
             + self.slots.capacity() * size_of::<(u32, [BodySlot; BODY_SLOTS])>()
             + self.acc.capacity() * size_of::<ChunkAcc>()
             + self.wrench.capacity() * size_of::<[V3; 2]>()
+            + self.saved.chunk_acc.capacity() * size_of::<ChunkAcc>()
     }
 
     /// Front `f`'s accumulators and wrenches, `nc` chunks of `nb` bodies.
