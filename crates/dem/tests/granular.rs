@@ -283,6 +283,14 @@ fn wavefront_groups_give_single_steps_bitwise() {
         };
         let (a, ea, da, ga) = run(1, 1, true);
         assert_eq!(ga, (0, 0));
+        // By default a state this small (well under 32 MiB) runs no groups.
+        let mut w = gas_in_box(1500, 9.81, rolling, energy);
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap();
+        pool.install(|| w.advance(100)).unwrap();
+        assert_eq!(w.wavefront_groups(), (0, 0));
         for (threads, group, predict) in [(1, 8, true), (1, 8, false), (1, 3, false), (2, 8, false)]
         {
             let (b, eb, db, (done, rolled_back)) = run(threads, group, predict);
