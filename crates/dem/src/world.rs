@@ -1241,7 +1241,7 @@ impl World {
     /// rebuild are rolled back (for tests).
     #[doc(hidden)]
     pub fn set_wavefront_prediction(&mut self, on: bool) {
-        self.wave.predict = on;
+        self.wave.try_all = !on;
     }
 
     /// Groups of steps completed and rolled back (and then run step by
@@ -1505,7 +1505,7 @@ impl World {
             .fold(0.0f64, |m, a| m.max(a.max_disp2))
             .sqrt();
         let predicted = disp * (since + g as u64) as f64 > 0.5 * self.skin * since as f64;
-        if g < 2 || (self.wave.predict && predicted) {
+        if g < 2 || (predicted && !self.wave.try_all) {
             return 0;
         }
         g

@@ -78,15 +78,16 @@ fn sized<T: Clone>(v: &mut Vec<T>, n: usize, x: T) {
 
 /// Group settings, the state saved at a group's start and the fronts'
 /// per-chunk results.
-#[derive(Debug)]
+#[derive(Debug, Default)]
 pub(super) struct Wavefront {
     /// Steps per group: `None` picks [`AUTO_STEPS`] for states of at least
     /// [`AUTO_MIN_STATE_BYTES`], else 1 (no groups).
     pub(super) steps: Option<usize>,
     /// No group until the next rebuild (a group was rolled back).
     pub(super) hold: bool,
-    /// Groups only where the extrapolated displacement allows.
-    pub(super) predict: bool,
+    /// Tries every eligible group, also where the extrapolated displacement
+    /// says it will need a rebuild (tests of the rollback).
+    pub(super) try_all: bool,
     /// Groups completed and rolled back.
     pub(super) completed: u64,
     pub(super) rolled_back: u64,
@@ -109,30 +110,6 @@ pub(super) struct Wavefront {
     pub(super) acc: Vec<ChunkAcc>,
     /// Per front, per chunk, per body (at least one): force and torque.
     pub(super) wrench: Vec<[V3; 2]>,
-}
-
-impl Default for Wavefront {
-    fn default() -> Self {
-        Wavefront {
-            steps: None,
-            hold: false,
-            predict: true,
-            completed: 0,
-            rolled_back: 0,
-            saved: SavedStep::default(),
-            saved_valid: false,
-            pos: Vec::new(),
-            vel: Vec::new(),
-            omega: Vec::new(),
-            xi: Vec::new(),
-            on: Vec::new(),
-            roll: Vec::new(),
-            bonded: Vec::new(),
-            slots: Vec::new(),
-            acc: Vec::new(),
-            wrench: Vec::new(),
-        }
-    }
 }
 
 impl Wavefront {
