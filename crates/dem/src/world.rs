@@ -567,7 +567,8 @@ impl KickCtx {
 
 /// First half kick (after the previous step's deferred second one when
 /// `PENDING`) and drift of the particles of chunk `c`; returns (work of
-/// gravity, largest squared displacement since the last rebuild).
+/// gravity, largest squared displacement since the last rebuild, NaN where
+/// a position is not finite).
 ///
 /// # Safety
 /// Lengths as asserted in `step_impl`; concurrent chunks are disjoint.
@@ -588,6 +589,9 @@ unsafe fn kick_drift_chunk<F: Features, const PENDING: bool>(k: &KickCtx, c: usi
     } = *k;
     let mut wg = 0.0;
     let mut md = 0.0f64;
+    // The sum of the squared displacements is finite unless one is not
+    // (`max` drops NaN).
+    let mut sum = 0.0f64;
     // Every load of a particle comes before its stores: where the arrays
     // lie a multiple of 4 KiB apart, a load after a store to another array
     // at the same offset waits for it (1e4 bench: 0.109 against 0.098 µs
@@ -610,9 +614,13 @@ unsafe fn kick_drift_chunk<F: Features, const PENDING: bool>(k: &KickCtx, c: usi
         if F::ENERGY {
             wg += g.dot(&dx) / im;
         }
-        md = md.max((x - built).norm_squared());
+        let d2 = (x - built).norm_squared();
+        md = md.max(d2);
+        sum += d2;
     }
-    (wg, md)
+    // x − x is +0 for finite x and NaN otherwise; md + 0 is md.
+    #[allow(clippy::eq_op)]
+    (wg, md + (sum - sum))
 }
 
 /// [`kick_drift_chunk`] compiled for AVX (see [`pair_rows_avx`]).
@@ -1487,7 +1495,9 @@ impl World {
                 .iter()
                 .all(|b| matches!(b.motion, BodyMotion::Static));
         let since = self.steps - self.rebuild_step;
-        if !eligible || since == 0 {
+        // A non-finite position stops the next single step.
+        let finite = !self.chunk_acc.iter().any(|a| a.max_disp2.is_nan());
+        if !eligible || since == 0 || !finite {
             return 0;
         }
         let every = self.config.guard.every.max(1) as u64;
@@ -1693,6 +1703,11 @@ impl World {
                 };
                 a.work_gravity = wg;
                 a.max_disp2 = md;
+            });
+        }
+        if self.chunk_acc.iter().any(|a| a.max_disp2.is_nan()) {
+            return Err(StabilityError::NonFinite {
+                step: self.steps + 1,
             });
         }
         let max_disp2 = self

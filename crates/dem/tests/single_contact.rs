@@ -187,6 +187,29 @@ fn a_non_finite_force_inside_a_group_stops_at_its_step() {
     );
 }
 
+/// Regression: a particle that touches nothing and whose velocity is not
+/// finite drifted to a NaN position without an error (only forces were
+/// probed, and the largest displacement drops NaN).
+#[test]
+fn a_non_finite_position_stops_the_run() {
+    for v in [f64::NAN, f64::INFINITY] {
+        let mut world = World::new(config(1e-5, 0.0), soil(), props(0.5, 0.5, 0.0));
+        world.add_particle(ParticleInit {
+            velocity: V3::new(v, 0.0, 0.0),
+            ..ParticleInit::at_rest(V3::zeros(), 0.01)
+        });
+        world.add_particle(ParticleInit::at_rest(V3::new(0.5, 0.0, 0.0), 0.01));
+        let err = world.advance(50).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                cosim_dem::stability::StabilityError::NonFinite { step: 1 }
+            ),
+            "{err:?}"
+        );
+    }
+}
+
 #[test]
 fn a_non_finite_contact_force_stops_the_step() {
     for (v, w) in [
