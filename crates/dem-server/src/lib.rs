@@ -18,6 +18,7 @@ use cosim_dem::{
     World, WorldConfig,
 };
 use cosim_protocol::checkpoint::{decode_payload, encode_payload};
+use cosim_protocol::scheme::{self, DemTarget};
 use cosim_protocol::server::{load_scene, serve, ServerArgs, ServerSetup, Solver};
 use cosim_protocol::{BodyPose, BodyWrench, Diagnostics, Role};
 use cosim_scene::prescribed::PrescribedMotion;
@@ -455,14 +456,8 @@ impl Solver for DemSolver {
         )
     }
 
-    /// Serial: the pose at the end of this interval. Parallel: the pose at its
-    /// start (none for the first interval: the initial state is known).
     fn input_step(&self, step: u64) -> Option<u64> {
-        match (self.multibody_present, self.scheme) {
-            (false, _) => None,
-            (true, Scheme::Serial) => Some(step),
-            (true, Scheme::Parallel) => step.checked_sub(1),
-        }
+        scheme::input_step(self.scheme, Role::Dem, self.multibody_present, step)
     }
 
     fn advance(
@@ -482,21 +477,30 @@ impl Solver for DemSolver {
             let (Some(id), true) = (id, self.coupled[i]) else {
                 continue;
             };
-            let target = match (self.scheme, input.get(i)) {
-                (Scheme::Serial, Some(p)) => {
-                    state_of(p.position, p.orientation, p.velocity, p.angular_velocity)
-                }
-                (Scheme::Parallel, known) => {
-                    let s = match known {
-                        Some(p) => {
-                            state_of(p.position, p.orientation, p.velocity, p.angular_velocity)
-                        }
-                        None => self.world.body(*id).state,
-                    };
-                    extrapolate(&s, dt)
-                }
-                (Scheme::Serial, None) => {
+            let received = input
+                .get(i)
+                .map(|p| state_of(p.position, p.orientation, p.velocity, p.angular_velocity));
+            let target = match (scheme::dem_target(self.scheme), received) {
+                (DemTarget::Received, Some(s)) => s,
+                (DemTarget::Received, None) => {
                     return Err(format!("no pose for body {i} at step {step}"))
+                }
+                (DemTarget::Extrapolated, known) => {
+                    let s = known.unwrap_or(self.world.body(*id).state);
+                    let (position, orientation) = scheme::extrapolate(
+                        s.pose.position,
+                        s.pose.orientation,
+                        s.linear_velocity,
+                        s.angular_velocity,
+                        dt,
+                    );
+                    BodyState {
+                        pose: Pose {
+                            position,
+                            orientation,
+                        },
+                        ..s
+                    }
                 }
             };
             self.world.set_body_target(
@@ -603,19 +607,6 @@ struct DemServerState {
     particles: u64,
     bed_height: f64,
     bed_packing: f64,
-}
-
-/// Constant-velocity extrapolation over `dt` [s] (parallel scheme).
-fn extrapolate(s: &BodyState, dt: f64) -> BodyState {
-    let rot = UnitQuaternion::from_scaled_axis(s.angular_velocity * dt);
-    BodyState {
-        pose: Pose {
-            position: s.pose.position + s.linear_velocity * dt,
-            orientation: rot * s.pose.orientation,
-        },
-        linear_velocity: s.linear_velocity,
-        angular_velocity: s.angular_velocity,
-    }
 }
 
 /// Entry point of `cosim dem-server`.

@@ -10,9 +10,10 @@ use cosim_multibody::{
     JointId, JointKind, JointLimit, System, SystemBuilder, SystemState, TimeFunction,
 };
 use cosim_protocol::checkpoint::{decode_payload, encode_payload};
+use cosim_protocol::scheme;
 use cosim_protocol::server::{load_scene, serve, ServerArgs, ServerSetup, Solver};
 use cosim_protocol::{BodyPose, BodyWrench, Diagnostics, Role};
-use cosim_scene::Scene;
+use cosim_scene::{Scene, Scheme};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
 /// The engine model of a scene's bodies, joints and springs.
@@ -175,6 +176,8 @@ pub struct MultibodySolver {
     integrator: Integrator,
     substeps: usize,
     dem_present: bool,
+    /// The coupling scheme: which wrench step each interval uses.
+    scheme: Scheme,
     /// Names of the figures reported each step: energies, then each strut's
     /// axial force `spring:<name>` [N] (positive pushes apart), then each
     /// joint's reaction `joint:<index>:fx..tz` [N, N·m] on its body.
@@ -213,6 +216,7 @@ impl MultibodySolver {
                 .map(|m| m.substeps as usize)
                 .unwrap_or(1),
             dem_present: scene.needs_dem(),
+            scheme: scene.coupling.scheme,
         })
     }
 }
@@ -233,10 +237,8 @@ impl Solver for MultibodySolver {
         )
     }
 
-    /// Both schemes use the wrench of the previous interval: in the serial
-    /// scheme the multibody side goes first, in the parallel one at once.
     fn input_step(&self, step: u64) -> Option<u64> {
-        (self.dem_present && step > 0).then(|| step - 1)
+        scheme::input_step(self.scheme, Role::Multibody, self.dem_present, step)
     }
 
     fn advance(

@@ -23,10 +23,12 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use cosim_protocol::cleanup;
-use cosim_protocol::names::Party;
-use cosim_protocol::transport::{
-    ControlIn, ControlOut, DataIn, DataOut, Endpoint, Inbox, ReceiveError, Wait,
+use cosim_protocol::controller::{
+    advance_message, expect_checkpoint, expect_ready, expect_restored, CheckpointAnswer,
+    ControlError, Controller, PeerDown,
 };
+use cosim_protocol::names::Party;
+use cosim_protocol::transport::{DataIn, DataOut, Inbox, ReceiveError, Wait};
 use cosim_protocol::{
     BodyPose, BodyWrench, ControlMessage, RunNames, StepHeader, PROTOCOL_VERSION,
 };
@@ -160,20 +162,28 @@ fn transport(e: impl std::fmt::Display) -> SessionError {
     SessionError::Transport(e.to_string())
 }
 
-/// The kit's side of one solver process: its node, control link, data ports
-/// and the process itself.
+/// The kit's side of one solver process: its control link (the same
+/// [`Controller`] a run uses), data ports and the process itself.
 struct Session {
     role: Role,
     process: ServerProcess,
-    inbox: Inbox,
-    cmd: ControlOut,
-    reply: ControlIn,
     poses_in: Option<DataIn<BodyPose>>,
     poses_out: Option<DataOut<BodyPose>>,
     wrenches_in: Option<DataIn<BodyWrench>>,
     wrenches_out: Option<DataOut<BodyWrench>>,
-    /// Dropped last: every port above belongs to this node.
-    endpoint: Endpoint,
+    /// Dropped last: every port above belongs to its node.
+    ctl: Controller,
+}
+
+/// The liveness probe of a session's waits.
+fn alive(role: Role, process: &mut ServerProcess) -> impl FnMut() -> Result<(), PeerDown> + '_ {
+    move || match process.poll() {
+        Some(status) => Err(PeerDown::Exited {
+            role,
+            status: describe(status),
+        }),
+        None => Ok(()),
+    }
 }
 
 impl Session {
@@ -190,14 +200,8 @@ impl Session {
         log: &str,
         wait: Wait,
     ) -> Result<Self, SessionError> {
-        let endpoint = Endpoint::open(names, Party::Orchestrator).map_err(transport)?;
-        let inbox = endpoint
-            .inbox(Party::Orchestrator, wait)
-            .map_err(transport)?;
-        let reply = endpoint.control_in(&names.reply(role)).map_err(transport)?;
-        let cmd = endpoint
-            .control_out(&names.command(role), Party::Server(role))
-            .map_err(transport)?;
+        let ctl = Controller::open(names, &[role], wait).map_err(transport)?;
+        let endpoint = ctl.endpoint();
         let me = Party::Server(role);
         let (mut poses_in, mut poses_out, mut wrenches_in, mut wrenches_out) =
             (None, None, None, None);
@@ -244,17 +248,39 @@ impl Session {
         let mut s = Self {
             role,
             process,
-            inbox,
-            cmd,
-            reply,
             poses_in,
             poses_out,
             wrenches_in,
             wrenches_out,
-            endpoint,
+            ctl,
         };
-        s.attach()?;
+        let attached = s.ctl.attach(
+            Duration::from_secs_f64(ATTACH_S),
+            &mut alive(role, &mut s.process),
+        );
+        attached.map_err(|e| s.error(e, "before attaching to the run"))?;
         Ok(s)
+    }
+
+    /// A control error as a session error; `during` says what the kit was
+    /// doing.
+    fn error(&self, e: ControlError, during: &str) -> SessionError {
+        match e {
+            ControlError::Exited {
+                status, last_word, ..
+            } => SessionError::Exited {
+                pid: self.process.pid(),
+                status: match last_word {
+                    Some(reason) => format!("{status} after reporting: {reason}"),
+                    None => status,
+                },
+                during: during.to_string(),
+            },
+            ControlError::Timeout { what, seconds, .. } => SessionError::Timeout { what, seconds },
+            ControlError::Remote { reason, .. } => SessionError::Remote(reason),
+            ControlError::Protocol { detail, .. } => SessionError::Protocol(detail),
+            e @ (ControlError::Interrupted | ControlError::Transport(_)) => transport(e),
+        }
     }
 
     fn exited(process: &mut ServerProcess, during: &str) -> Result<(), SessionError> {
@@ -268,79 +294,23 @@ impl Session {
         }
     }
 
-    fn attach(&mut self) -> Result<(), SessionError> {
-        let until = Instant::now() + Duration::from_secs_f64(ATTACH_S);
-        let names = self.endpoint.names.clone();
-        loop {
-            let subs = self
-                .endpoint
-                .subscribers(&names.command(self.role))
-                .map_err(transport)?;
-            let lis = self
-                .endpoint
-                .listeners(Party::Server(self.role))
-                .map_err(transport)?;
-            if subs >= 1 && lis >= 1 {
-                // The solver's node exists: make its directory owner-only, as
-                // a run does.
-                cleanup::restrict_to_owner(&names).map_err(transport)?;
-                // The reply publisher exists by now (creation order): a first
-                // receive connects to it, so a message the solver publishes
-                // right before exiting is still readable.
-                return match self.reply.try_recv() {
-                    Ok(None) => Ok(()),
-                    Ok(Some(m)) => Err(SessionError::Protocol(format!(
-                        "unsolicited {} before Hello",
-                        m.kind()
-                    ))),
-                    Err(e) => Err(SessionError::Protocol(e.to_string())),
-                };
-            }
-            Self::exited(&mut self.process, "before attaching to the run")?;
-            if Instant::now() >= until {
-                return Err(SessionError::Timeout {
-                    what: "command subscriber and wake listener".into(),
-                    seconds: ATTACH_S,
-                });
-            }
-            std::thread::sleep(Duration::from_millis(2));
-        }
-    }
-
     fn send(&mut self, msg: &ControlMessage) -> Result<(), SessionError> {
-        self.cmd.send(msg).map_err(transport)
+        let r = self.ctl.send(self.role, msg);
+        r.map_err(|e| self.error(e, "while sending"))
     }
 
-    /// The next control message from the solver. A solver that exits after
-    /// publishing its last message still has that message delivered.
+    /// The next control message from the solver, as sent. A solver that
+    /// exits after publishing its last message still has that message
+    /// delivered.
     fn recv(&mut self, within: f64, what: &str) -> Result<ControlMessage, SessionError> {
-        let Self {
-            inbox,
-            reply,
-            process,
-            ..
-        } = self;
-        let got = inbox.wait_until(
-            Instant::now() + Duration::from_secs_f64(within),
-            || {
-                reply
-                    .try_recv()
-                    .map_err(|e| SessionError::Protocol(e.to_string()))
-            },
-            || Self::exited(process, &format!("while waiting for {what}")),
+        let got = self.ctl.receive(
+            &[self.role],
+            Duration::from_secs_f64(within),
+            what,
+            &mut alive(self.role, &mut self.process),
         );
-        // A message published just before the exit is still delivered.
-        let got = match got {
-            Err(e @ SessionError::Exited { .. }) => match reply.try_recv() {
-                Ok(Some(m)) => Ok(Some(m)),
-                _ => Err(e),
-            },
-            other => other,
-        };
-        got?.ok_or_else(|| SessionError::Timeout {
-            what: what.to_string(),
-            seconds: within,
-        })
+        got.map(|mut m| m.remove(0))
+            .map_err(|e| self.error(e, &format!("while waiting for {what}")))
     }
 
     /// Waits for the solver to exit; returns its status and how long it took.
@@ -357,12 +327,7 @@ impl Session {
 
     /// Sends `Hello` with `version` and waits for the answer.
     fn hello(&mut self, version: u32, digest: &str) -> Result<ControlMessage, SessionError> {
-        let msg = ControlMessage::Hello {
-            protocol_version: version,
-            role: self.role,
-            run_id: self.endpoint.names.run_id.clone(),
-            scene_digest: digest.to_string(),
-        };
+        let msg = self.ctl.hello_message(self.role, version, digest);
         self.send(&msg)?;
         self.recv(READY_S, "the answer to Hello")
     }
@@ -373,16 +338,9 @@ impl Session {
             step,
             path: path.display().to_string(),
         })?;
-        match self.recv(STEP_S, &format!("the answer to Checkpoint {step}"))? {
-            ControlMessage::CheckpointDone { step: s } if s == step => Ok(CheckpointAnswer::Done),
-            ControlMessage::CheckpointUnsupported { reason } => {
-                Ok(CheckpointAnswer::Unsupported(reason))
-            }
-            ControlMessage::Error { reason } => Err(SessionError::Remote(reason)),
-            other => Err(SessionError::Protocol(format!(
-                "expected CheckpointDone for step {step} or CheckpointUnsupported, got {other:?}"
-            ))),
-        }
+        let what = format!("the answer to Checkpoint {step}");
+        let reply = self.recv(STEP_S, &what)?;
+        expect_checkpoint(self.role, reply, step).map_err(|e| self.error(e, &what))
     }
 
     /// Sends `Restore{step, path}` and waits for `Restored{step}`.
@@ -391,22 +349,15 @@ impl Session {
             step,
             path: path.display().to_string(),
         })?;
-        match self.recv(READY_S, &format!("the answer to Restore {step}"))? {
-            ControlMessage::Restored { step: s } if s == step => Ok(()),
-            ControlMessage::Error { reason } => Err(SessionError::Remote(reason)),
-            other => Err(SessionError::Protocol(format!(
-                "expected Restored for step {step}, got {other:?}"
-            ))),
-        }
+        let what = format!("the answer to Restore {step}");
+        let reply = self.recv(READY_S, &what)?;
+        expect_restored(self.role, reply, step).map_err(|e| self.error(e, &what))
     }
 
-    /// Sends `Advance{k}` and waits for `Done`; returns the step it named.
+    /// Sends `Advance{k}` and waits for `Done`; returns the step it named
+    /// (the `step_order` check compares it with `k`).
     fn advance(&mut self, k: u64, dt: f64) -> Result<(u64, Diagnostics), SessionError> {
-        self.send(&ControlMessage::Advance {
-            step: k,
-            t: k as f64 * dt,
-            dt,
-        })?;
+        self.send(&advance_message(k, dt))?;
         match self.recv(STEP_S, &format!("Done for step {k}"))? {
             ControlMessage::Done { step, diagnostics } => Ok((step, diagnostics)),
             ControlMessage::Error { reason } => Err(SessionError::Remote(reason)),
@@ -448,7 +399,7 @@ fn check_ready(report: &mut Report, answer: &ControlMessage, role: Role, digest:
             scene_digest,
             solver,
         } => {
-            let ok = *protocol_version == PROTOCOL_VERSION && *r == role && scene_digest == digest;
+            let ok = expect_ready(answer, role, digest).is_ok();
             report.add(
                 "handshake",
                 ok,
@@ -755,12 +706,6 @@ const MB_CHECKS: [&str; 11] = [
 const MB_CHECKPOINT_STEP: u64 = 500;
 const MB_RESTART_STEPS: u64 = 20;
 
-/// A solver's answer to `Checkpoint`.
-enum CheckpointAnswer {
-    Done,
-    Unsupported(String),
-}
-
 fn multibody(
     report: &mut Report,
     command: &[String],
@@ -900,13 +845,13 @@ fn mb_session(
             order_problems.push(format!("Done for step {done} answering Advance {k}"));
         }
         let Session {
-            inbox,
+            ctl,
             process,
             poses_in,
             ..
         } = &mut *s;
         let input = poses_in.as_ref().expect("multibody session");
-        let header = recv_data(inbox, process, k, || input.try_recv_step(k, &mut buf));
+        let header = recv_data(ctl.inbox(), process, k, || input.try_recv_step(k, &mut buf));
         match header {
             Ok(h) if h.n_bodies as usize == n => {}
             Ok(h) => order_problems.push(format!("pose of step {k} has {} bodies", h.n_bodies)),
@@ -1029,13 +974,13 @@ fn restarted_poses(r: &Restart, bodies: &[MbBody]) -> Result<Vec<Vec<BodyPose>>,
             )));
         }
         let Session {
-            inbox,
+            ctl,
             process,
             poses_in,
             ..
         } = &mut s;
         let input = poses_in.as_ref().expect("multibody session");
-        recv_data(inbox, process, k, || input.try_recv_step(k, &mut buf))?;
+        recv_data(ctl.inbox(), process, k, || input.try_recv_step(k, &mut buf))?;
         poses.push(buf.clone());
     }
     s.send(&ControlMessage::Shutdown)?;
@@ -1425,13 +1370,13 @@ fn dem_session(
             order_problems.push(format!("Done for step {done} answering Advance {k}"));
         }
         let Session {
-            inbox,
+            ctl,
             process,
             wrenches_in,
             ..
         } = &mut *s;
         let input = wrenches_in.as_ref().expect("DEM session");
-        match recv_data(inbox, process, k, || input.try_recv_step(k, &mut buf)) {
+        match recv_data(ctl.inbox(), process, k, || input.try_recv_step(k, &mut buf)) {
             Ok(h) if h.n_bodies == 2 => {}
             Ok(h) => order_problems.push(format!("wrench of step {k} has {} bodies", h.n_bodies)),
             Err(e) => {

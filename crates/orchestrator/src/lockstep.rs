@@ -14,14 +14,15 @@ use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use cosim_protocol::cleanup;
-use cosim_protocol::names::Party;
-use cosim_protocol::transport::{
-    ControlIn, ControlOut, DataIn, Endpoint, Inbox, ReceiveError, Wait,
+use cosim_protocol::controller::{
+    advance_message, expect_done, CheckpointAnswer, ControlError, Controller, PeerDown,
 };
+use cosim_protocol::scheme;
+use cosim_protocol::transport::{DataIn, ReceiveError, Wait};
 use cosim_protocol::wire::CheckedElement;
 use cosim_protocol::*;
 use cosim_scene::prescribed::PrescribedMotion;
-use cosim_scene::{Motion, Scene, Scheme};
+use cosim_scene::{Motion, Scene};
 use tracing::{info, warn};
 
 use crate::checkpoint::{CsvMark, OrchestratorState, Resume};
@@ -91,16 +92,9 @@ fn at(step: Option<u64>) -> String {
     }
 }
 
-struct Link {
-    role: Role,
-    cmd: ControlOut,
-    reply: ControlIn,
-}
-
 struct Lockstep<'a> {
     scene: &'a Scene,
-    inbox: Inbox,
-    links: Vec<Link>,
+    ctl: Controller,
     processes: Vec<ServerProcess>,
     poses_in: Option<DataIn<BodyPose>>,
     wrenches_in: Option<DataIn<BodyWrench>>,
@@ -110,8 +104,8 @@ struct Lockstep<'a> {
     prescribed: Vec<Option<PrescribedMotion>>,
     interrupted: Arc<AtomicBool>,
     step: Option<u64>,
+    /// The last diagnostics of each server, in the controller's role order.
     last_diagnostics: Vec<Diagnostics>,
-    endpoint: Endpoint,
 }
 
 /// Everything a finished or failed run reports.
@@ -125,293 +119,139 @@ pub struct RunOutcome {
     pub error: Option<RunError>,
 }
 
-impl<'a> Lockstep<'a> {
-    fn check_alive(
-        processes: &mut [ServerProcess],
-        interrupted: &AtomicBool,
-        step: Option<u64>,
-    ) -> Result<(), RunError> {
+/// The liveness probe of a run's waits: every server process, then Ctrl-C.
+fn peers<'p>(
+    processes: &'p mut [ServerProcess],
+    interrupted: &'p AtomicBool,
+) -> impl FnMut() -> Result<(), PeerDown> + 'p {
+    move || {
         for p in processes.iter_mut() {
             if let Some(status) = p.poll() {
-                return Err(RunError::ServerExited {
+                return Err(PeerDown::Exited {
                     role: p.role,
-                    program: p.program.clone(),
-                    pid: p.pid(),
                     status: describe(status),
-                    at: at(step),
                 });
             }
         }
         if interrupted.load(Ordering::Relaxed) {
-            return Err(RunError::Interrupted { at: at(step) });
+            return Err(PeerDown::Interrupted);
         }
         Ok(())
     }
+}
 
-    /// Waits for one reply from each server in `roles`.
-    fn replies(
-        &mut self,
-        roles: &[Role],
-        within: Duration,
-    ) -> Result<Vec<ControlMessage>, RunError> {
-        let step = self.step;
-        let mut got: Vec<Option<ControlMessage>> = vec![None; roles.len()];
-        let links = &self.links;
-        let processes = &mut self.processes;
-        let interrupted = &self.interrupted;
-        let done = self.inbox.wait_until(
-            Instant::now() + within,
-            || {
-                for (slot, role) in got.iter_mut().zip(roles) {
-                    if slot.is_none() {
-                        let link = links
-                            .iter()
-                            .find(|l| l.role == *role)
-                            .expect("link per role");
-                        match link.reply.try_recv() {
-                            Ok(Some(ControlMessage::Error { reason })) => {
-                                return Err(RunError::ServerError {
-                                    role: *role,
-                                    reason,
-                                    at: at(step),
-                                })
-                            }
-                            Ok(m) => *slot = m,
-                            Err(e) => {
-                                return Err(RunError::Protocol {
-                                    role: *role,
-                                    detail: e.to_string(),
-                                    at: at(step),
-                                })
-                            }
-                        }
-                    }
-                }
-                Ok(got.iter().all(Option::is_some).then_some(()))
-            },
-            || Self::check_alive(processes, interrupted, step),
-        );
-        let done = done.map_err(|e| self.explain_exit(e))?;
-        match done {
-            Some(()) => Ok(got.into_iter().map(Option::unwrap).collect()),
-            None => {
-                let missing = roles
-                    .iter()
-                    .zip(&got)
-                    .find(|(_, g)| g.is_none())
-                    .map(|(r, _)| *r)
-                    .unwrap();
-                let p = self.processes.iter().find(|p| p.role == missing).unwrap();
-                Err(RunError::ServerHung {
-                    role: missing,
+impl<'a> Lockstep<'a> {
+    fn process(&self, role: Role) -> &ServerProcess {
+        self.processes
+            .iter()
+            .find(|p| p.role == role)
+            .expect("a process per role")
+    }
+
+    /// A control error as a run error, naming the process and the step.
+    fn run_error(&self, e: ControlError) -> RunError {
+        let at = at(self.step);
+        match e {
+            ControlError::Exited {
+                role,
+                status,
+                last_word,
+            } => {
+                let p = self.process(role);
+                RunError::ServerExited {
+                    role,
                     program: p.program.clone(),
                     pid: p.pid(),
-                    seconds: within.as_secs_f64(),
-                    at: at(self.step),
-                })
-            }
-        }
-    }
-
-    /// A server that exited usually said why first: add its last Error.
-    fn explain_exit(&self, e: RunError) -> RunError {
-        let RunError::ServerExited {
-            role,
-            program,
-            pid,
-            status,
-            at,
-        } = e
-        else {
-            return e;
-        };
-        let link = self
-            .links
-            .iter()
-            .find(|l| l.role == role)
-            .expect("link per role");
-        while let Ok(Some(msg)) = link.reply.try_recv() {
-            if let ControlMessage::Error { reason } = msg {
-                return RunError::ServerExited {
-                    role,
-                    program,
-                    pid,
-                    status: format!("{status} after reporting: {reason}"),
+                    status: match last_word {
+                        Some(reason) => format!("{status} after reporting: {reason}"),
+                        None => status,
+                    },
                     at,
-                };
+                }
             }
+            ControlError::Interrupted => RunError::Interrupted { at },
+            ControlError::Timeout { role, seconds, .. } => {
+                let p = self.process(role);
+                RunError::ServerHung {
+                    role,
+                    program: p.program.clone(),
+                    pid: p.pid(),
+                    seconds,
+                    at,
+                }
+            }
+            ControlError::Remote { role, reason } => RunError::ServerError { role, reason, at },
+            ControlError::Protocol { role, detail } => RunError::Protocol { role, detail, at },
+            ControlError::Transport(t) => RunError::Transport(t),
         }
-        RunError::ServerExited {
-            role,
-            program,
-            pid,
-            status,
-            at,
-        }
-    }
-
-    fn send(&mut self, role: Role, msg: &ControlMessage) -> Result<(), RunError> {
-        let link = self
-            .links
-            .iter_mut()
-            .find(|l| l.role == role)
-            .expect("link per role");
-        link.cmd
-            .send(msg)
-            .map_err(|e| RunError::Transport(e.to_string()))
     }
 
     fn roles(&self) -> Vec<Role> {
-        self.links.iter().map(|l| l.role).collect()
+        self.ctl.roles()
     }
 
-    /// Waits until every server's command subscriber and wake listener exist,
-    /// so no message or notification is lost.
+    fn send(&mut self, role: Role, msg: &ControlMessage) -> Result<(), RunError> {
+        self.ctl.send(role, msg).map_err(|e| self.run_error(e))
+    }
+
+    /// Waits until every server has attached to the run.
     fn attach(&mut self, within: Duration) -> Result<(), RunError> {
-        let until = Instant::now() + within;
-        for role in self.roles() {
-            loop {
-                let subs = self
-                    .endpoint
-                    .subscribers(&self.endpoint.names.command(role))
-                    .map_err(|e| RunError::Transport(e.to_string()))?;
-                let lis = self
-                    .endpoint
-                    .listeners(Party::Server(role))
-                    .map_err(|e| RunError::Transport(e.to_string()))?;
-                if subs >= 1 && lis >= 1 {
-                    break;
+        let mut alive = peers(&mut self.processes, &self.interrupted);
+        let r = self.ctl.attach(within, &mut alive);
+        drop(alive);
+        r.map_err(|e| match e {
+            ControlError::Timeout { role, seconds, .. } => {
+                let p = self.process(role);
+                RunError::ServerHung {
+                    role,
+                    program: p.program.clone(),
+                    pid: p.pid(),
+                    seconds,
+                    at: "while attaching to the run".into(),
                 }
-                Self::check_alive(&mut self.processes, &self.interrupted, None)?;
-                if Instant::now() >= until {
-                    let p = self.processes.iter().find(|p| p.role == role).unwrap();
-                    return Err(RunError::ServerHung {
-                        role,
-                        program: p.program.clone(),
-                        pid: p.pid(),
-                        seconds: within.as_secs_f64(),
-                        at: "while attaching to the run".into(),
-                    });
-                }
-                std::thread::sleep(Duration::from_millis(2));
             }
-        }
-        // Every node of the run exists now; a solver in another language may
-        // have left its node directory open to its group.
-        cleanup::restrict_to_owner(&self.endpoint.names)
-            .map_err(|e| RunError::Transport(e.to_string()))?;
-        Ok(())
+            e => self.run_error(e),
+        })
     }
 
     fn handshake(&mut self, digest: &str, within: Duration) -> Result<(), RunError> {
-        let roles = self.roles();
-        for role in &roles {
-            self.send(
-                *role,
-                &ControlMessage::Hello {
-                    protocol_version: PROTOCOL_VERSION,
-                    role: *role,
-                    run_id: self.endpoint.names.run_id.clone(),
-                    scene_digest: digest.to_string(),
-                },
-            )?;
-        }
-        let replies = self.replies(&roles, within)?;
-        for (role, msg) in roles.iter().zip(replies) {
-            match msg {
-                ControlMessage::Ready {
-                    protocol_version,
-                    role: r,
-                    scene_digest,
-                    solver,
-                } => {
-                    let detail = if protocol_version != PROTOCOL_VERSION {
-                        Some(format!("protocol version mismatch: ours {PROTOCOL_VERSION}, peer's {protocol_version}"))
-                    } else if scene_digest != digest {
-                        Some(format!(
-                            "scene digest mismatch: ours {digest}, peer's {scene_digest}"
-                        ))
-                    } else if r != *role {
-                        Some(format!("answered as {r}"))
-                    } else {
-                        None
-                    };
-                    if let Some(detail) = detail {
-                        return Err(RunError::Protocol {
-                            role: *role,
-                            detail,
-                            at: at(None),
-                        });
-                    }
-                    info!(%role, %solver, "server ready");
-                }
-                other => {
-                    return Err(RunError::Protocol {
-                        role: *role,
-                        detail: format!("expected Ready, got {}", other.kind()),
-                        at: at(None),
-                    })
-                }
-            }
+        let mut alive = peers(&mut self.processes, &self.interrupted);
+        let r = self.ctl.handshake(digest, within, &mut alive);
+        drop(alive);
+        let solvers = r.map_err(|e| self.run_error(e))?;
+        for (role, solver) in self.roles().iter().zip(solvers) {
+            info!(%role, %solver, "server ready");
         }
         Ok(())
     }
 
-    /// Step `k` on every server. Each server's data sample is checked as soon
-    /// as its Done arrives, so in the serial scheme a bad pose stops the run,
-    /// naming the multibody server, before the DEM server is asked to use it.
+    /// Step `k` on every server, in the order of the scene's coupling
+    /// scheme. Each server's data sample is checked as soon as its Done
+    /// arrives, so in the serial scheme a bad pose stops the run, naming the
+    /// multibody server, before the DEM server is asked to use it.
     fn advance(&mut self, k: u64, dt: f64) -> Result<(), RunError> {
         self.step = Some(k);
-        let t = k as f64 * dt;
-        let msg = ControlMessage::Advance { step: k, t, dt };
         let deadline = Duration::from_secs_f64(self.scene.coupling.step_deadline_s);
         let roles = self.roles();
-        match self.scene.coupling.scheme {
-            Scheme::Serial => {
-                for role in [Role::Multibody, Role::Dem] {
-                    if roles.contains(&role) {
-                        self.send(role, &msg)?;
-                        let reply = self.replies(&[role], deadline)?.remove(0);
-                        self.check_done(role, reply, k)?;
-                        self.receive_sample(role, k)?;
-                    }
-                }
+        for stage in scheme::stages(self.scene.coupling.scheme, &roles) {
+            for role in &stage {
+                self.send(*role, &advance_message(k, dt))?;
             }
-            Scheme::Parallel => {
-                for role in &roles {
-                    self.send(*role, &msg)?;
-                }
-                let replies = self.replies(&roles, deadline)?;
-                for (role, reply) in roles.iter().zip(replies) {
-                    self.check_done(*role, reply, k)?;
-                }
-                for role in &roles {
-                    self.receive_sample(*role, k)?;
-                }
+            let mut alive = peers(&mut self.processes, &self.interrupted);
+            let what = format!("Done for step {k}");
+            let r = self.ctl.replies(&stage, deadline, &what, &mut alive);
+            drop(alive);
+            let replies = r.map_err(|e| self.run_error(e))?;
+            for (role, reply) in stage.iter().zip(replies) {
+                let d = expect_done(*role, reply, k).map_err(|e| self.run_error(e))?;
+                let i = roles.iter().position(|r| r == role).expect("role");
+                self.last_diagnostics[i] = d;
+            }
+            for role in &stage {
+                self.receive_sample(*role, k)?;
             }
         }
         Ok(())
-    }
-
-    fn check_done(&mut self, role: Role, reply: ControlMessage, k: u64) -> Result<(), RunError> {
-        match reply {
-            ControlMessage::Done { step, diagnostics } if step == k => {
-                let i = self.links.iter().position(|l| l.role == role).unwrap();
-                self.last_diagnostics[i] = diagnostics;
-                Ok(())
-            }
-            other => {
-                let got = match &other {
-                    ControlMessage::Done { step, .. } => format!("Done for step {step}"),
-                    m => m.kind().to_string(),
-                };
-                Err(RunError::Protocol {
-                    role,
-                    detail: format!("expected Done for step {k}, got {got}"),
-                    at: at(Some(k)),
-                })
-            }
-        }
     }
 
     /// The data sample of step `k` the server published before its Done.
@@ -438,7 +278,7 @@ impl<'a> Lockstep<'a> {
                 at: at(Some(k)),
             }),
             Some(Err(ReceiveError::Data(e))) => {
-                let p = self.processes.iter().find(|p| p.role == role).unwrap();
+                let p = self.process(role);
                 Err(RunError::BadData {
                     role,
                     program: p.program.clone(),
@@ -458,33 +298,21 @@ impl<'a> Lockstep<'a> {
     /// Asks every server to write its state of `step` completed steps into
     /// `folder`. `Ok(false)` when a server cannot checkpoint.
     fn checkpoint_servers(&mut self, step: u64, folder: &Path) -> Result<bool, RunError> {
-        let roles = self.roles();
-        for role in &roles {
-            let path = crate::checkpoint::server_file(folder, *role);
-            self.send(
-                *role,
-                &ControlMessage::Checkpoint {
-                    step,
-                    path: path.display().to_string(),
-                },
-            )?;
-        }
         let deadline = Duration::from_secs_f64(self.scene.coupling.step_deadline_s);
+        let path = |role| {
+            crate::checkpoint::server_file(folder, role)
+                .display()
+                .to_string()
+        };
+        let mut alive = peers(&mut self.processes, &self.interrupted);
+        let r = self.ctl.checkpoint(step, path, deadline, &mut alive);
+        drop(alive);
+        let answers = r.map_err(|e| self.run_error(e))?;
         let mut supported = true;
-        for (role, reply) in roles.iter().zip(self.replies(&roles, deadline)?) {
-            match reply {
-                ControlMessage::CheckpointDone { step: s } if s == step => {}
-                ControlMessage::CheckpointUnsupported { reason } => {
-                    warn!(%role, %reason, "the server cannot checkpoint: this run writes no checkpoints");
-                    supported = false;
-                }
-                other => {
-                    return Err(RunError::Protocol {
-                        role: *role,
-                        detail: format!("expected CheckpointDone for step {step}, got {other:?}"),
-                        at: at(Some(step)),
-                    })
-                }
+        for (role, answer) in self.roles().iter().zip(answers) {
+            if let CheckpointAnswer::Unsupported(reason) = answer {
+                warn!(%role, %reason, "the server cannot checkpoint: this run writes no checkpoints");
+                supported = false;
             }
         }
         Ok(supported)
@@ -500,33 +328,24 @@ impl<'a> Lockstep<'a> {
                 resume.state.servers
             )));
         }
-        for role in &roles {
-            let path = crate::checkpoint::server_file(&resume.folder, *role);
-            self.send(
-                *role,
-                &ControlMessage::Restore {
-                    step,
-                    path: path.display().to_string(),
-                },
-            )?;
-        }
-        for (role, reply) in roles.iter().zip(self.replies(&roles, within)?) {
-            if reply != (ControlMessage::Restored { step }) {
-                return Err(RunError::Protocol {
-                    role: *role,
-                    detail: format!("expected Restored for step {step}, got {reply:?}"),
-                    at: at(None),
-                });
-            }
-        }
+        let path = |role| {
+            crate::checkpoint::server_file(&resume.folder, role)
+                .display()
+                .to_string()
+        };
+        let mut alive = peers(&mut self.processes, &self.interrupted);
+        let r = self.ctl.restore(step, path, within, &mut alive);
+        drop(alive);
+        r.map_err(|e| self.run_error(e))?;
         info!(step, folder = %resume.folder.display(), "servers restored");
         Ok(())
     }
 
     fn diagnostics_of(&self, role: Role) -> Option<&Diagnostics> {
-        self.links
+        self.ctl
+            .roles_linked()
             .iter()
-            .position(|l| l.role == role)
+            .position(|r| *r == role)
             .map(|i| &self.last_diagnostics[i])
     }
 }
@@ -630,10 +449,6 @@ fn execute_with(
             Wait::SpinThenBlock(Duration::from_micros(scene.coupling.spin_us))
         }
     };
-    let endpoint = Endpoint::open(names, Party::Orchestrator)
-        .map_err(|e| RunError::Transport(e.to_string()))?;
-    let tx = |e: cosim_protocol::transport::OpenError| RunError::Transport(e.to_string());
-    let inbox = endpoint.inbox(Party::Orchestrator, wait).map_err(tx)?;
     let n = scene.bodies.len();
     let mut roles = Vec::new();
     if scene.needs_multibody() {
@@ -642,9 +457,11 @@ fn execute_with(
     if scene.needs_dem() {
         roles.push(Role::Dem);
     }
+    let tx = |e: cosim_protocol::transport::OpenError| RunError::Transport(e.to_string());
+    let ctl = Controller::open(names, &roles, wait).map_err(tx)?;
     let poses_in = if scene.needs_multibody() {
         Some(
-            endpoint
+            ctl.endpoint()
                 .data_in::<BodyPose>(&names.poses(), n)
                 .map_err(tx)?,
         )
@@ -653,23 +470,13 @@ fn execute_with(
     };
     let wrenches_in = if scene.needs_dem() {
         Some(
-            endpoint
+            ctl.endpoint()
                 .data_in::<BodyWrench>(&names.wrenches(), n)
                 .map_err(tx)?,
         )
     } else {
         None
     };
-    let mut links = Vec::new();
-    for role in &roles {
-        links.push(Link {
-            role: *role,
-            reply: endpoint.control_in(&names.reply(*role)).map_err(tx)?,
-            cmd: endpoint
-                .control_out(&names.command(*role), Party::Server(*role))
-                .map_err(tx)?,
-        });
-    }
     let prescribed = scene
         .bodies
         .iter()
@@ -710,11 +517,10 @@ fn execute_with(
         info!(%role, pid = p.pid(), program = %argv[0], "spawned server");
         processes.push(p);
     }
-    let n_links = links.len();
+    let n_links = roles.len();
     let mut run = Lockstep {
         scene,
-        inbox,
-        links,
+        ctl,
         processes,
         poses_in,
         wrenches_in,
@@ -724,7 +530,6 @@ fn execute_with(
         interrupted,
         step: None,
         last_diagnostics: vec![Diagnostics::default(); n_links],
-        endpoint,
     };
     let mut outcome = RunOutcome {
         steps_completed: 0,
@@ -747,9 +552,7 @@ fn execute_with(
         Duration::from_millis(1500)
     };
     if result.is_err() {
-        for role in run.roles() {
-            let _ = run.send(role, &ControlMessage::Shutdown);
-        }
+        run.ctl.shutdown_all();
     }
     let mut exit_problem = None;
     for p in run.processes.iter_mut() {
@@ -833,8 +636,9 @@ fn drive(
     // Each server's named figures (e.g. strut forces), one file per role,
     // created with the first row that has any.
     let mut values_csv: Vec<Option<(usize, CsvWriter)>> = Vec::new();
-    for link in &run.links {
-        let name = values_csv_name(link.role);
+    let roles = run.roles();
+    for &role in &roles {
+        let name = values_csv_name(role);
         values_csv.push(match resume.and_then(|r| r.state.csv_mark(&name)) {
             Some(mark) => Some((
                 mark.values as usize,
@@ -950,14 +754,14 @@ fn drive(
                     .cloned()
                     .collect();
             }
-            for (i, link) in run.links.iter().enumerate() {
+            for (i, &role) in roles.iter().enumerate() {
                 let values = &run.last_diagnostics[i].values;
                 if values_csv[i].is_none() && !values.is_empty() {
                     let mut header = vec!["step".to_string(), "t".to_string()];
                     header.extend(values.iter().map(|(name, _)| name.clone()));
                     values_csv[i] = Some((
                         values.len(),
-                        CsvWriter::create(&dir.join(format!("{}_values.csv", link.role)), &header)?,
+                        CsvWriter::create(&dir.join(values_csv_name(role)), &header)?,
                     ));
                 }
                 if let Some((width, csv)) = &mut values_csv[i] {
@@ -986,11 +790,11 @@ fn drive(
                     values: 0,
                 },
             ];
-            for (link, slot) in run.links.iter().zip(values_csv.iter_mut()) {
+            for (&role, slot) in roles.iter().zip(values_csv.iter_mut()) {
                 if let Some((width, w)) = slot {
                     w.flush()?;
                     csv.push(CsvMark {
-                        file: values_csv_name(link.role),
+                        file: values_csv_name(role),
                         bytes: w.bytes_written(),
                         values: *width as u64,
                     });

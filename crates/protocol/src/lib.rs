@@ -8,6 +8,9 @@
 //! * [`names`]: per-run service names and the iceoryx2 resource prefix.
 //! * [`transport`]: the iceoryx2 ports and the deadline-bounded wait.
 //! * [`server`]: the server role's loop, written once for both roles.
+//! * [`controller`]: the orchestrator's side of the control plane, written
+//!   once for the lock-step run and the conformance kit.
+//! * [`scheme`]: the coupling schemes: who steps when, on which step's data.
 //! * [`cleanup`]: removal of a run's stale shared-memory resources.
 //! * [`checkpoint`]: the versioned, atomically written checkpoint files.
 //!
@@ -16,7 +19,9 @@
 pub mod checkpoint;
 pub mod cleanup;
 pub mod control;
+pub mod controller;
 pub mod names;
+pub mod scheme;
 pub mod server;
 pub mod transport;
 pub mod wire;
