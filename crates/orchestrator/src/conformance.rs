@@ -23,6 +23,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use cosim_protocol::cleanup;
+use cosim_protocol::conformance::{checks, session_checks};
 use cosim_protocol::controller::{
     advance_message, expect_checkpoint, expect_ready, expect_restored, CheckpointAnswer,
     ControlError, Controller, PeerDown,
@@ -106,6 +107,26 @@ impl Report {
                 self.add(name, false, format!("not run: {why}"), "-", "-");
             }
         }
+    }
+
+    /// Puts the checks in the catalogue's order; a listed check the kit did
+    /// not make fails as not run, and one it made that is not listed fails.
+    fn conform_to(&mut self, role: Role) {
+        let listed = checks(role);
+        let names: Vec<&'static str> = listed.iter().map(|c| c.name).collect();
+        self.not_run(&names, "the kit did not reach it");
+        for c in &mut self.checks {
+            if !names.contains(&c.name) {
+                c.pass = false;
+                c.measured = format!("not in the {role} catalogue: {}", c.measured);
+            }
+        }
+        self.checks.sort_by_key(|c| {
+            names
+                .iter()
+                .position(|n| *n == c.name)
+                .unwrap_or(usize::MAX)
+        });
     }
 
     fn passed(&self) -> bool {
@@ -569,6 +590,10 @@ pub fn run(target: Target, command: &[String]) -> ExitCode {
         eprintln!("error: {e}");
         return ExitCode::from(2);
     }
+    report.conform_to(match target {
+        Target::Multibody => Role::Multibody,
+        Target::Dem => Role::Dem,
+    });
     report.print();
     if report.passed() {
         let _ = std::fs::remove_dir_all(&dir);
@@ -686,20 +711,6 @@ fn merge(mut a: serde_json::Value, b: serde_json::Value) -> serde_json::Value {
     a
 }
 
-const MB_CHECKS: [&str; 11] = [
-    "handshake",
-    "free_flight",
-    "constant_force",
-    "constant_torque",
-    "torque_free_energy",
-    "torque_free_momentum",
-    "step_order",
-    "clean_shutdown",
-    "checkpoint_restart",
-    "version_refusal",
-    "no_leftover_files",
-];
-
 /// The multibody session is checkpointed after this many steps; a second
 /// instance restored from it must then give the same poses for
 /// [`MB_RESTART_STEPS`] steps.
@@ -759,11 +770,11 @@ fn multibody(
     let checkpoint = dir.join("multibody-checkpoint.state");
     let mut answer = None;
     match session {
-        Err(e) => report.not_run(&MB_CHECKS[..9], &e.to_string()),
+        Err(e) => report.not_run(&session_checks(Role::Multibody), &e.to_string()),
         Ok(mut s) => {
             let poses = mb_session(report, &mut s, &digest, &bodies, &checkpoint, &mut answer);
             match poses {
-                Err(e) => report.not_run(&MB_CHECKS[..9], &e.to_string()),
+                Err(e) => report.not_run(&session_checks(Role::Multibody), &e.to_string()),
                 Ok(poses) => {
                     mb_physics(report, &bodies, &poses);
                     check_shutdown(report, &mut s);
@@ -1137,15 +1148,6 @@ const DEM_MEASURE: f64 = 0.01;
 /// Height of the far body's centre and its radius [m].
 const FAR_POSITION: V3 = [2.0, 0.0, 0.0];
 
-const DEM_CHECKS: [&str; 6] = [
-    "handshake",
-    "zero_wrench_clear",
-    "hertz_force",
-    "step_order",
-    "clean_shutdown",
-    "no_leftover_files",
-];
-
 /// Hertz normal force 4/3 E* √R* δ^{3/2} [N].
 fn hertz(e_star: f64, r_star: f64, delta: f64) -> f64 {
     4.0 / 3.0 * e_star * r_star.sqrt() * delta.max(0.0).powf(1.5)
@@ -1249,9 +1251,9 @@ fn dem(report: &mut Report, command: &[String], dir: &Path, names: RunNames) -> 
         Wait::Block,
     );
     match session {
-        Err(e) => report.not_run(&DEM_CHECKS[..5], &e.to_string()),
+        Err(e) => report.not_run(&session_checks(Role::Dem), &e.to_string()),
         Ok(mut s) => match dem_session(report, &mut s, &digest, dir, start) {
-            Err(e) => report.not_run(&DEM_CHECKS[..5], &e.to_string()),
+            Err(e) => report.not_run(&session_checks(Role::Dem), &e.to_string()),
             Ok(run) => {
                 let zero = run
                     .far

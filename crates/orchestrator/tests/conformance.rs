@@ -6,30 +6,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::sync::atomic::{AtomicU32, Ordering};
 
+use cosim_protocol::conformance::{self, CheckSpec};
+
 const COSIM: &str = env!("CARGO_BIN_EXE_cosim");
-
-const MULTIBODY_CHECKS: [&str; 11] = [
-    "handshake",
-    "version_refusal",
-    "free_flight",
-    "constant_force",
-    "constant_torque",
-    "torque_free_energy",
-    "torque_free_momentum",
-    "step_order",
-    "clean_shutdown",
-    "checkpoint_restart",
-    "no_leftover_files",
-];
-
-const DEM_CHECKS: [&str; 6] = [
-    "handshake",
-    "zero_wrench_clear",
-    "hertz_force",
-    "step_order",
-    "clean_shutdown",
-    "no_leftover_files",
-];
 
 static N: AtomicU32 = AtomicU32::new(0);
 
@@ -68,7 +47,8 @@ fn result_of(stdout: &str, check: &str) -> Option<String> {
     })
 }
 
-fn all_pass(role: &str, checks: &[&str]) {
+/// Every check of the catalogue in `cosim_protocol::conformance` passes.
+fn all_pass(role: &str, checks: &[CheckSpec]) {
     let tmp = temp(role);
     let server = format!("{role}-server");
     let out = kit(role, &[COSIM, &server], &tmp);
@@ -78,7 +58,12 @@ fn all_pass(role: &str, checks: &[&str]) {
         out.status.success(),
         "kit failed\nstdout:\n{stdout}\nstderr:\n{stderr}"
     );
-    for check in checks {
+    let n = checks.len();
+    assert!(
+        stdout.contains(&format!("{n} checks, {n} passed, 0 failed")),
+        "the kit's table is not the catalogue's {n} checks\n{stdout}"
+    );
+    for check in checks.iter().map(|c| c.name) {
         assert_eq!(
             result_of(&stdout, check).as_deref(),
             Some("PASS"),
@@ -90,12 +75,12 @@ fn all_pass(role: &str, checks: &[&str]) {
 
 #[test]
 fn our_multibody_server_passes_every_check() {
-    all_pass("multibody", &MULTIBODY_CHECKS);
+    all_pass("multibody", &conformance::MULTIBODY);
 }
 
 #[test]
 fn our_dem_server_passes_every_check() {
-    all_pass("dem", &DEM_CHECKS);
+    all_pass("dem", &conformance::DEM);
 }
 
 fn fails_naming(role: &str, solver: &[&str], check: &str) {

@@ -11,6 +11,7 @@
 //! * [`controller`]: the orchestrator's side of the control plane, written
 //!   once for the lock-step run and the conformance kit.
 //! * [`scheme`]: the coupling schemes: who steps when, on which step's data.
+//! * [`conformance`]: the conformance kit's checks, as data.
 //! * [`cleanup`]: removal of a run's stale shared-memory resources.
 //! * [`checkpoint`]: the versioned, atomically written checkpoint files.
 //!
@@ -18,6 +19,7 @@
 
 pub mod checkpoint;
 pub mod cleanup;
+pub mod conformance;
 pub mod control;
 pub mod controller;
 pub mod names;
