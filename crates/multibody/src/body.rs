@@ -130,6 +130,11 @@ impl State {
     }
 }
 
+/// Whether all three components of `v` are finite.
+pub(crate) fn finite3(v: &Vector3<f64>) -> bool {
+    v.iter().all(|c| c.is_finite())
+}
+
 /// Rotates `p` by the world-frame rotation vector `theta` [rad]:
 /// `p⁺ = exp(θ) ⊗ p` (exponential map of SO(3)).
 pub(crate) fn rotate_world(p: &UnitQuaternion<f64>, theta: &Vector3<f64>) -> UnitQuaternion<f64> {

@@ -66,8 +66,8 @@ impl System {
             external_force: arrs(&self.ext.f),
             external_torque: arrs(&self.ext.t),
             energy: self.energy,
-            alpha_acceleration: self.scratch.a_alg.clone(),
-            alpha_acceleration_valid: self.scratch.a_valid,
+            alpha_acceleration: self.scratch.alpha.a_alg.clone(),
+            alpha_acceleration_valid: self.scratch.alpha.a_valid,
         }
     }
 
@@ -83,7 +83,9 @@ impl System {
             s.external_force.len(),
             s.external_torque.len(),
         ];
-        if lens.iter().any(|&l| l != n) || s.alpha_acceleration.len() != self.scratch.a_alg.len() {
+        if lens.iter().any(|&l| l != n)
+            || s.alpha_acceleration.len() != self.scratch.alpha.a_alg.len()
+        {
             return Err(format!(
                 "saved multibody state does not fit this model of {n} bodies"
             ));
@@ -99,8 +101,11 @@ impl System {
         copy_into(&mut self.ext.t, &s.external_torque);
         self.time = s.time;
         self.energy = s.energy;
-        self.scratch.a_alg.copy_from_slice(&s.alpha_acceleration);
-        self.scratch.a_valid = s.alpha_acceleration_valid;
+        self.scratch
+            .alpha
+            .a_alg
+            .copy_from_slice(&s.alpha_acceleration);
+        self.scratch.alpha.a_valid = s.alpha_acceleration_valid;
         self.refresh();
         Ok(())
     }

@@ -18,13 +18,11 @@
 //! angle `θ = atan2((x_i × x_j)·z_i, x_i·x_j)` [rad] and the prismatic/
 //! cylindrical slide `s = z_i·d` [m].
 //!
-//! Optional limits act as one-sided penalty springs on the joint coordinate
-//! (Adams IMPACT-like): beyond `q_max`, with penetration `δ = q − q_max`,
-//! `f = min(0, −k δ − c·step(δ/d) q̇)`, `step(x) = x²(3 − 2x)` clipped to
-//! [0, 1]; symmetrically below `q_min`. The load is continuous in `q`, which the
-//! Newton iterations of the implicit integrator need.
+//! Optional limits ([`JointLimit`]) are penalty forces on the joint coordinate,
+//! evaluated with the other force elements (see `force::joint_limit`).
 
-use crate::body::BodyId;
+use crate::body::{BodyId, State};
+use crate::kinematics::{point, Attach, Dir, Kin};
 use nalgebra::{Matrix3, UnitQuaternion, Vector3};
 
 /// Index of a joint, in the order of [`SystemBuilder::add_joint`](crate::SystemBuilder::add_joint).
@@ -157,6 +155,32 @@ pub(crate) struct ResolvedMarker {
     pub axes: Matrix3<f64>,
 }
 
+impl ResolvedMarker {
+    /// The marker origin as a body-fixed point.
+    pub fn origin(&self) -> Attach {
+        Attach {
+            body: self.body,
+            s: self.s,
+        }
+    }
+
+    /// Marker axis `k` (0 = x, 1 = y, 2 = z) as a body-fixed direction.
+    pub fn axis(&self, k: usize) -> Dir {
+        Dir {
+            body: self.body,
+            e: self.axes.column(k).into_owned(),
+        }
+    }
+
+    /// Marker axes as world columns at the current state.
+    fn world_axes(&self, kin: &Kin) -> Matrix3<f64> {
+        match self.body {
+            Some(b) => kin.rot[b] * self.axes,
+            None => self.axes,
+        }
+    }
+}
+
 /// A joint after build.
 #[derive(Debug, Clone)]
 pub(crate) struct Joint {
@@ -195,97 +219,35 @@ impl JointKind {
 
 /// Joint coordinates and their rates for one joint.
 pub(crate) struct JointCoords {
+    /// `θ = atan2((x_i × x_j)·z_i, x_i·x_j)` [rad].
     pub angle: f64,
+    /// `θ̇ = (ω_j − ω_i)·z_i` [rad/s].
     pub angle_rate: f64,
+    /// `s = z_i·d` [m].
     pub slide: f64,
+    /// `ṡ = (ω_i × z_i)·d + z_i·(v_Pj − v_Pi)` [m/s].
     pub slide_rate: f64,
+    /// Joint axis `z_i`, world.
     pub z_i: Vector3<f64>,
+    /// Origin of marker j, world [m].
     pub p_j: Vector3<f64>,
 }
 
-pub(crate) fn joint_coords(
-    joint: &Joint,
-    st: &crate::body::State,
-    kin: &crate::constraint::Kin,
-) -> JointCoords {
-    let frame = |m: &ResolvedMarker| -> (Matrix3<f64>, Vector3<f64>, Vector3<f64>, Vector3<f64>) {
-        match m.body {
-            Some(b) => {
-                let axes = kin.rot[b] * m.axes;
-                let arm = kin.rot[b] * m.s;
-                let w = st.w[b];
-                (axes, st.x[b] + arm, st.v[b] + w.cross(&arm), w)
-            }
-            None => (m.axes, m.s, Vector3::zeros(), Vector3::zeros()),
-        }
-    };
-    let (ai, pi, vi, wi) = frame(&joint.mi);
-    let (aj, pj, vj, wj) = frame(&joint.mj);
+/// Coordinates of `joint` at the state `st`.
+pub(crate) fn joint_coords(joint: &Joint, st: &State, kin: &Kin) -> JointCoords {
+    let ai = joint.mi.world_axes(kin);
+    let pi = point(st, kin, &joint.mi.origin());
+    let aj = joint.mj.world_axes(kin);
+    let pj = point(st, kin, &joint.mj.origin());
     let (xi, zi) = (ai.column(0).into_owned(), ai.column(2).into_owned());
     let xj = aj.column(0).into_owned();
-    let d = pj - pi;
+    let d = pj.p - pi.p;
     JointCoords {
         angle: xi.cross(&xj).dot(&zi).atan2(xi.dot(&xj)),
-        angle_rate: (wj - wi).dot(&zi),
+        angle_rate: (pj.w - pi.w).dot(&zi),
         slide: zi.dot(&d),
-        slide_rate: wi.cross(&zi).dot(&d) + zi.dot(&(vj - vi)),
+        slide_rate: pi.w.cross(&zi).dot(&d) + zi.dot(&(pj.vel - pi.vel)),
         z_i: zi,
-        p_j: pj,
-    }
-}
-
-/// Penalty load of a limit: `(generalised force, potential, dissipation)`.
-fn limit_load(l: &JointLimit, q: f64, qd: f64) -> (f64, f64, f64) {
-    let (pen, sign) = if q > l.upper {
-        (q - l.upper, 1.0)
-    } else if q < l.lower {
-        (q - l.lower, -1.0)
-    } else {
-        return (0.0, 0.0, 0.0);
-    };
-    let x = if l.damping_depth > 0.0 {
-        (pen.abs() / l.damping_depth).min(1.0)
-    } else {
-        1.0
-    };
-    let c = l.damping * x * x * (3.0 - 2.0 * x);
-    let mut f = -l.stiffness * pen - c * qd;
-    if f * sign > 0.0 {
-        f = 0.0;
-    }
-    let damping_force = f + l.stiffness * pen;
-    (f, 0.5 * l.stiffness * pen * pen, -damping_force * qd)
-}
-
-/// Adds the penalty loads of active joint limits.
-pub(crate) fn eval_limits(
-    joints: &[Joint],
-    st: &crate::body::State,
-    kin: &crate::constraint::Kin,
-    fw: &mut crate::force::ForceWork,
-) {
-    for j in joints {
-        let Some(l) = &j.limit else { continue };
-        let c = joint_coords(j, st, kin);
-        let z = Vector3::zeros();
-        if j.kind == JointKind::Revolute {
-            let (tau, v, d) = limit_load(l, c.angle, c.angle_rate);
-            if tau != 0.0 || v != 0.0 {
-                let t = c.z_i * tau;
-                crate::force::apply(fw, st, j.mj.body, &c.p_j, &z, &t);
-                crate::force::apply(fw, st, j.mi.body, &c.p_j, &z, &(-t));
-                fw.spring_energy += v;
-                fw.dissipation += d;
-            }
-        } else if j.kind.has_slide() {
-            let (f, v, d) = limit_load(l, c.slide, c.slide_rate);
-            if f != 0.0 || v != 0.0 {
-                let fv = c.z_i * f;
-                crate::force::apply(fw, st, j.mj.body, &c.p_j, &fv, &z);
-                crate::force::apply(fw, st, j.mi.body, &c.p_j, &(-fv), &z);
-                fw.spring_energy += v;
-                fw.dissipation += d;
-            }
-        }
+        p_j: pj.p,
     }
 }

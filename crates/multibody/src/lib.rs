@@ -1,3 +1,4 @@
+#![forbid(unsafe_code)]
 //! # cosim-multibody — rigid multibody engine
 //!
 //! Rigid bodies (Newton–Euler with gyroscopic term, unit-quaternion
@@ -49,17 +50,23 @@
 //! loop (`advance`) works only on buffers preallocated at build.
 //!
 //! ## Modules
-//! [`body`], [`joint`], [`constraint`], [`force`], [`driver`], [`system`],
-//! [`integrate`], [`energy`], [`time_function`], [`checkpoint`].
+//! Model: [`body`], [`joint`], [`constraint`], [`force`], [`driver`],
+//! [`time_function`]. Assembly: [`build`]. Equations of motion: `kinematics`
+//! (body-fixed points), `dynamics` (`u̇ = f(q, u, t)`). Time stepping:
+//! [`integrate`], [`system`], [`energy`], [`checkpoint`]. Errors: [`error`].
 
 pub mod body;
+pub mod build;
 pub mod checkpoint;
 pub mod constraint;
 pub mod driver;
+mod dynamics;
 pub mod energy;
+pub mod error;
 pub mod force;
 pub mod integrate;
 pub mod joint;
+mod kinematics;
 mod linalg;
 pub mod system;
 pub mod time_function;

@@ -1,0 +1,66 @@
+//! Drift control by projection onto the constraint manifold: positions by
+//! the mass-weighted Newton iteration `Δu = −M⁻¹ Gᵀ W⁺ Φ` (applied through
+//! the exponential map), velocities by `u ← u − M⁻¹ Gᵀ W⁺ (G u + Φ_t)`.
+
+use super::primitive::Primitive;
+use super::{ConstraintWork, Projection};
+use crate::body::{rotate_world, RigidBody, State};
+use crate::kinematics::{update_kin, Kin};
+use nalgebra::Vector3;
+
+/// Projects positions onto `Φ = 0`. Returns the final `max |Φ|`.
+pub(crate) fn project_positions(
+    prims: &[(Primitive, usize)],
+    bodies: &[RigidBody],
+    st: &mut State,
+    kin: &mut Kin,
+    cw: &mut ConstraintWork,
+    t: f64,
+    proj: &Projection,
+) -> f64 {
+    let m = cw.rows.len();
+    let mut viol = 0.0;
+    for _ in 0..=proj.max_iterations {
+        update_kin(kin, bodies, st);
+        cw.eval_rows(prims, st, kin, t);
+        viol = cw.violation().0;
+        if viol <= proj.tolerance || !viol.is_finite() {
+            break;
+        }
+        cw.factor(kin);
+        for r in 0..m {
+            cw.rhs[r] = -cw.rows[r].phi;
+        }
+        cw.solve_rhs();
+        let mut dv = std::mem::take(&mut cw.dv);
+        let mut dw = std::mem::take(&mut cw.dw);
+        dv.iter_mut().for_each(|x| *x = Vector3::zeros());
+        dw.iter_mut().for_each(|x| *x = Vector3::zeros());
+        let x = std::mem::take(&mut cw.rhs);
+        cw.add_minv_gt(&x, &mut dv, &mut dw);
+        cw.rhs = x;
+        for b in 0..bodies.len() {
+            st.x[b] += dv[b];
+            st.p[b] = rotate_world(&st.p[b], &dw[b]);
+        }
+        cw.dv = dv;
+        cw.dw = dw;
+    }
+    viol
+}
+
+/// Projects velocities onto `G u + Φ_t = 0` (rows must be evaluated and
+/// factored at the current positions).
+pub(crate) fn project_velocities(st: &mut State, cw: &mut ConstraintWork) {
+    let m = cw.rows.len();
+    if m == 0 {
+        return;
+    }
+    for r in 0..m {
+        cw.rhs[r] = -(cw.g_dot(r, &st.v, &st.w) + cw.rows[r].phi_t);
+    }
+    cw.solve_rhs();
+    let x = std::mem::take(&mut cw.rhs);
+    cw.add_minv_gt(&x, &mut st.v, &mut st.w);
+    cw.rhs = x;
+}
