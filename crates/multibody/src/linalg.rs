@@ -26,7 +26,8 @@ pub(crate) fn cholesky_semidefinite(
         for k in 0..j {
             d -= a[j * n + k] * a[j * n + k];
         }
-        if !(d > rel_tol * diag0.abs()) || diag0 <= 0.0 {
+        let positive_pivot = d > rel_tol * diag0.abs();
+        if !positive_pivot || diag0 <= 0.0 {
             dropped[j] = true;
             count += 1;
             for i in j..n {
@@ -89,7 +90,8 @@ pub(crate) fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
             }
         }
         piv[k] = p;
-        if !(best > 0.0) || !best.is_finite() {
+        let usable_pivot = best > 0.0 && best.is_finite();
+        if !usable_pivot {
             return false;
         }
         if p != k {
@@ -113,8 +115,8 @@ pub(crate) fn lu_factor(a: &mut [f64], n: usize, piv: &mut [usize]) -> bool {
 
 /// Solves `A x = b` in place with the factor from [`lu_factor`].
 pub(crate) fn lu_solve(lu: &[f64], n: usize, piv: &[usize], b: &mut [f64]) {
-    for k in 0..n {
-        b.swap(k, piv[k]);
+    for (k, &p) in piv.iter().enumerate().take(n) {
+        b.swap(k, p);
     }
     for i in 0..n {
         let mut s = b[i];

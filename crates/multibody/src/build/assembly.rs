@@ -30,7 +30,8 @@ impl SystemBuilder {
             let res = ev.cw.rows[*r0..r0 + nr]
                 .iter()
                 .fold(0.0f64, |a, r| a.max(r.phi.abs()));
-            if !(res <= self.assembly_tolerance) && !self.assemble {
+            let within = res <= self.assembly_tolerance;
+            if !within && !self.assemble {
                 return Err(BuildError::InitialConstraintViolation {
                     constraint: name.clone(),
                     residual: res,
@@ -64,7 +65,8 @@ impl SystemBuilder {
             0.0,
             &proj,
         );
-        if !(res <= self.assembly_tolerance.max(1e-9)) {
+        let assembled = res <= self.assembly_tolerance.max(1e-9);
+        if !assembled {
             return Err(BuildError::AssemblyFailed { residual: res });
         }
         update_kin(&mut ev.kin, &model.bodies, state);
