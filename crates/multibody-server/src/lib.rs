@@ -1,3 +1,4 @@
+#![forbid(unsafe_code)]
 //! The multibody server: a thin adapter from the protocol's multibody role to
 //! the `cosim-multibody` engine. Each coupling interval it applies the DEM
 //! wrench of the previous interval (zero on the first, or when the scene has
@@ -176,7 +177,7 @@ pub struct MultibodySolver {
     substeps: usize,
     dem_present: bool,
     /// Names of the figures reported each step: energies, then each strut's
-    /// axial force `spring:<name>` [N] (positive pushes apart), then each
+    /// axial force `spring:<name>` \[N\] (positive pushes apart), then each
     /// joint's reaction `joint:<index>:fx..tz` [N, N·m] on its body.
     value_names: Vec<String>,
 }

@@ -1,9 +1,9 @@
 //! Rigid bodies: mass properties, pose and twist, Newton–Euler equations.
 //!
 //! A body is described by the user at its **reference point** `r` (world
-//! position [m]) with orientation `R` (unit quaternion, body → world). The
+//! position \[m\]) with orientation `R` (unit quaternion, body → world). The
 //! centre of mass (COM) sits at `x = r + R c`, where `c` is the COM offset in
-//! the body frame [m]. Internally the engine integrates the COM motion, where
+//! the body frame \[m\]. Internally the engine integrates the COM motion, where
 //! the Newton–Euler equations decouple:
 //!
 //! ```text
@@ -29,13 +29,13 @@ pub struct BodyId(pub usize);
 pub struct BodyDef {
     /// Name used in reports and errors.
     pub name: String,
-    /// Mass `m` [kg], must be positive and finite.
+    /// Mass `m` \[kg\], must be positive and finite.
     pub mass: f64,
     /// Inertia tensor `J` about the COM, body frame [kg·m²]; symmetric positive definite.
     pub inertia: Matrix3<f64>,
-    /// COM offset `c` from the reference point, body frame [m].
+    /// COM offset `c` from the reference point, body frame \[m\].
     pub com_offset: Vector3<f64>,
-    /// Reference point position `r`, world frame [m].
+    /// Reference point position `r`, world frame \[m\].
     pub position: Vector3<f64>,
     /// Orientation (body → world).
     pub orientation: UnitQuaternion<f64>,
@@ -70,7 +70,7 @@ impl BodyDef {
 /// Kinematic state of a body, all world frame, at its reference point.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct BodyState {
-    /// Reference point position [m].
+    /// Reference point position \[m\].
     pub position: Vector3<f64>,
     /// Orientation (body → world).
     pub orientation: UnitQuaternion<f64>,
@@ -93,7 +93,7 @@ pub(crate) struct RigidBody {
 /// Generalised coordinates and velocities of all bodies (COM based).
 #[derive(Debug, Clone, Default)]
 pub(crate) struct State {
-    /// COM positions `x` [m].
+    /// COM positions `x` \[m\].
     pub x: Vec<Vector3<f64>>,
     /// Orientations.
     pub p: Vec<UnitQuaternion<f64>>,
@@ -135,7 +135,7 @@ pub(crate) fn finite3(v: &Vector3<f64>) -> bool {
     v.iter().all(|c| c.is_finite())
 }
 
-/// Rotates `p` by the world-frame rotation vector `theta` [rad]:
+/// Rotates `p` by the world-frame rotation vector `theta` \[rad\]:
 /// `p⁺ = exp(θ) ⊗ p` (exponential map of SO(3)).
 pub(crate) fn rotate_world(p: &UnitQuaternion<f64>, theta: &Vector3<f64>) -> UnitQuaternion<f64> {
     UnitQuaternion::from_scaled_axis(*theta) * p
@@ -152,7 +152,7 @@ impl RigidBody {
         r * self.inertia_inv * r.transpose()
     }
 
-    /// Kinetic energy `½ m |v|² + ½ ωᵀ J_w ω` [J].
+    /// Kinetic energy `½ m |v|² + ½ ωᵀ J_w ω` \[J\].
     pub fn kinetic_energy(&self, r: &Matrix3<f64>, v: &Vector3<f64>, w: &Vector3<f64>) -> f64 {
         0.5 * self.mass * v.norm_squared() + 0.5 * w.dot(&(self.inertia_world(r) * w))
     }

@@ -17,9 +17,9 @@ use crate::system::System;
 /// Everything [`System::advance`] reads that earlier steps wrote.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SystemState {
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub time: f64,
-    /// Centre-of-mass positions [m].
+    /// Centre-of-mass positions \[m\].
     pub x: Vec<[f64; 3]>,
     /// Orientations (w, x, y, z), body → world.
     pub p: Vec<[f64; 4]>,
@@ -27,7 +27,7 @@ pub struct SystemState {
     pub v: Vec<[f64; 3]>,
     /// Angular velocities, world [rad/s].
     pub w: Vec<[f64; 3]>,
-    /// External forces [N] and torques [N·m] about the reference points.
+    /// External forces \[N\] and torques [N·m] about the reference points.
     pub external_force: Vec<[f64; 3]>,
     pub external_torque: Vec<[f64; 3]>,
     pub energy: EnergyAudit,

@@ -34,7 +34,7 @@ pub(crate) struct Model {
     pub m: usize,
 }
 
-/// External wrenches per body: force [N] and torque about the reference
+/// External wrenches per body: force \[N\] and torque about the reference
 /// point [N·m], world frame.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Ext {

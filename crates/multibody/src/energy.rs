@@ -53,7 +53,7 @@ impl EnergyAudit {
     }
 }
 
-/// Instantaneous powers [W] used for the trapezoidal work integrals.
+/// Instantaneous powers \[W\] used for the trapezoidal work integrals.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
 pub(crate) struct Powers {
     pub dissipation: f64,

@@ -10,7 +10,7 @@ pub enum BuildError {
     InvalidMass {
         /// Body name.
         body: String,
-        /// Offending mass [kg].
+        /// Offending mass \[kg\].
         mass: f64,
     },
     /// Inertia tensor not symmetric positive definite (singular mass matrix).
@@ -83,7 +83,7 @@ pub enum StepError {
     NonFiniteState {
         /// Body name.
         body: String,
-        /// Time of detection [s].
+        /// Time of detection \[s\].
         time: f64,
     },
     /// A non-finite input value.
@@ -101,7 +101,7 @@ pub enum StepError {
     /// `dt_total` not positive/finite or zero substeps.
     #[error("invalid step: dt_total = {dt_total} s, substeps = {substeps}")]
     InvalidStep {
-        /// Requested interval [s].
+        /// Requested interval \[s\].
         dt_total: f64,
         /// Requested substeps.
         substeps: usize,
@@ -109,7 +109,7 @@ pub enum StepError {
     /// Newton iterations of the implicit integrator did not converge.
     #[error("Newton iterations did not converge at t = {time} s after {iterations} iterations (residual {residual:e})")]
     NewtonDiverged {
-        /// Time [s].
+        /// Time \[s\].
         time: f64,
         /// Iterations made.
         iterations: usize,
@@ -119,13 +119,13 @@ pub enum StepError {
     /// Newton iteration matrix singular.
     #[error("singular Newton iteration matrix at t = {time} s")]
     SingularIterationMatrix {
-        /// Time [s].
+        /// Time \[s\].
         time: f64,
     },
     /// Position projection could not reach the tolerance.
     #[error("constraint projection failed at t = {time} s: residual {residual:e}")]
     ProjectionFailed {
-        /// Time [s].
+        /// Time \[s\].
         time: f64,
         /// Remaining `max |Φ|`.
         residual: f64,

@@ -15,8 +15,8 @@
 //! | fixed       | `d = 0`, `z_i·x_j = z_i·y_j = x_i·y_j = 0`             | 6    |
 //!
 //! Joint coordinates (used by limits and drivers): the revolute/cylindrical
-//! angle `θ = atan2((x_i × x_j)·z_i, x_i·x_j)` [rad] and the prismatic/
-//! cylindrical slide `s = z_i·d` [m].
+//! angle `θ = atan2((x_i × x_j)·z_i, x_i·x_j)` \[rad\] and the prismatic/
+//! cylindrical slide `s = z_i·d` \[m\].
 //!
 //! Optional limits ([`JointLimit`]) are penalty forces on the joint coordinate,
 //! evaluated with the other force elements (see `force::joint_limit`).
@@ -49,7 +49,7 @@ pub enum JointKind {
 /// A frame fixed in a body (or in the ground).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Marker {
-    /// Origin relative to the body reference point, body frame [m]; world if ground.
+    /// Origin relative to the body reference point, body frame \[m\]; world if ground.
     pub position: Vector3<f64>,
     /// Marker axes relative to the body frame; world if ground.
     pub orientation: UnitQuaternion<f64>,
@@ -61,7 +61,7 @@ pub enum JointFrame {
     /// One frame given in world coordinates at assembly; both markers are
     /// created there from the bodies' initial poses.
     World {
-        /// Frame origin, world [m].
+        /// Frame origin, world \[m\].
         origin: Vector3<f64>,
         /// Frame axes, world.
         orientation: UnitQuaternion<f64>,
@@ -75,8 +75,8 @@ pub enum JointFrame {
     },
 }
 
-/// One-sided penalty limit on the joint coordinate (angle [rad] for revolute,
-/// slide [m] for prismatic and cylindrical). Ignored on other kinds.
+/// One-sided penalty limit on the joint coordinate (angle \[rad\] for revolute,
+/// slide \[m\] for prismatic and cylindrical). Ignored on other kinds.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct JointLimit {
     /// Lower bound of the coordinate.
@@ -149,7 +149,7 @@ impl JointDef {
 pub(crate) struct ResolvedMarker {
     /// Body index, `None` for ground.
     pub body: Option<usize>,
-    /// Origin from the COM, body frame [m] (world for ground).
+    /// Origin from the COM, body frame \[m\] (world for ground).
     pub s: Vector3<f64>,
     /// Axes as columns `[x y z]`, body frame (world for ground).
     pub axes: Matrix3<f64>,
@@ -219,17 +219,17 @@ impl JointKind {
 
 /// Joint coordinates and their rates for one joint.
 pub(crate) struct JointCoords {
-    /// `θ = atan2((x_i × x_j)·z_i, x_i·x_j)` [rad].
+    /// `θ = atan2((x_i × x_j)·z_i, x_i·x_j)` \[rad\].
     pub angle: f64,
     /// `θ̇ = (ω_j − ω_i)·z_i` [rad/s].
     pub angle_rate: f64,
-    /// `s = z_i·d` [m].
+    /// `s = z_i·d` \[m\].
     pub slide: f64,
     /// `ṡ = (ω_i × z_i)·d + z_i·(v_Pj − v_Pi)` [m/s].
     pub slide_rate: f64,
     /// Joint axis `z_i`, world.
     pub z_i: Vector3<f64>,
-    /// Origin of marker j, world [m].
+    /// Origin of marker j, world \[m\].
     pub p_j: Vector3<f64>,
 }
 

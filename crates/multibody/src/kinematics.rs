@@ -1,6 +1,6 @@
 //! Kinematics of body-fixed points and directions at the current state.
 //!
-//! For a point fixed in body `b` at offset `s` from the COM (body frame [m]):
+//! For a point fixed in body `b` at offset `s` from the COM (body frame \[m\]):
 //!
 //! ```text
 //! arm = R s,   P = x + arm,   v_P = v + ω × arm
@@ -57,7 +57,7 @@ pub(crate) struct Dir {
     pub e: Vector3<f64>,
 }
 
-/// World position, arm `R s` [m], body angular velocity [rad/s] and velocity
+/// World position, arm `R s` \[m\], body angular velocity [rad/s] and velocity
 /// [m/s] of an [`Attach`] point.
 pub(crate) struct PointKin {
     pub p: Vector3<f64>,

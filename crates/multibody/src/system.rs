@@ -4,7 +4,7 @@
 //! Every substep of [`System::advance`] integrates `(x, p, v, ω)`, then
 //! optionally projects onto `Φ = 0` and `G u + Φ_t = 0`, re-evaluates the
 //! accelerations and updates the energy audit with trapezoidal work integrals
-//! `W += ½ h (P₀ + P₁)` [J].
+//! `W += ½ h (P₀ + P₁)` \[J\].
 
 pub use crate::build::SystemBuilder;
 pub use crate::error::{BuildError, StepError};
@@ -22,7 +22,7 @@ use nalgebra::Vector3;
 /// Result of one [`System::advance`] call.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepReport {
-    /// Time at the end of the interval [s].
+    /// Time at the end of the interval \[s\].
     pub time: f64,
     /// Euclidean norm of `Φ` at the end [m, rad mixed].
     pub constraint_violation: f64,
@@ -109,7 +109,7 @@ impl System {
         self.model.bodies.len()
     }
 
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub fn time(&self) -> f64 {
         self.time
     }
@@ -119,7 +119,7 @@ impl System {
         self.model.stab = s;
     }
 
-    /// Sets the external wrench on `body`: force `force_world` [N] and torque
+    /// Sets the external wrench on `body`: force `force_world` \[N\] and torque
     /// `torque_world` [N·m] about the body's reference point, both world frame.
     /// It is held constant until changed (over whole `advance` calls).
     pub fn set_external_wrench(
@@ -158,7 +158,7 @@ impl System {
         )
     }
 
-    /// Position of the centre of mass of `body`, world [m].
+    /// Position of the centre of mass of `body`, world \[m\].
     pub fn com_position(&self, body: BodyId) -> Vector3<f64> {
         self.state.x[body.0]
     }
@@ -168,7 +168,7 @@ impl System {
         &self.reactions
     }
 
-    /// Reaction wrenches of the drivers: force [N] and torque about the driven
+    /// Reaction wrenches of the drivers: force \[N\] and torque about the driven
     /// body's reference point [N·m] needed to impose the motion.
     pub fn driver_reactions(&self) -> &[JointReaction] {
         &self.driver_reactions
@@ -189,7 +189,7 @@ impl System {
         &self.ev.cw.lambda
     }
 
-    /// Integrates over `dt_total` [s] in `substeps` equal substeps with the
+    /// Integrates over `dt_total` \[s\] in `substeps` equal substeps with the
     /// chosen integrator, external wrenches held constant.
     pub fn advance(
         &mut self,

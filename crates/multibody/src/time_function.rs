@@ -15,7 +15,7 @@ pub struct FunctionValue {
     pub accel: f64,
 }
 
-/// Signature of a user-defined function: returns `(f, ḟ, f̈)` at `t` [s].
+/// Signature of a user-defined function: returns `(f, ḟ, f̈)` at `t` \[s\].
 pub type CustomFn = dyn Fn(f64) -> FunctionValue + Send + Sync;
 
 /// A scalar function of time.
@@ -31,7 +31,7 @@ pub enum TimeFunction {
         amplitude: f64,
         /// angular frequency ω [rad/s]
         omega: f64,
-        /// phase [rad]
+        /// phase \[rad\]
         phase: f64,
         /// constant offset
         offset: f64,
@@ -72,7 +72,7 @@ impl TimeFunction {
         TimeFunction::Polynomial(vec![f0, rate])
     }
 
-    /// Evaluates `f`, `ḟ`, `f̈` at time `t` [s]. Allocation free.
+    /// Evaluates `f`, `ḟ`, `f̈` at time `t` \[s\]. Allocation free.
     pub fn eval(&self, t: f64) -> FunctionValue {
         match self {
             TimeFunction::Constant(c) => FunctionValue {

@@ -10,16 +10,22 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 struct Counting;
 static ALLOCS: AtomicUsize = AtomicUsize::new(0);
 
+// SAFETY: every method forwards to the system allocator with the caller's
+// arguments unchanged, so `Counting` upholds exactly the `GlobalAlloc`
+// contract that `System` does; it only counts calls on the side.
 unsafe impl GlobalAlloc for Counting {
     unsafe fn alloc(&self, l: Layout) -> *mut u8 {
         ALLOCS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: the caller's `alloc` contract (non-zero size layout) is passed on as is.
         unsafe { Sys.alloc(l) }
     }
     unsafe fn dealloc(&self, p: *mut u8, l: Layout) {
+        // SAFETY: `p` was allocated by `Sys` with layout `l` (every allocation here goes through `Sys`).
         unsafe { Sys.dealloc(p, l) }
     }
     unsafe fn realloc(&self, p: *mut u8, l: Layout, n: usize) -> *mut u8 {
         ALLOCS.fetch_add(1, Ordering::SeqCst);
+        // SAFETY: `p` was allocated by `Sys` with layout `l`; the caller guarantees `n` is valid for it.
         unsafe { Sys.realloc(p, l, n) }
     }
 }

@@ -1,9 +1,9 @@
 //! Stage 3 of the build: prescribed motions as rheonomic constraint rows
 //! (see [`crate::driver`]), appended after the joints' rows.
 
+use super::pose::InitialPose;
 use super::rows::RowLayout;
 use super::SystemBuilder;
-use crate::body::{RigidBody, State};
 use crate::constraint::Primitive;
 use crate::driver::{Driver, JointCoordinate};
 use crate::dynamics::DriverRows;
@@ -54,8 +54,7 @@ fn joint_coordinate_row(
 /// (`(R₀ e_z)·(R e_x) = (R₀ e_z)·(R e_y) = (R₀ e_x)·(R e_y) = 0`).
 fn body_motion_rows(
     rows: &mut RowLayout,
-    bodies: &[RigidBody],
-    state: &State,
+    pose: InitialPose,
     b: usize,
     position: &[TimeFunction; 3],
     lock_orientation: bool,
@@ -67,12 +66,12 @@ fn body_motion_rows(
         },
         b: Attach {
             body: Some(b),
-            s: -bodies[b].com_offset,
+            s: -pose.bodies[b].com_offset,
         },
         target: Some(position.clone()),
     });
     if lock_orientation {
-        let r0 = state.p[b].to_rotation_matrix().into_inner();
+        let r0 = pose.state.p[b].to_rotation_matrix().into_inner();
         let ground = |k: usize| Dir {
             body: None,
             e: r0.column(k).into_owned(),
@@ -95,8 +94,7 @@ impl SystemBuilder {
     pub(super) fn resolve_drivers(
         &self,
         joints: &[Joint],
-        bodies: &[RigidBody],
-        state: &State,
+        pose: InitialPose,
         rows: &mut RowLayout,
     ) -> Result<Vec<DriverRows>, BuildError> {
         let mut drivers = Vec::with_capacity(self.drivers.len());
@@ -122,7 +120,7 @@ impl SystemBuilder {
                     lock_orientation,
                 } => {
                     let b = self.body_index(Some(*body), name)?.expect("some");
-                    body_motion_rows(rows, bodies, state, b, position, *lock_orientation);
+                    body_motion_rows(rows, pose, b, position, *lock_orientation);
                 }
             }
             let (row0, count) = rows.close(d.name(), row0);

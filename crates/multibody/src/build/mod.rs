@@ -1,18 +1,19 @@
 //! Model assembly: [`SystemBuilder`] collects definitions, [`SystemBuilder::build`]
 //! turns them into a [`System`] in stages:
 //!
-//! 1. bodies: mass properties and the initial COM state ([`bodies`]);
-//! 2. joints: markers resolved from the initial poses, constraint rows ([`joints`]);
-//! 3. drivers: rheonomic rows after the joints' ([`drivers`]);
-//! 4. force elements attached from the initial poses ([`forces`]);
+//! 1. bodies: mass properties and the initial COM state (`bodies.rs`);
+//! 2. joints: markers resolved from the initial pose (`pose.rs`), constraint rows (`joints.rs`);
+//! 3. drivers: rheonomic rows after the joints' (`drivers.rs`);
+//! 4. force elements attached from the initial poses (`forces.rs`);
 //! 5. assembly: initial violation check, projection onto `Φ = 0`, and
-//!    `DOF = 6 n_bodies − rank(G)` from the velocity Jacobian ([`assembly`]).
+//!    `DOF = 6 n_bodies − rank(G)` from the velocity Jacobian (`assembly.rs`).
 
 mod assembly;
 mod bodies;
 mod drivers;
 mod forces;
 mod joints;
+mod pose;
 mod rows;
 
 use crate::body::{finite3, BodyDef, BodyId};
@@ -24,6 +25,7 @@ use crate::force::ForceElement;
 use crate::joint::{JointDef, JointId};
 use crate::system::System;
 use nalgebra::Vector3;
+use pose::InitialPose;
 use rows::RowLayout;
 
 /// Builder of a [`System`].
@@ -93,6 +95,7 @@ impl SystemBuilder {
         self
     }
 
+    /// Index of body `id` (`None` for the ground), checked against the bodies added.
     fn body_index(&self, id: Option<BodyId>, context: &str) -> Result<Option<usize>, BuildError> {
         match id {
             None => Ok(None),
@@ -104,14 +107,28 @@ impl SystemBuilder {
             }),
         }
     }
+    /// [`Self::body_index`] of both bodies of a two-body element.
+    fn body_pair(
+        &self,
+        i: Option<BodyId>,
+        j: Option<BodyId>,
+        context: &str,
+    ) -> Result<(Option<usize>, Option<usize>), BuildError> {
+        Ok((self.body_index(i, context)?, self.body_index(j, context)?))
+    }
+
     /// Assembles the system. See [`BuildError`] for what is checked.
     pub fn build(self) -> Result<System, BuildError> {
         let n = self.bodies.len();
         let (bodies, mut state) = self.resolve_bodies()?;
         let mut rows = RowLayout::default();
-        let joints = self.resolve_joints(&bodies, &state, &mut rows)?;
-        let drivers = self.resolve_drivers(&joints, &bodies, &state, &mut rows)?;
-        let (elements, springs) = self.resolve_forces(&state)?;
+        let pose = InitialPose {
+            bodies: &bodies,
+            state: &state,
+        };
+        let joints = self.resolve_joints(pose, &mut rows)?;
+        let drivers = self.resolve_drivers(&joints, pose, &mut rows)?;
+        let (elements, springs) = self.resolve_forces(pose)?;
         let model = Model {
             bodies,
             gravity: self.gravity,

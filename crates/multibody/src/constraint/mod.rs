@@ -76,7 +76,7 @@ impl Default for Stabilization {
 pub struct JointReaction {
     /// Body the wrench acts on (body j, or body i when j is the ground).
     pub body: Option<BodyId>,
-    /// Reaction force [N].
+    /// Reaction force \[N\].
     pub force: Vector3<f64>,
     /// Reaction torque about the marker origin on that body [N·m].
     pub torque: Vector3<f64>,

@@ -19,8 +19,8 @@ pub(crate) struct ConstraintWork {
     pub rhs: Vec<f64>,
     pub lambda: Vec<f64>,
     pub rank_deficiency: usize,
-    /// Position corrections of the projection, per body: COM shift [m] and
-    /// rotation vector [rad].
+    /// Position corrections of the projection, per body: COM shift \[m\] and
+    /// rotation vector \[rad\].
     pub dv: Vec<Vector3<f64>>,
     pub dw: Vec<Vector3<f64>>,
 }

@@ -1,5 +1,5 @@
 //! Joint limits as force elements: one-sided penalty springs on a joint
-//! coordinate `q` (angle [rad] for revolute, slide [m] for prismatic and
+//! coordinate `q` (angle \[rad\] for revolute, slide \[m\] for prismatic and
 //! cylindrical joints), Adams IMPACT-like.
 //!
 //! Beyond `q_max`, with penetration `δ = q − q_max`,

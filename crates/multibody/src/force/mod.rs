@@ -2,7 +2,7 @@
 //!
 //! * Translational spring–damper–actuator between points `P_i`, `P_j`:
 //!   `l = |P_j − P_i|`, `n = (P_j − P_i)/l`, `l̇ = n·(v_Pj − v_Pi)` and
-//!   `f = −K (l − l0) − C l̇ + F_a(t)` [N] (positive pushes the points apart);
+//!   `f = −K (l − l0) − C l̇ + F_a(t)` \[N\] (positive pushes the points apart);
 //!   body j receives `f n` at `P_j`, body i `−f n` at `P_i`.
 //!   Potential `½ K (l − l0)²`, dissipation `C l̇²`, actuator power `F_a l̇`.
 //! * Rotational spring–damper about an axis `e` fixed in body i:
@@ -12,12 +12,12 @@
 //!   `δ = Aᵀ R_iᵀ (P_j − P_i)`, rotation `φ = Aᵀ log(R_iᵀ R_j R_rel0ᵀ)`, diagonal
 //!   stiffness/damping: `f = −K δ − C δ̇`, `τ = −K_r φ − C_r φ̇`, applied at `P_j`.
 //! * Gravity `m g` at every COM (system-wide, potential `−m g·x`).
-//! * External wrench (Adams GFORCE equivalent): force `F` [N] and torque `T`
+//! * External wrench (Adams GFORCE equivalent): force `F` \[N\] and torque `T`
 //!   [N·m] about the reference point, world frame, held constant over an
 //!   [`System::advance`](crate::System::advance) call; about the COM the torque
 //!   is `T − (R c) × F`, its power `F·v_ref + T·ω`.
 //! * Joint limits ([`JointLimit`](crate::JointLimit)): one-sided penalty
-//!   springs on a joint coordinate, see [`joint_limit`].
+//!   springs on a joint coordinate, see `force/joint_limit.rs`.
 
 mod element;
 pub(crate) mod joint_limit;
@@ -39,19 +39,19 @@ pub enum ForceElement {
         name: String,
         /// Body i, `None` = ground.
         body_i: Option<BodyId>,
-        /// Attachment point on body i, world at assembly [m].
+        /// Attachment point on body i, world at assembly \[m\].
         point_i: Vector3<f64>,
         /// Body j, `None` = ground.
         body_j: Option<BodyId>,
-        /// Attachment point on body j, world at assembly [m].
+        /// Attachment point on body j, world at assembly \[m\].
         point_j: Vector3<f64>,
         /// Stiffness K [N/m].
         stiffness: f64,
         /// Damping C [N·s/m].
         damping: f64,
-        /// Free length l0 [m].
+        /// Free length l0 \[m\].
         free_length: f64,
-        /// Actuator force F_a(t) [N], positive pushes apart.
+        /// Actuator force F_a(t) \[N\], positive pushes apart.
         actuator: TimeFunction,
     },
     /// Rotational (torsional) spring–damper about an axis.
@@ -68,7 +68,7 @@ pub enum ForceElement {
         stiffness: f64,
         /// Damping C [N·m·s/rad].
         damping: f64,
-        /// Free angle θ0 relative to the assembly configuration [rad].
+        /// Free angle θ0 relative to the assembly configuration \[rad\].
         free_angle: f64,
     },
     /// Six-component linear bushing.
@@ -79,7 +79,7 @@ pub enum ForceElement {
         body_i: Option<BodyId>,
         /// Body j, `None` = ground.
         body_j: Option<BodyId>,
-        /// Bushing location, world at assembly [m].
+        /// Bushing location, world at assembly \[m\].
         point: Vector3<f64>,
         /// Bushing axes, world at assembly.
         orientation: UnitQuaternion<f64>,
@@ -99,9 +99,9 @@ pub enum ForceElement {
 pub struct SpringForce {
     /// Element name.
     pub name: String,
-    /// Axial force f [N], positive pushes the attachment points apart.
+    /// Axial force f \[N\], positive pushes the attachment points apart.
     pub force: f64,
-    /// Current length l [m].
+    /// Current length l \[m\].
     pub length: f64,
     /// Length rate l̇ [m/s].
     pub rate: f64,
@@ -110,15 +110,15 @@ pub struct SpringForce {
 /// Accumulators filled by [`eval_elements`] and [`joint_limit::eval_limits`].
 #[derive(Debug, Clone, Default)]
 pub(crate) struct ForceWork {
-    /// Force at the COM [N].
+    /// Force at the COM \[N\].
     pub f: Vec<Vector3<f64>>,
     /// Torque about the COM [N·m].
     pub tau: Vec<Vector3<f64>>,
-    /// Elastic potential of all elements [J].
+    /// Elastic potential of all elements \[J\].
     pub spring_energy: f64,
-    /// Dissipated power [W].
+    /// Dissipated power \[W\].
     pub dissipation: f64,
-    /// Actuator power [W].
+    /// Actuator power \[W\].
     pub actuator_power: f64,
     /// Spring reports.
     pub springs: Vec<SpringForce>,

@@ -88,7 +88,7 @@ impl AlphaParams {
     }
 }
 
-/// The step being solved: coefficients, step size `h` [s] and end time [s].
+/// The step being solved: coefficients, step size `h` \[s\] and end time \[s\].
 #[derive(Clone, Copy)]
 struct AlphaStep<'a> {
     f: Dynamics<'a>,

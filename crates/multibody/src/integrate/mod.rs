@@ -38,7 +38,7 @@ use generalized_alpha::{generalized_alpha, AlphaSettings};
 use rk4::{rk4, Rk4Scratch};
 use verlet::{verlet, VerletScratch};
 
-/// Integration scheme chosen by the caller of [`System::advance`].
+/// Integration scheme chosen by the caller of [`System::advance`](crate::System::advance).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum Integrator {
     /// Explicit second-order velocity-Verlet-like scheme (2 evaluations/step).
