@@ -14,13 +14,11 @@ fn pendulum(l: f64, m: f64, ic: f64, theta0: f64) -> (System, BodyId) {
     let mut b = SystemBuilder::new(Vector3::new(0.0, -G, 0.0));
     let p = Vector3::new(l * theta0.sin(), -l * theta0.cos(), 0.0);
     let bob = b.add_body(body("bob", m, Matrix3::identity() * ic, p));
-    b.add_joint(JointDef::world(
+    b.add_joint(ground_joint(
         "pivot",
         JointKind::Revolute,
-        None,
-        Some(bob),
+        bob,
         Vector3::zeros(),
-        Vector3::z(),
     ));
     (b.build().unwrap(), bob)
 }
@@ -119,13 +117,11 @@ fn n_four_bar(n: usize) -> System {
         d.angular_velocity = Vector3::new(0.0, 0.0, -1.0);
         d.velocity = Vector3::new(0.5, 0.0, 0.0);
         let c = b.add_body(d);
-        b.add_joint(JointDef::world(
+        b.add_joint(ground_joint(
             "ground",
             JointKind::Revolute,
-            None,
-            Some(c),
+            c,
             Vector3::new(x, 0.0, 0.0),
-            Vector3::z(),
         ));
         cranks.push(c);
     }
@@ -285,13 +281,11 @@ fn heavy_symmetric_top_nutation_bounds_and_period_match_effective_potential() {
     d.orientation = q0;
     d.angular_velocity = e3 * spin + Vector3::z() * phidot0;
     let top = b.add_body(d);
-    b.add_joint(JointDef::world(
+    b.add_joint(ground_joint(
         "pivot",
         JointKind::Spherical,
-        None,
-        Some(top),
+        top,
         Vector3::zeros(),
-        Vector3::z(),
     ));
     let mut s = b.build().unwrap();
     assert_eq!(s.dof(), 3);

@@ -16,13 +16,11 @@ fn hanging_pendulum_joint_reaction_carries_the_weight() {
         Matrix3::identity() * 1e-3,
         Vector3::new(0.0, -1.0, 0.0),
     ));
-    b.add_joint(JointDef::world(
+    b.add_joint(ground_joint(
         "pivot",
         JointKind::Revolute,
-        None,
-        Some(bob),
+        bob,
         Vector3::zeros(),
-        Vector3::z(),
     ));
     let mut s = b.build().unwrap();
     s.advance(0.1, 10, Integrator::Rk4).unwrap();
@@ -127,22 +125,23 @@ fn prescribed_body_motion_reports_the_force_needed() {
 fn rotational_spring_and_bushing_oscillate_at_their_natural_frequencies() {
     let (m, izz, kt) = (2.0f64, 0.5f64, 8.0f64);
     // torsion spring on a revolute joint: θ(t) = θ0 cos(√(K/I) t)
+    let disc = |name| {
+        body(
+            name,
+            m,
+            Matrix3::from_diagonal(&Vector3::new(0.3, 0.3, izz)),
+            Vector3::zeros(),
+        )
+    };
     let mut b = SystemBuilder::new(Vector3::zeros());
-    let mut d = body(
-        "rotor",
-        m,
-        Matrix3::from_diagonal(&Vector3::new(0.3, 0.3, izz)),
-        Vector3::zeros(),
-    );
+    let mut d = disc("rotor");
     d.angular_velocity = Vector3::new(0.0, 0.0, 0.0);
     let rotor = b.add_body(d);
-    b.add_joint(JointDef::world(
+    b.add_joint(ground_joint(
         "axle",
         JointKind::Revolute,
-        None,
-        Some(rotor),
+        rotor,
         Vector3::zeros(),
-        Vector3::z(),
     ));
     b.add_force(ForceElement::RotationalSpringDamper {
         name: "torsion".into(),
@@ -165,12 +164,7 @@ fn rotational_spring_and_bushing_oscillate_at_their_natural_frequencies() {
     // bushing to ground: x(t) = x0 cos(√(k/m) t), rotation about z at √(k_r/I_zz)
     let (kx, kr) = (50.0f64, 4.0f64);
     let mut b = SystemBuilder::new(Vector3::zeros());
-    let mut d = body(
-        "mount",
-        m,
-        Matrix3::from_diagonal(&Vector3::new(0.3, 0.3, izz)),
-        Vector3::zeros(),
-    );
+    let mut d = disc("mount");
     d.velocity = Vector3::new(0.1, 0.0, 0.0);
     d.angular_velocity = Vector3::new(0.0, 0.0, 0.05);
     let mount = b.add_body(d);
@@ -208,13 +202,11 @@ fn prismatic_limit_stops_a_falling_slider_at_the_static_penetration() {
         Vector3::new(0.0, 0.0, 0.5),
     ));
     b.add_joint(
-        JointDef::world(
+        ground_joint(
             "rail",
             JointKind::Prismatic,
-            None,
-            Some(slider),
+            slider,
             Vector3::new(0.0, 0.0, 0.5),
-            Vector3::z(),
         )
         .with_limit(JointLimit {
             lower: -0.3,

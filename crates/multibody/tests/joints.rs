@@ -102,17 +102,18 @@ fn planar_four_bar_in_3d_reports_one_dof_and_three_redundant_equations() {
     assert_eq!(s.redundant_constraints(), 3);
 }
 
-#[test]
-fn violated_initial_joint_gives_typed_error_with_residual() {
-    let mut b = SystemBuilder::new(Vector3::zeros());
+/// A unit-mass bob with its reference point at `(1, 0, 0)` m, joined by the
+/// spherical joint "pin" from a ground marker at the origin to a bob marker at
+/// `on_bob` (body frame) — violated at assembly unless `on_bob = (−1, 0, 0)`.
+fn pinned_bob(b: &mut SystemBuilder, on_bob: Vector3<f64>) -> BodyId {
     let p = b.add_body(body(
         "bob",
         1.0,
         Matrix3::identity(),
         Vector3::new(1.0, 0.0, 0.0),
     ));
-    let m = Marker {
-        position: Vector3::zeros(),
+    let marker = |position| Marker {
+        position,
         orientation: UnitQuaternion::identity(),
     };
     b.add_joint(JointDef {
@@ -120,9 +121,19 @@ fn violated_initial_joint_gives_typed_error_with_residual() {
         kind: JointKind::Spherical,
         body_i: None,
         body_j: Some(p),
-        frame: JointFrame::Markers { i: m, j: m },
+        frame: JointFrame::Markers {
+            i: marker(Vector3::zeros()),
+            j: marker(on_bob),
+        },
         limit: None,
     });
+    p
+}
+
+#[test]
+fn violated_initial_joint_gives_typed_error_with_residual() {
+    let mut b = SystemBuilder::new(Vector3::zeros());
+    pinned_bob(&mut b, Vector3::zeros());
     match b.build() {
         Err(BuildError::InitialConstraintViolation {
             constraint,
@@ -139,30 +150,7 @@ fn violated_initial_joint_gives_typed_error_with_residual() {
 #[test]
 fn assembly_option_projects_a_violated_initial_configuration() {
     let mut b = SystemBuilder::new(Vector3::zeros()).assembly(1e-9, true);
-    let p = b.add_body(body(
-        "bob",
-        1.0,
-        Matrix3::identity(),
-        Vector3::new(1.0, 0.0, 0.0),
-    ));
-    let m = Marker {
-        position: Vector3::new(0.5, 0.0, 0.0),
-        orientation: UnitQuaternion::identity(),
-    };
-    b.add_joint(JointDef {
-        name: "pin".into(),
-        kind: JointKind::Spherical,
-        body_i: None,
-        body_j: Some(p),
-        frame: JointFrame::Markers {
-            i: Marker {
-                position: Vector3::zeros(),
-                ..m
-            },
-            j: m,
-        },
-        limit: None,
-    });
+    let p = pinned_bob(&mut b, Vector3::new(0.5, 0.0, 0.0));
     let s = b.build().unwrap();
     let st = s.body_state(p);
     let marker_world = st.position + st.orientation * Vector3::new(0.5, 0.0, 0.0);

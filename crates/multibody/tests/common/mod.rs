@@ -23,6 +23,11 @@ pub fn body(name: &str, mass: f64, inertia: Matrix3<f64>, position: Vector3<f64>
     BodyDef::new(name, mass, inertia, position)
 }
 
+/// Joint of `kind` between the ground and `body` at world `origin`, axis world z.
+pub fn ground_joint(name: &str, kind: JointKind, body: BodyId, origin: Vector3<f64>) -> JointDef {
+    JointDef::world(name, kind, None, Some(body), origin, Vector3::z())
+}
+
 /// Thin rod of length `l` along the body x axis: J = diag(ε, m l²/12, m l²/12).
 pub fn rod_inertia(m: f64, l: f64) -> Matrix3<f64> {
     let t = m * l * l / 12.0;
