@@ -72,12 +72,14 @@ pub mod system;
 pub mod time_function;
 
 pub use body::{BodyDef, BodyId, BodyState};
+pub use build::SystemBuilder;
 pub use checkpoint::SystemState;
 pub use constraint::{Baumgarte, JointReaction, Projection, Stabilization};
 pub use driver::{Driver, JointCoordinate};
 pub use energy::EnergyAudit;
+pub use error::{BuildError, StepError};
 pub use force::{ForceElement, SpringForce};
 pub use integrate::Integrator;
 pub use joint::{JointDef, JointFrame, JointId, JointKind, JointLimit, Marker};
-pub use system::{BuildError, StepError, StepReport, System, SystemBuilder};
+pub use system::{StepReport, System};
 pub use time_function::{FunctionValue, TimeFunction};

@@ -6,17 +6,16 @@
 //! accelerations and updates the energy audit with trapezoidal work integrals
 //! `W += ½ h (P₀ + P₁)` \[J\].
 
-pub use crate::build::SystemBuilder;
-pub use crate::error::{BuildError, StepError};
-
 use crate::body::{finite3, BodyId, BodyState, State};
-use crate::constraint::{project_positions, project_velocities, JointReaction, Stabilization};
+use crate::constraint::{
+    project_positions, project_velocities_at, update_reactions, JointReaction, Reactions,
+    Stabilization,
+};
 use crate::dynamics::{Dynamics, Eval, Ext, Model};
 use crate::energy::{EnergyAudit, Powers};
+use crate::error::StepError;
 use crate::force::SpringForce;
 use crate::integrate::{self, Integrator, Scratch};
-use crate::joint::ResolvedMarker;
-use crate::kinematics::update_kin;
 use nalgebra::Vector3;
 
 /// Result of one [`System::advance`] call.
@@ -51,8 +50,7 @@ pub struct System {
     pub(crate) time: f64,
     pub(crate) energy: EnergyAudit,
     pub(crate) powers: Powers,
-    reactions: Vec<JointReaction>,
-    driver_reactions: Vec<JointReaction>,
+    reactions: Reactions,
     dof: usize,
     rank: usize,
 }
@@ -62,13 +60,7 @@ impl System {
     /// the constraint rows evaluated there), with `rank(G) = rank`.
     pub(crate) fn assembled(model: Model, state: State, ev: Eval, rank: usize) -> Self {
         let n = model.bodies.len();
-        let no_reaction = JointReaction {
-            body: None,
-            force: Vector3::zeros(),
-            torque: Vector3::zeros(),
-        };
-        let reactions = vec![no_reaction; model.joints.len()];
-        let driver_reactions = vec![no_reaction; model.drivers.len()];
+        let reactions = Reactions::new(model.joints.len(), model.drivers.len());
         let mut sys = System {
             dof: 6 * n - rank,
             rank,
@@ -81,7 +73,6 @@ impl System {
             energy: EnergyAudit::default(),
             powers: Powers::default(),
             reactions,
-            driver_reactions,
         };
         sys.refresh();
         sys.energy.initial_mechanical = sys.energy.mechanical();
@@ -165,13 +156,13 @@ impl System {
 
     /// Reaction wrenches of the joints, in `add_joint` order, at the current state.
     pub fn joint_reactions(&self) -> &[JointReaction] {
-        &self.reactions
+        &self.reactions.joints
     }
 
     /// Reaction wrenches of the drivers: force \[N\] and torque about the driven
     /// body's reference point [N·m] needed to impose the motion.
     pub fn driver_reactions(&self) -> &[JointReaction] {
-        &self.driver_reactions
+        &self.reactions.drivers
     }
 
     /// Forces of the translational spring–dampers, in `add_force` order.
@@ -233,7 +224,14 @@ impl System {
             e.work_drivers += 0.5 * h * (p0.drivers + p1.drivers);
             e.close();
         }
-        self.update_reactions();
+        update_reactions(
+            &mut self.reactions,
+            &self.ev.cw,
+            &self.ev.kin,
+            &self.model.bodies,
+            &self.model.joints,
+            &self.model.drivers,
+        );
         let (mx, norm) = self.ev.cw.violation();
         let mut vv = 0.0;
         for r in 0..self.model.m {
@@ -278,12 +276,14 @@ impl System {
                     residual: res,
                 });
             }
-            update_kin(&mut self.ev.kin, &self.model.bodies, &self.state);
-            self.ev
-                .cw
-                .eval_rows(&self.model.prims, &self.state, &self.ev.kin, t);
-            self.ev.cw.factor(&self.ev.kin);
-            project_velocities(&mut self.state, &mut self.ev.cw);
+            project_velocities_at(
+                &self.model.prims,
+                &self.model.bodies,
+                &mut self.state,
+                &mut self.ev.kin,
+                &mut self.ev.cw,
+                t,
+            );
         }
         self.refresh();
         for b in 0..self.model.bodies.len() {
@@ -331,65 +331,5 @@ impl System {
             actuators: self.ev.fw.actuator_power,
             drivers: p_drv,
         };
-    }
-
-    fn reaction_of(
-        &self,
-        r0: usize,
-        nr: usize,
-        marker_j: Option<&ResolvedMarker>,
-        marker_i: Option<&ResolvedMarker>,
-    ) -> JointReaction {
-        let cw = &self.ev.cw;
-        let slot = if cw
-            .rows
-            .get(r0)
-            .map(|r| r.body[1].is_some())
-            .unwrap_or(false)
-        {
-            1
-        } else {
-            0
-        };
-        let body = cw.rows.get(r0).and_then(|r| r.body[slot]);
-        let mut f = Vector3::zeros();
-        let mut tau = Vector3::zeros();
-        for r in r0..r0 + nr {
-            let row = &cw.rows[r];
-            let lam = cw.lambda[r];
-            f += row.jt[slot] * lam;
-            tau += row.jr[slot] * lam;
-        }
-        let s = if slot == 1 {
-            marker_j.map(|m| m.s)
-        } else {
-            marker_i.map(|m| m.s)
-        };
-        if let (Some(b), Some(s)) = (body, s) {
-            let arm = self.ev.kin.rot[b] * s;
-            tau -= arm.cross(&f);
-        }
-        JointReaction {
-            body: body.map(BodyId),
-            force: f,
-            torque: tau,
-        }
-    }
-
-    fn update_reactions(&mut self) {
-        for k in 0..self.model.joints.len() {
-            let j = &self.model.joints[k];
-            self.reactions[k] = self.reaction_of(j.row0, j.rows, Some(&j.mj), Some(&j.mi));
-        }
-        for k in 0..self.model.drivers.len() {
-            let (_, r0, nr) = self.model.drivers[k];
-            let r = self.reaction_of(r0, nr, None, None);
-            let mut r = r;
-            if let Some(b) = r.body {
-                let arm = self.ev.kin.rot[b.0] * self.model.bodies[b.0].com_offset;
-                r.torque += arm.cross(&r.force);
-            }
-            self.driver_reactions[k] = r;
-        }
     }
 }

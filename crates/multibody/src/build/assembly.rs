@@ -8,7 +8,7 @@
 
 use super::SystemBuilder;
 use crate::body::State;
-use crate::constraint::{project_positions, project_velocities, ConstraintWork, Projection};
+use crate::constraint::{project_positions, project_velocities_at, ConstraintWork, Projection};
 use crate::dynamics::{Eval, Model};
 use crate::error::BuildError;
 use crate::kinematics::update_kin;
@@ -69,10 +69,14 @@ impl SystemBuilder {
         if !assembled {
             return Err(BuildError::AssemblyFailed { residual: res });
         }
-        update_kin(&mut ev.kin, &model.bodies, state);
-        ev.cw.eval_rows(&model.prims, state, &ev.kin, 0.0);
-        ev.cw.factor(&ev.kin);
-        project_velocities(state, &mut ev.cw);
+        project_velocities_at(
+            &model.prims,
+            &model.bodies,
+            state,
+            &mut ev.kin,
+            &mut ev.cw,
+            0.0,
+        );
         Ok(())
     }
 }

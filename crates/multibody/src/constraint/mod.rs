@@ -19,14 +19,14 @@
 
 mod primitive;
 mod projection;
+mod reaction;
 mod work;
 
 pub(crate) use primitive::{joint_primitives, Primitive};
-pub(crate) use projection::{project_positions, project_velocities};
+pub(crate) use projection::{project_positions, project_velocities_at};
+pub use reaction::JointReaction;
+pub(crate) use reaction::{update_reactions, Reactions};
 pub(crate) use work::ConstraintWork;
-
-use crate::body::BodyId;
-use nalgebra::Vector3;
 
 /// Relative pivot tolerance below which a constraint row counts as redundant.
 pub(crate) const REDUNDANCY_TOL: f64 = 1e-10;
@@ -68,16 +68,4 @@ impl Default for Stabilization {
             }),
         }
     }
-}
-
-/// Reaction wrench that a joint (or driver) applies on one of its bodies,
-/// world frame, from the current Lagrange multipliers.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct JointReaction {
-    /// Body the wrench acts on (body j, or body i when j is the ground).
-    pub body: Option<BodyId>,
-    /// Reaction force \[N\].
-    pub force: Vector3<f64>,
-    /// Reaction torque about the marker origin on that body [N·m].
-    pub torque: Vector3<f64>,
 }

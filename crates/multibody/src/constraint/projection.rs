@@ -49,9 +49,25 @@ pub(crate) fn project_positions(
     viol
 }
 
+/// Evaluates and factors the rows at the current positions, then projects
+/// the velocities onto `G u + Φ_t = 0`.
+pub(crate) fn project_velocities_at(
+    prims: &[(Primitive, usize)],
+    bodies: &[RigidBody],
+    st: &mut State,
+    kin: &mut Kin,
+    cw: &mut ConstraintWork,
+    t: f64,
+) {
+    update_kin(kin, bodies, st);
+    cw.eval_rows(prims, st, kin, t);
+    cw.factor(kin);
+    project_velocities(st, cw);
+}
+
 /// Projects velocities onto `G u + Φ_t = 0` (rows must be evaluated and
 /// factored at the current positions).
-pub(crate) fn project_velocities(st: &mut State, cw: &mut ConstraintWork) {
+fn project_velocities(st: &mut State, cw: &mut ConstraintWork) {
     let m = cw.rows.len();
     if m == 0 {
         return;

@@ -5,8 +5,8 @@
 
 use crate::body::{rotate_world, State};
 use crate::dynamics::{Dynamics, Eval};
+use crate::error::StepError;
 use crate::linalg::{lu_factor, lu_solve};
-use crate::system::StepError;
 use nalgebra::Vector3;
 
 /// Settings of [`generalized_alpha`], from

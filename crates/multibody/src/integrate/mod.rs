@@ -33,7 +33,7 @@ pub(crate) use generalized_alpha::AlphaScratch;
 
 use crate::body::State;
 use crate::dynamics::{Dynamics, Eval};
-use crate::system::StepError;
+use crate::error::StepError;
 use generalized_alpha::{generalized_alpha, AlphaSettings};
 use rk4::{rk4, Rk4Scratch};
 use verlet::{verlet, VerletScratch};
