@@ -24,6 +24,10 @@
 //!
 //! Constraint drift is controlled by [`Stabilization`](crate::Stabilization):
 //! projection after each substep and/or Baumgarte terms.
+//!
+//! Each scheme (one file each) advances a state under `u̇ = f(q, u, t)` given
+//! explicitly: the dynamics (model and external wrenches), the state, the
+//! evaluation cache holding `u̇ₙ` and its own preallocated scratch.
 
 mod generalized_alpha;
 mod rk4;
