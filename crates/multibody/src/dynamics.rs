@@ -7,7 +7,7 @@
 //! ```
 
 use crate::body::{RigidBody, State};
-use crate::constraint::{ConstraintWork, Primitive, Stabilization};
+use crate::constraint::{ConstraintWork, Manifold, Primitive, Stabilization};
 use crate::force::joint_limit::eval_limits;
 use crate::force::{eval_elements, Element, ForceWork, SpringForce};
 use crate::joint::Joint;
@@ -32,6 +32,16 @@ pub(crate) struct Model {
     pub drivers: Vec<DriverRows>,
     /// Number of constraint rows.
     pub m: usize,
+}
+
+impl Model {
+    /// The constraint manifold of the model.
+    pub fn manifold(&self) -> Manifold<'_> {
+        Manifold {
+            prims: &self.prims,
+            bodies: &self.bodies,
+        }
+    }
 }
 
 /// External wrenches per body: force \[N\] and torque about the reference

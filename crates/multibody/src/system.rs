@@ -7,10 +7,7 @@
 //! `W += ½ h (P₀ + P₁)` \[J\].
 
 use crate::body::{finite3, BodyId, BodyState, State};
-use crate::constraint::{
-    project_positions, project_velocities_at, update_reactions, JointReaction, Reactions,
-    Stabilization,
-};
+use crate::constraint::{update_reactions, JointReaction, Reactions, Stabilization};
 use crate::dynamics::{Dynamics, Eval, Ext, Model};
 use crate::energy::{EnergyAudit, Powers};
 use crate::error::StepError;
@@ -261,29 +258,16 @@ impl System {
             }
         }
         if let (Some(proj), true) = (self.model.stab.projection, self.model.m > 0) {
-            let res = project_positions(
-                &self.model.prims,
-                &self.model.bodies,
-                &mut self.state,
-                &mut self.ev.kin,
-                &mut self.ev.cw,
-                t,
-                &proj,
-            );
+            let manifold = self.model.manifold();
+            let (state, ev) = (&mut self.state, &mut self.ev);
+            let res = manifold.project_positions(state, &mut ev.kin, &mut ev.cw, t, &proj);
             if !res.is_finite() || res > proj.tolerance.max(1e-6) {
                 return Err(StepError::ProjectionFailed {
                     time: t,
                     residual: res,
                 });
             }
-            project_velocities_at(
-                &self.model.prims,
-                &self.model.bodies,
-                &mut self.state,
-                &mut self.ev.kin,
-                &mut self.ev.cw,
-                t,
-            );
+            manifold.project_velocities(state, &mut ev.kin, &mut ev.cw, t);
         }
         self.refresh();
         for b in 0..self.model.bodies.len() {

@@ -8,7 +8,7 @@
 
 use super::SystemBuilder;
 use crate::body::State;
-use crate::constraint::{project_positions, project_velocities_at, ConstraintWork, Projection};
+use crate::constraint::{ConstraintWork, Projection};
 use crate::dynamics::{Eval, Model};
 use crate::error::BuildError;
 use crate::kinematics::update_kin;
@@ -56,27 +56,13 @@ impl SystemBuilder {
             tolerance: 1e-12,
             max_iterations: 50,
         };
-        let res = project_positions(
-            &model.prims,
-            &model.bodies,
-            state,
-            &mut ev.kin,
-            &mut ev.cw,
-            0.0,
-            &proj,
-        );
+        let manifold = model.manifold();
+        let res = manifold.project_positions(state, &mut ev.kin, &mut ev.cw, 0.0, &proj);
         let assembled = res <= self.assembly_tolerance.max(1e-9);
         if !assembled {
             return Err(BuildError::AssemblyFailed { residual: res });
         }
-        project_velocities_at(
-            &model.prims,
-            &model.bodies,
-            state,
-            &mut ev.kin,
-            &mut ev.cw,
-            0.0,
-        );
+        manifold.project_velocities(state, &mut ev.kin, &mut ev.cw, 0.0);
         Ok(())
     }
 }

@@ -23,7 +23,7 @@ mod reaction;
 mod work;
 
 pub(crate) use primitive::{joint_primitives, Primitive};
-pub(crate) use projection::{project_positions, project_velocities_at};
+pub(crate) use projection::Manifold;
 pub use reaction::JointReaction;
 pub(crate) use reaction::{update_reactions, Reactions};
 pub(crate) use work::ConstraintWork;
