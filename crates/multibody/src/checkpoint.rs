@@ -17,9 +17,9 @@ use crate::system::System;
 /// Everything [`System::advance`] reads that earlier steps wrote.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SystemState {
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub time: f64,
-    /// Centre-of-mass positions [m].
+    /// Centre-of-mass positions \[m\].
     pub x: Vec<[f64; 3]>,
     /// Orientations (w, x, y, z), body → world.
     pub p: Vec<[f64; 4]>,
@@ -27,7 +27,7 @@ pub struct SystemState {
     pub v: Vec<[f64; 3]>,
     /// Angular velocities, world [rad/s].
     pub w: Vec<[f64; 3]>,
-    /// External forces [N] and torques [N·m] about the reference points.
+    /// External forces \[N\] and torques [N·m] about the reference points.
     pub external_force: Vec<[f64; 3]>,
     pub external_torque: Vec<[f64; 3]>,
     pub energy: EnergyAudit,
@@ -66,8 +66,8 @@ impl System {
             external_force: arrs(&self.ext.f),
             external_torque: arrs(&self.ext.t),
             energy: self.energy,
-            alpha_acceleration: self.scratch.a_alg.clone(),
-            alpha_acceleration_valid: self.scratch.a_valid,
+            alpha_acceleration: self.scratch.alpha.a_alg.clone(),
+            alpha_acceleration_valid: self.scratch.alpha.a_valid,
         }
     }
 
@@ -83,7 +83,9 @@ impl System {
             s.external_force.len(),
             s.external_torque.len(),
         ];
-        if lens.iter().any(|&l| l != n) || s.alpha_acceleration.len() != self.scratch.a_alg.len() {
+        if lens.iter().any(|&l| l != n)
+            || s.alpha_acceleration.len() != self.scratch.alpha.a_alg.len()
+        {
             return Err(format!(
                 "saved multibody state does not fit this model of {n} bodies"
             ));
@@ -99,8 +101,11 @@ impl System {
         copy_into(&mut self.ext.t, &s.external_torque);
         self.time = s.time;
         self.energy = s.energy;
-        self.scratch.a_alg.copy_from_slice(&s.alpha_acceleration);
-        self.scratch.a_valid = s.alpha_acceleration_valid;
+        self.scratch
+            .alpha
+            .a_alg
+            .copy_from_slice(&s.alpha_acceleration);
+        self.scratch.alpha.a_valid = s.alpha_acceleration_valid;
         self.refresh();
         Ok(())
     }

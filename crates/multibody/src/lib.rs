@@ -1,3 +1,4 @@
+#![forbid(unsafe_code)]
 //! # cosim-multibody — rigid multibody engine
 //!
 //! Rigid bodies (Newton–Euler with gyroscopic term, unit-quaternion
@@ -49,28 +50,36 @@
 //! loop (`advance`) works only on buffers preallocated at build.
 //!
 //! ## Modules
-//! [`body`], [`joint`], [`constraint`], [`force`], [`driver`], [`system`],
-//! [`integrate`], [`energy`], [`time_function`], [`checkpoint`].
+//! Model: [`body`], [`joint`], [`constraint`], [`force`], [`driver`],
+//! [`time_function`]. Assembly: [`build`]. Equations of motion: `kinematics`
+//! (body-fixed points), `dynamics` (`u̇ = f(q, u, t)`). Time stepping:
+//! [`integrate`], [`system`], [`energy`], [`checkpoint`]. Errors: [`error`].
 
 pub mod body;
+pub mod build;
 pub mod checkpoint;
 pub mod constraint;
 pub mod driver;
+mod dynamics;
 pub mod energy;
+pub mod error;
 pub mod force;
 pub mod integrate;
 pub mod joint;
+mod kinematics;
 mod linalg;
 pub mod system;
 pub mod time_function;
 
 pub use body::{BodyDef, BodyId, BodyState};
+pub use build::SystemBuilder;
 pub use checkpoint::SystemState;
 pub use constraint::{Baumgarte, JointReaction, Projection, Stabilization};
 pub use driver::{Driver, JointCoordinate};
 pub use energy::EnergyAudit;
+pub use error::{BuildError, StepError};
 pub use force::{ForceElement, SpringForce};
 pub use integrate::Integrator;
 pub use joint::{JointDef, JointFrame, JointId, JointKind, JointLimit, Marker};
-pub use system::{BuildError, StepError, StepReport, System, SystemBuilder};
+pub use system::{StepReport, System};
 pub use time_function::{FunctionValue, TimeFunction};
