@@ -525,7 +525,7 @@ impl Solver for DemSolver {
             });
         }
         if let Some(every) = self.snapshot_every {
-            if (step + 1) % every == 0 {
+            if (step + 1).is_multiple_of(every) {
                 self.snapshot(step + 1)?;
             }
         }

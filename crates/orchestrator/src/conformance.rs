@@ -219,9 +219,8 @@ impl Session {
         scene: &Path,
         n_bodies: usize,
         log: &str,
-        wait: Wait,
     ) -> Result<Self, SessionError> {
-        let ctl = Controller::open(names, &[role], wait).map_err(transport)?;
+        let ctl = Controller::open(names, &[role], Wait::Block).map_err(transport)?;
         let endpoint = ctl.endpoint();
         let me = Party::Server(role);
         let (mut poses_in, mut poses_out, mut wrenches_in, mut wrenches_out) =
@@ -765,7 +764,6 @@ fn multibody(
         &scene_path,
         n,
         "multibody.log",
-        Wait::Block,
     );
     let checkpoint = dir.join("multibody-checkpoint.state");
     let mut answer = None;
@@ -958,7 +956,6 @@ fn restarted_poses(r: &Restart, bodies: &[MbBody]) -> Result<Vec<Vec<BodyPose>>,
         r.scene,
         n,
         "multibody-restart.log",
-        Wait::Block,
     )?;
     let ready = s.hello(PROTOCOL_VERSION, r.digest)?;
     if !matches!(ready, ControlMessage::Ready { .. }) {
@@ -1090,7 +1087,6 @@ fn version_refusal(
         scene,
         n,
         "multibody-refusal.log",
-        Wait::Block,
     ) {
         Ok(s) => s,
         Err(e) => {
@@ -1240,16 +1236,7 @@ fn dem(report: &mut Report, command: &[String], dir: &Path, names: RunNames) -> 
     let grain = scene.material("grain").expect("kit scene").clone();
     let steel = scene.material("steel").expect("kit scene").clone();
 
-    let session = Session::start(
-        Role::Dem,
-        command,
-        &names,
-        dir,
-        &scene_path,
-        2,
-        "dem.log",
-        Wait::Block,
-    );
+    let session = Session::start(Role::Dem, command, &names, dir, &scene_path, 2, "dem.log");
     match session {
         Err(e) => report.not_run(&session_checks(Role::Dem), &e.to_string()),
         Ok(mut s) => match dem_session(report, &mut s, &digest, dir, start) {

@@ -25,10 +25,11 @@ use cosim_scene::prescribed::PrescribedMotion;
 use cosim_scene::{Motion, Scene};
 use tracing::{info, warn};
 
-use crate::checkpoint::{CsvMark, OrchestratorState, Resume};
+use crate::checkpoint::{OrchestratorState, Resume};
 use crate::children::{describe, ServerProcess};
 use crate::metrics::{self, Sample};
-use crate::output::CsvWriter;
+use crate::progress::Progress;
+use crate::record::{dot, up_axis, Recorder};
 
 /// Why a run stopped early. Every variant names the process and the step.
 #[derive(Debug, thiserror::Error)]
@@ -341,69 +342,34 @@ impl<'a> Lockstep<'a> {
         Ok(())
     }
 
-    fn diagnostics_of(&self, role: Role) -> Option<&Diagnostics> {
-        self.ctl
-            .roles_linked()
-            .iter()
-            .position(|r| *r == role)
-            .map(|i| &self.last_diagnostics[i])
-    }
-}
-
-fn body_columns(scene: &Scene) -> Vec<String> {
-    let mut h = vec!["step".to_string(), "t".to_string()];
-    for b in &scene.bodies {
-        for c in [
-            "x",
-            "y",
-            "z",
-            "qw",
-            "qx",
-            "qy",
-            "qz",
-            "vx",
-            "vy",
-            "vz",
-            "wx",
-            "wy",
-            "wz",
-            "fx",
-            "fy",
-            "fz",
-            "tx",
-            "ty",
-            "tz",
-            "peak_force",
-        ] {
-            h.push(format!("{}_{c}", b.name));
+    /// The poses and wrenches at `t_end` [s], the end of the step just
+    /// advanced: the multibody server's poses (prescribed bodies follow
+    /// their motion) and the DEM server's wrenches.
+    fn exchanged(&self, t_end: f64, poses: &mut [BodyPose], wrenches: &mut [BodyWrench]) {
+        if self.poses_in.is_some() {
+            for (i, p) in self.poses_of_step.iter().enumerate() {
+                if self.prescribed[i].is_none() {
+                    poses[i] = *p;
+                }
+            }
+        }
+        for (i, m) in self.prescribed.iter().enumerate() {
+            if let Some(m) = m {
+                let s = m.at(t_end);
+                poses[i] = BodyPose {
+                    body_id: i as u32,
+                    reserved: 0,
+                    position: s.position,
+                    orientation: s.orientation,
+                    velocity: s.velocity,
+                    angular_velocity: s.angular_velocity,
+                };
+            }
+        }
+        if self.wrenches_in.is_some() {
+            wrenches.copy_from_slice(&self.wrenches_of_step);
         }
     }
-    h
-}
-
-const DIAGNOSTIC_COLUMNS: [&str; 9] = [
-    "step",
-    "t",
-    "dem_kinetic_energy",
-    "dem_dissipated_energy",
-    "dem_contacts",
-    "dem_max_overlap_ratio",
-    "dem_step_wall_s",
-    "multibody_kinetic_energy",
-    "multibody_constraint_violation",
-];
-
-fn up_axis(g: [f64; 3]) -> [f64; 3] {
-    let n = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-    if n > 0.0 {
-        [-g[0] / n, -g[1] / n, -g[2] / n]
-    } else {
-        [0.0, 0.0, 1.0]
-    }
-}
-
-fn dot(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 /// Runs a validated scene with its output in `dir`, from its start or from
@@ -579,32 +545,8 @@ fn execute_with(
     }
 }
 
-const BODIES_CSV: &str = "bodies.csv";
-const DIAGNOSTICS_CSV: &str = "diagnostics.csv";
-
-fn values_csv_name(role: Role) -> String {
-    format!("{role}_values.csv")
-}
-
-/// A CSV file of the run: new, or cut back to its length at the checkpoint.
-fn csv_writer(
-    dir: &Path,
-    name: &str,
-    header: &[String],
-    resume: Option<&Resume>,
-) -> Result<CsvWriter, RunError> {
-    let path = dir.join(name);
-    Ok(match resume.map(|r| r.state.csv_mark(name)) {
-        None => CsvWriter::create(&path, header)?,
-        Some(Some(mark)) => CsvWriter::resume(&path, mark.bytes)?,
-        Some(None) => {
-            return Err(RunError::Checkpoint(format!(
-                "it records no length of {name}"
-            )))
-        }
-    })
-}
-
+/// The step loop: start-up, then every coupling step in the scheme's order,
+/// its record, and a checkpoint when one is due.
 fn drive(
     run: &mut Lockstep,
     digest: &str,
@@ -620,35 +562,55 @@ fn drive(
     if let Some(r) = resume {
         run.restore_servers(r, startup)?;
     }
-    let n = scene.bodies.len();
     let dt = scene.coupling.interval;
     let steps = scene.coupling_steps();
     let first = resume.map_or(0, |r| r.state.steps_completed);
     let earlier_wall = resume.map_or(0.0, |r| r.state.wall_time_s);
     let mut policy = crate::checkpoint::Policy::of(scene);
-    let mut bodies_csv = csv_writer(dir, BODIES_CSV, &body_columns(scene), resume)?;
-    let mut diag_csv = csv_writer(
-        dir,
-        DIAGNOSTICS_CSV,
-        &DIAGNOSTIC_COLUMNS.map(String::from),
-        resume,
-    )?;
-    // Each server's named figures (e.g. strut forces), one file per role,
-    // created with the first row that has any.
-    let mut values_csv: Vec<Option<(usize, CsvWriter)>> = Vec::new();
     let roles = run.roles();
-    for &role in &roles {
-        let name = values_csv_name(role);
-        values_csv.push(match resume.and_then(|r| r.state.csv_mark(&name)) {
-            Some(mark) => Some((
-                mark.values as usize,
-                CsvWriter::resume(&dir.join(&name), mark.bytes)?,
-            )),
-            None => None,
-        });
+    let mut record = Recorder::open(scene, dir, &roles, resume)?;
+    let (mut poses, mut wrenches) = initial_exchange(scene, resume)?;
+    let progress = Progress::new(steps, first);
+    for k in first..steps {
+        run.advance(k, dt)?;
+        let t_end = (k + 1) as f64 * dt;
+        run.exchanged(t_end, &mut poses, &mut wrenches);
+        record.step(k, t_end, &poses, &wrenches, &run.last_diagnostics, outcome)?;
+        outcome.steps_completed = k + 1;
+        if policy.as_ref().is_some_and(|p| p.due(k + 1, steps)) {
+            let state = OrchestratorState {
+                steps_completed: k + 1,
+                servers: roles.clone(),
+                poses: poses.clone(),
+                wrenches: wrenches.clone(),
+                csv: record.marks()?,
+                samples: OrchestratorState::samples_from(&outcome.samples),
+                particles: outcome.particles,
+                wall_time_s: earlier_wall + session.elapsed().as_secs_f64(),
+            };
+            if !write_checkpoint(run, dir, digest, &state)? {
+                policy = None;
+            } else if let Some(p) = policy.as_mut() {
+                p.written();
+            }
+        }
+        progress.step_done(k, t_end);
     }
-    let up = up_axis(scene.gravity);
-    let impact_body = scene.bodies.iter().position(|b| b.shape.is_some());
+    progress.finish();
+    run.step = None;
+    for role in roles {
+        run.send(role, &ControlMessage::Shutdown)?;
+    }
+    Ok(())
+}
+
+/// The poses and wrenches before the first step: the scene's initial
+/// state and zero wrenches, or the checkpoint's.
+fn initial_exchange(
+    scene: &Scene,
+    resume: Option<&Resume>,
+) -> Result<(Vec<BodyPose>, Vec<BodyWrench>), RunError> {
+    let n = scene.bodies.len();
     let mut poses = vec![BodyPose::default(); n];
     let mut wrenches = vec![BodyWrench::default(); n];
     for (i, b) in scene.bodies.iter().enumerate() {
@@ -673,161 +635,7 @@ fn drive(
         poses.copy_from_slice(&r.state.poses);
         wrenches.copy_from_slice(&r.state.wrenches);
     }
-    let bar = progress_bar(steps);
-    bar.set_position(first);
-    let clock = Instant::now();
-    let mut row = Vec::with_capacity(2 + 20 * n);
-    for k in first..steps {
-        run.advance(k, dt)?;
-        let t_end = (k + 1) as f64 * dt;
-        if run.poses_in.is_some() {
-            for (i, p) in run.poses_of_step.iter().enumerate() {
-                if run.prescribed[i].is_none() {
-                    poses[i] = *p;
-                }
-            }
-        }
-        for (i, m) in run.prescribed.iter().enumerate() {
-            if let Some(m) = m {
-                let s = m.at(t_end);
-                poses[i] = BodyPose {
-                    body_id: i as u32,
-                    reserved: 0,
-                    position: s.position,
-                    orientation: s.orientation,
-                    velocity: s.velocity,
-                    angular_velocity: s.angular_velocity,
-                };
-            }
-        }
-        if run.wrenches_in.is_some() {
-            wrenches.copy_from_slice(&run.wrenches_of_step);
-        }
-        if let Some(b) = impact_body {
-            outcome.samples.push(Sample {
-                t: t_end,
-                height: dot(&poses[b].position, &up),
-                velocity: dot(&poses[b].velocity, &up),
-                force: dot(&wrenches[b].force, &up),
-                torque: wrenches[b].torque,
-            });
-        }
-        if k % scene.output.every == 0 || k + 1 == steps {
-            row.clear();
-            row.extend([k as f64, t_end]);
-            for (p, w) in poses.iter().zip(&wrenches) {
-                row.extend(p.position);
-                row.extend(p.orientation);
-                row.extend(p.velocity);
-                row.extend(p.angular_velocity);
-                row.extend(w.force);
-                row.extend(w.torque);
-                row.push(w.peak_force);
-            }
-            bodies_csv.row(&row)?;
-            let empty = Diagnostics::default();
-            let dem = run.diagnostics_of(Role::Dem).unwrap_or(&empty);
-            let mb = run.diagnostics_of(Role::Multibody).unwrap_or(&empty);
-            diag_csv.row(&[
-                k as f64,
-                t_end,
-                dem.kinetic_energy,
-                dem.dissipated_energy,
-                dem.contacts as f64,
-                dem.max_overlap_ratio,
-                dem.step_wall_s,
-                mb.kinetic_energy,
-                mb.constraint_violation,
-            ])?;
-            if outcome.particles.is_none() {
-                outcome.particles = dem
-                    .values
-                    .iter()
-                    .find(|(k, _)| k == "particles")
-                    .map(|(_, v)| *v);
-            }
-            if outcome.bed.is_empty() {
-                outcome.bed = dem
-                    .values
-                    .iter()
-                    .filter(|(k, _)| k.starts_with("bed_"))
-                    .cloned()
-                    .collect();
-            }
-            for (i, &role) in roles.iter().enumerate() {
-                let values = &run.last_diagnostics[i].values;
-                if values_csv[i].is_none() && !values.is_empty() {
-                    let mut header = vec!["step".to_string(), "t".to_string()];
-                    header.extend(values.iter().map(|(name, _)| name.clone()));
-                    values_csv[i] = Some((
-                        values.len(),
-                        CsvWriter::create(&dir.join(values_csv_name(role)), &header)?,
-                    ));
-                }
-                if let Some((width, csv)) = &mut values_csv[i] {
-                    if values.len() == *width {
-                        row.clear();
-                        row.extend([k as f64, t_end]);
-                        row.extend(values.iter().map(|(_, v)| *v));
-                        csv.row(&row)?;
-                    }
-                }
-            }
-        }
-        outcome.steps_completed = k + 1;
-        if policy.as_ref().is_some_and(|p| p.due(k + 1, steps)) {
-            bodies_csv.flush()?;
-            diag_csv.flush()?;
-            let mut csv = vec![
-                CsvMark {
-                    file: BODIES_CSV.into(),
-                    bytes: bodies_csv.bytes_written(),
-                    values: 0,
-                },
-                CsvMark {
-                    file: DIAGNOSTICS_CSV.into(),
-                    bytes: diag_csv.bytes_written(),
-                    values: 0,
-                },
-            ];
-            for (&role, slot) in roles.iter().zip(values_csv.iter_mut()) {
-                if let Some((width, w)) = slot {
-                    w.flush()?;
-                    csv.push(CsvMark {
-                        file: values_csv_name(role),
-                        bytes: w.bytes_written(),
-                        values: *width as u64,
-                    });
-                }
-            }
-            let state = OrchestratorState {
-                steps_completed: k + 1,
-                servers: run.roles(),
-                poses: poses.clone(),
-                wrenches: wrenches.clone(),
-                csv,
-                samples: OrchestratorState::samples_from(&outcome.samples),
-                particles: outcome.particles,
-                wall_time_s: earlier_wall + session.elapsed().as_secs_f64(),
-            };
-            if !write_checkpoint(run, dir, digest, &state)? {
-                policy = None;
-            } else if let Some(p) = policy.as_mut() {
-                p.written();
-            }
-        }
-        if k % 16 == 0 {
-            let rate = (k + 1 - first) as f64 / clock.elapsed().as_secs_f64().max(1e-9);
-            bar.set_position(k + 1);
-            bar.set_message(format!("t = {t_end:.5} s, {rate:.0} steps/s"));
-        }
-    }
-    bar.finish_and_clear();
-    run.step = None;
-    for role in run.roles() {
-        run.send(role, &ControlMessage::Shutdown)?;
-    }
-    Ok(())
+    Ok((poses, wrenches))
 }
 
 /// Writes the checkpoint of `state.steps_completed` steps: the servers'
@@ -851,19 +659,6 @@ fn write_checkpoint(
     crate::checkpoint::prune(dir)?;
     info!(step, folder = %folder.display(), "checkpoint written");
     Ok(true)
-}
-
-fn progress_bar(steps: u64) -> indicatif::ProgressBar {
-    let bar = indicatif::ProgressBar::with_draw_target(
-        Some(steps),
-        indicatif::ProgressDrawTarget::stderr_with_hz(4),
-    );
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{elapsed_precise} [{bar:30}] {pos}/{len} steps  {msg}  ETA {eta}",
-    ) {
-        bar.set_style(style.progress_chars("=> "));
-    }
-    bar
 }
 
 /// `cosim run`: load (with `--set` overrides), validate, run, write the

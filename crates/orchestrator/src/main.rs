@@ -13,6 +13,8 @@ mod lockstep;
 mod metrics;
 mod output;
 mod plot;
+mod progress;
+mod record;
 mod resume;
 mod study;
 mod sweep;

@@ -294,7 +294,7 @@ pub fn sweep_command(
     }
     let total = variants.len();
     let mut rows = Vec::new();
-    let mut curves: Vec<(String, String, Vec<(f64, f64)>)> = Vec::new();
+    let mut curves: Vec<Curve> = Vec::new();
     for (i, (key, value, scene)) in variants.iter().enumerate() {
         let vdir = dir.join(variant_dir_name(key, value));
         eprintln!("[{}/{total}] {key}={value} ...", i + 1);
@@ -401,12 +401,15 @@ fn write_tables(dir: &Path, rows: &[Row]) -> std::io::Result<()> {
     std::fs::write(dir.join("sweep.json"), format!("{json}\n"))
 }
 
+/// One variant's deceleration curve: its key, its value and the (t [s], g) points.
+type Curve = (String, String, Vec<(f64, f64)>);
+
 fn plot_param(
     dir: &Path,
     prefix: &str,
     p: &Param,
     rows: &[Row],
-    curves: &[(String, String, Vec<(f64, f64)>)],
+    curves: &[Curve],
     base: &Scene,
 ) -> Result<(), String> {
     let mine: Vec<&Row> = rows.iter().filter(|r| r.parameter == p.key).collect();

@@ -515,9 +515,13 @@ fn write_scene(tag: &str, edit: impl Fn(String) -> String) -> PathBuf {
     p
 }
 
+/// A refused-scene case: its name, the edit of the scene text, the key
+/// path the error must name.
+type Mutation = (&'static str, fn(String) -> String, &'static str);
+
 #[test]
 fn a_bad_scene_is_refused_by_key_path_before_anything_runs() {
-    let cases: [(&str, fn(String) -> String, &str); 5] = [
+    let cases: [Mutation; 5] = [
         (
             "mass",
             |t| t.replace("mass = 0.5105", "mass = -1"),

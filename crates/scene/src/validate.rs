@@ -282,18 +282,21 @@ fn check_dem(c: &mut Checker, scene: &Scene, dem: &Dem) {
         }
     }
     let k = &scene.coupling;
-    if dem.dt.is_finite() && dem.dt > 0.0 && k.interval.is_finite() && k.interval > 0.0 {
-        if scene.dem_steps_per_interval().is_none() {
-            c.push(
-                "coupling.interval",
-                format!(
-                    "must be a whole multiple of dem.dt = {} s, got {} s ({} steps)",
-                    dem.dt,
-                    k.interval,
-                    k.interval / dem.dt
-                ),
-            );
-        }
+    if dem.dt.is_finite()
+        && dem.dt > 0.0
+        && k.interval.is_finite()
+        && k.interval > 0.0
+        && scene.dem_steps_per_interval().is_none()
+    {
+        c.push(
+            "coupling.interval",
+            format!(
+                "must be a whole multiple of dem.dt = {} s, got {} s ({} steps)",
+                dem.dt,
+                k.interval,
+                k.interval / dem.dt
+            ),
+        );
     }
     match &scene.particles {
         None => c.push("particles", "a [dem] scene needs a [particles] section"),
@@ -805,7 +808,7 @@ fn check_initial_overlap(c: &mut Checker, scene: &Scene) {
 pub fn lowest_bed_top(bed: &Bed, min_radius: f64) -> Option<f64> {
     let area = (bed.container_max[0] - bed.container_min[0])
         * (bed.container_max[1] - bed.container_min[1]);
-    if !(area > 0.0) {
+    if area.is_nan() || area <= 0.0 {
         return None;
     }
     let solids = bed.count as f64 * 4.0 / 3.0 * std::f64::consts::PI * min_radius.powi(3);
