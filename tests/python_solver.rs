@@ -232,7 +232,7 @@ fn python_solver_passes_multibody_conformance() {
 fn a_solver_sending_a_nan_pose_stops_the_run_naming_it() {
     const FAULT_STEP: u64 = 30;
     let python = python_env();
-    let fixture = repo().join("crates/orchestrator/tests/fixtures/faulty_multibody_solver.py");
+    let fixture = repo().join("tests/fixtures/faulty_multibody_solver.py");
     let original =
         std::fs::read_to_string(repo().join("configs/sphere_drop_small_python.toml")).unwrap();
     let command = r#"command = ["target/pyenv/bin/python", "solvers/python/multibody_solver.py"]"#;
