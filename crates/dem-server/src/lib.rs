@@ -19,7 +19,7 @@ use cosim_dem::{
 };
 use cosim_protocol::checkpoint::{decode_payload, encode_payload};
 use cosim_protocol::scheme::{self, DemTarget};
-use cosim_protocol::server::{load_scene, serve, ServerArgs, ServerSetup, Solver};
+use cosim_protocol::server::{load_scene, serve, ServerArgs, ServerSetup, Solver, SolverError};
 use cosim_protocol::{BodyPose, BodyWrench, Diagnostics, Role};
 use cosim_scene::prescribed::PrescribedMotion;
 use cosim_scene::{Motion, Scene, Scheme};
@@ -421,22 +421,25 @@ impl DemSolver {
 
     /// Writes `particles/particles_<index>.vtp` and `bodies/bodies_<index>.vtp`
     /// and rewrites their indexes `particles.pvd` and `bodies.pvd`.
-    fn snapshot(&mut self, index: u64) -> Result<(), String> {
+    fn snapshot(&mut self, index: u64) -> Result<(), SolverError> {
+        let output = |what: &str| {
+            let what = what.to_string();
+            move |source| SolverError::Output { what, source }
+        };
         let name = format!("particles/particles_{index:06}.vtp");
-        write_vtp(&self.world, &self.out.join(&name)).map_err(|e| format!("snapshot: {e}"))?;
+        write_vtp(&self.world, &self.out.join(&name)).map_err(output("snapshot"))?;
         let bodies = format!("bodies/bodies_{index:06}.vtp");
-        write_bodies_vtp(&self.world, &self.out.join(&bodies))
-            .map_err(|e| format!("body snapshot: {e}"))?;
+        write_bodies_vtp(&self.world, &self.out.join(&bodies)).map_err(output("body snapshot"))?;
         self.snapshots.push((self.world.time(), name));
         write_pvd(&self.out.join("particles.pvd"), &self.snapshots)
-            .map_err(|e| format!("snapshot index: {e}"))?;
+            .map_err(output("snapshot index"))?;
         let body_entries: Vec<(f64, String)> = self
             .snapshots
             .iter()
             .map(|(t, n)| (*t, n.replace("particles", "bodies")))
             .collect();
         write_pvd(&self.out.join("bodies.pvd"), &body_entries)
-            .map_err(|e| format!("body snapshot index: {e}"))
+            .map_err(output("body snapshot index"))
     }
 }
 
@@ -467,7 +470,7 @@ impl Solver for DemSolver {
         dt: f64,
         input: &[BodyPose],
         output: &mut Vec<BodyWrench>,
-    ) -> Result<Diagnostics, String> {
+    ) -> Result<Diagnostics, SolverError> {
         if step == 0 {
             if let Some(_every) = self.snapshot_every {
                 self.snapshot(0)?;
@@ -483,7 +486,9 @@ impl Solver for DemSolver {
             let target = match (scheme::dem_target(self.scheme), received) {
                 (DemTarget::Received, Some(s)) => s,
                 (DemTarget::Received, None) => {
-                    return Err(format!("no pose for body {i} at step {step}"))
+                    return Err(SolverError::Step(
+                        format!("no pose for body {i} at step {step}").into(),
+                    ))
                 }
                 (DemTarget::Extrapolated, known) => {
                     let s = known.unwrap_or(self.world.body(*id).state);
@@ -511,9 +516,11 @@ impl Solver for DemSolver {
             );
         }
         let (world, n) = (&mut self.world, self.steps_per_interval);
-        self.pool
-            .install(|| world.advance(n))
-            .map_err(|e| format!("DEM run stopped at t = {:.6} s: {e}", self.world.time()))?;
+        self.pool.install(|| world.advance(n)).map_err(|e| {
+            SolverError::Step(
+                format!("DEM run stopped at t = {:.6} s: {e}", self.world.time()).into(),
+            )
+        })?;
         for (i, id) in self.bodies.iter().enumerate() {
             let w = id.map(|id| self.world.body_wrench(id)).unwrap_or_default();
             output.push(BodyWrench {
@@ -566,7 +573,7 @@ impl Solver for DemSolver {
         })
     }
 
-    fn finish(&mut self) -> Result<(), String> {
+    fn finish(&mut self) -> Result<(), SolverError> {
         Ok(())
     }
 
@@ -574,7 +581,7 @@ impl Solver for DemSolver {
         true
     }
 
-    fn save_state(&self) -> Result<Vec<u8>, String> {
+    fn save_state(&self) -> Result<Vec<u8>, SolverError> {
         Ok(encode_payload(&DemServerState {
             world: self.world.save_state(),
             snapshots: self.snapshots.clone(),
@@ -584,11 +591,10 @@ impl Solver for DemSolver {
         }))
     }
 
-    fn restore_state(&mut self, state: &[u8]) -> Result<(), String> {
-        let s: DemServerState = decode_payload(state).map_err(|e| format!("DEM state: {e}"))?;
-        self.world
-            .restore_state(&s.world)
-            .map_err(|e| format!("DEM state: {e}"))?;
+    fn restore_state(&mut self, state: &[u8]) -> Result<(), SolverError> {
+        let state_error = |e: String| SolverError::State(format!("DEM state: {e}").into());
+        let s: DemServerState = decode_payload(state).map_err(state_error)?;
+        self.world.restore_state(&s.world).map_err(state_error)?;
         self.snapshots = s.snapshots;
         self.particles = s.particles as usize;
         self.bed_height = s.bed_height;
@@ -618,5 +624,8 @@ pub fn main(args: ServerArgs) -> Result<(), String> {
         .map(Path::to_path_buf)
         .unwrap_or_default();
     let setup = ServerSetup::for_scene(Role::Dem, names, &scene, digest);
-    serve(setup, || DemSolver::new(&scene, &scene_dir, &args.out)).map_err(|e| e.to_string())
+    serve(setup, || {
+        DemSolver::new(&scene, &scene_dir, &args.out).map_err(|e| SolverError::Build(e.into()))
+    })
+    .map_err(|e| e.to_string())
 }

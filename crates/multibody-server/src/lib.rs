@@ -12,7 +12,7 @@ use cosim_multibody::{
 };
 use cosim_protocol::checkpoint::{decode_payload, encode_payload};
 use cosim_protocol::scheme;
-use cosim_protocol::server::{load_scene, serve, ServerArgs, ServerSetup, Solver};
+use cosim_protocol::server::{load_scene, serve, ServerArgs, ServerSetup, Solver, SolverError};
 use cosim_protocol::{BodyPose, BodyWrench, Diagnostics, Role};
 use cosim_scene::{Scene, Scheme};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
@@ -249,7 +249,7 @@ impl Solver for MultibodySolver {
         dt: f64,
         input: &[BodyWrench],
         output: &mut Vec<BodyPose>,
-    ) -> Result<Diagnostics, String> {
+    ) -> Result<Diagnostics, SolverError> {
         for (i, id) in self.ids.iter().enumerate() {
             let (f, t) = input
                 .get(i)
@@ -257,12 +257,12 @@ impl Solver for MultibodySolver {
                 .unwrap_or_else(|| (Vector3::zeros(), Vector3::zeros()));
             self.system
                 .set_external_wrench(*id, f, t)
-                .map_err(|e| e.to_string())?;
+                .map_err(|e| SolverError::Step(e.into()))?;
         }
         let report = self
             .system
             .advance(dt, self.substeps, self.integrator)
-            .map_err(|e| e.to_string())?;
+            .map_err(|e| SolverError::Step(e.into()))?;
         for (i, id) in self.ids.iter().enumerate() {
             let s = self.system.body_state(*id);
             let q = s.orientation.quaternion();
@@ -304,7 +304,7 @@ impl Solver for MultibodySolver {
         })
     }
 
-    fn finish(&mut self) -> Result<(), String> {
+    fn finish(&mut self) -> Result<(), SolverError> {
         Ok(())
     }
 
@@ -312,14 +312,16 @@ impl Solver for MultibodySolver {
         true
     }
 
-    fn save_state(&self) -> Result<Vec<u8>, String> {
+    fn save_state(&self) -> Result<Vec<u8>, SolverError> {
         Ok(encode_payload(&self.system.save_state()))
     }
 
-    fn restore_state(&mut self, state: &[u8]) -> Result<(), String> {
-        let state: SystemState =
-            decode_payload(state).map_err(|e| format!("multibody state: {e}"))?;
-        self.system.restore_state(&state)
+    fn restore_state(&mut self, state: &[u8]) -> Result<(), SolverError> {
+        let state: SystemState = decode_payload(state)
+            .map_err(|e| SolverError::State(format!("multibody state: {e}").into()))?;
+        self.system
+            .restore_state(&state)
+            .map_err(|e| SolverError::State(e.into()))
     }
 }
 
@@ -327,5 +329,8 @@ impl Solver for MultibodySolver {
 pub fn main(args: ServerArgs) -> Result<(), String> {
     let (scene, digest, names) = load_scene(&args)?;
     let setup = ServerSetup::for_scene(Role::Multibody, names, &scene, digest);
-    serve(setup, || MultibodySolver::new(&scene)).map_err(|e| e.to_string())
+    serve(setup, || {
+        MultibodySolver::new(&scene).map_err(|e| SolverError::Build(e.into()))
+    })
+    .map_err(|e| e.to_string())
 }

@@ -8,6 +8,8 @@
 //! * [`names`]: per-run service names and the iceoryx2 resource prefix.
 //! * [`transport`]: the iceoryx2 ports and the deadline-bounded wait.
 //! * [`server`]: the server role's loop, written once for both roles.
+//! * [`solver`]: the seam to a solver: the [`solver::Solver`] trait and its
+//!   typed errors.
 //! * [`controller`]: the orchestrator's side of the control plane, written
 //!   once for the lock-step run and the conformance kit.
 //! * [`scheme`]: the coupling schemes: who steps when, on which step's data.
@@ -25,6 +27,7 @@ pub mod controller;
 pub mod names;
 pub mod scheme;
 pub mod server;
+pub mod solver;
 pub mod transport;
 pub mod wire;
 

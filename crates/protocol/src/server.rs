@@ -8,72 +8,17 @@
 
 use std::time::{Duration, Instant};
 
-use iceoryx2::prelude::ZeroCopySend;
-
-use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::checkpoint::{read_file, write_file, CheckpointHeader};
-use crate::control::{check_hello, ControlMessage, Diagnostics, Role};
+use crate::control::{check_hello, ControlMessage, Role};
 use crate::names::{Party, RunNames};
+pub use crate::solver::{Solver, SolverError};
 use crate::transport::{ControlOut, Endpoint, Wait};
-use crate::wire::CheckedElement;
 use crate::PROTOCOL_VERSION;
 
 /// Environment variable holding the orchestrator's process id.
 pub const ORCHESTRATOR_PID_ENV: &str = "COSIM_ORCHESTRATOR_PID";
-
-/// What a server adapter provides.
-pub trait Solver {
-    /// Data this role receives from its peer each step (poses or wrenches).
-    type Input: std::fmt::Debug
-        + ZeroCopySend
-        + Copy
-        + Default
-        + CheckedElement
-        + Serialize
-        + DeserializeOwned
-        + 'static;
-    /// Data this role publishes each step.
-    type Output: std::fmt::Debug + ZeroCopySend + Copy + Default + 'static;
-
-    /// Number of bodies in every data slice (all scene bodies, scene order).
-    fn n_bodies(&self) -> usize;
-    /// Free text naming the implementation.
-    fn name(&self) -> String;
-    /// Which step's peer data interval `step` needs, or `None` when it needs
-    /// none (the peer is absent, or this is the first step of a lagging scheme).
-    fn input_step(&self, step: u64) -> Option<u64>;
-    /// Advances the interval `step` from `t` by `dt` [s]. `input` holds the
-    /// peer's data (or is empty when [`Solver::input_step`] gave `None`);
-    /// `output` must be filled with one element per body.
-    fn advance(
-        &mut self,
-        step: u64,
-        t: f64,
-        dt: f64,
-        input: &[Self::Input],
-        output: &mut Vec<Self::Output>,
-    ) -> Result<Diagnostics, String>;
-    /// Writes final output. Called on Shutdown.
-    fn finish(&mut self) -> Result<(), String>;
-    /// Whether [`Solver::save_state`] and [`Solver::restore_state`] work. A
-    /// solver that cannot checkpoint answers `CheckpointUnsupported`.
-    fn supports_checkpoints(&self) -> bool {
-        false
-    }
-    /// Everything the solver needs to continue bitwise as if never stopped,
-    /// after the last completed step (the peer data of the next step is kept
-    /// by [`serve`]).
-    fn save_state(&self) -> Result<Vec<u8>, String> {
-        Err(format!("{} cannot write checkpoints", self.name()))
-    }
-    /// Replaces the freshly built model's state by one [`Solver::save_state`]
-    /// returned.
-    fn restore_state(&mut self, _state: &[u8]) -> Result<(), String> {
-        Err(format!("{} cannot restore checkpoints", self.name()))
-    }
-}
 
 /// Peer data published before a checkpoint for the step after it
 /// (multibody: the wrench of step k−1; DEM, parallel: the pose of k−1),
@@ -192,8 +137,8 @@ pub enum ServeError {
     Protocol(String),
     #[error("the orchestrator reported an error: {0}")]
     Remote(String),
-    #[error("solver failed at step {step}: {reason}")]
-    Solver { step: u64, reason: String },
+    #[error("solver failed at step {step}: {source}")]
+    Solver { step: u64, source: SolverError },
 }
 
 /// Runs the server until Shutdown (Ok) or an error (after telling the
@@ -203,7 +148,7 @@ pub enum ServeError {
 /// `Ready` it may ask to restore one, and steps then go on from there.
 pub fn serve<S: Solver>(
     setup: ServerSetup,
-    build: impl FnOnce() -> Result<S, String>,
+    build: impl FnOnce() -> Result<S, SolverError>,
 ) -> Result<(), ServeError> {
     // The orchestrator names itself, so a server started just as it died
     // notices at once instead of adopting its new parent as the orchestrator.
@@ -265,11 +210,13 @@ pub fn serve<S: Solver>(
             return Err(ServeError::Remote(reason.clone()));
         }
         check_hello(&hello, setup.role, &setup.scene_digest)?;
-        let mut solver = build().map_err(|reason| ServeError::Solver { step: 0, reason })?;
+        let mut solver = build().map_err(|source| ServeError::Solver { step: 0, source })?;
         if solver.n_bodies() != n {
             return Err(ServeError::Solver {
                 step: 0,
-                reason: format!("model has {} bodies, the scene {n}", solver.n_bodies()),
+                source: SolverError::Build(
+                    format!("model has {} bodies, the scene {n}", solver.n_bodies()).into(),
+                ),
             });
         }
         reply.send(&ControlMessage::Ready {
@@ -337,11 +284,13 @@ pub fn serve<S: Solver>(
                     out_buf.clear();
                     let mut diagnostics = solver
                         .advance(step, t, dt, &in_buf, &mut out_buf)
-                        .map_err(|reason| ServeError::Solver { step, reason })?;
+                        .map_err(|source| ServeError::Solver { step, source })?;
                     if out_buf.len() != n {
                         return Err(ServeError::Solver {
                             step,
-                            reason: format!("produced {} outputs for {n} bodies", out_buf.len()),
+                            source: SolverError::Step(
+                                format!("produced {} outputs for {n} bodies", out_buf.len()).into(),
+                            ),
                         });
                     }
                     output
@@ -375,7 +324,7 @@ pub fn serve<S: Solver>(
                     }
                     let solver_state = solver
                         .save_state()
-                        .map_err(|reason| ServeError::Solver { step, reason })?;
+                        .map_err(|source| ServeError::Solver { step, source })?;
                     let header = CheckpointHeader {
                         owner: setup.role.as_str().to_string(),
                         step,
@@ -388,7 +337,7 @@ pub fn serve<S: Solver>(
                     write_file(std::path::Path::new(&path), &header, &state).map_err(|e| {
                         ServeError::Solver {
                             step,
-                            reason: e.to_string(),
+                            source: SolverError::State(e.into()),
                         }
                     })?;
                     reply.send(&ControlMessage::CheckpointDone { step })?;
@@ -400,24 +349,24 @@ pub fn serve<S: Solver>(
                         )));
                     }
                     let path = std::path::Path::new(&path);
-                    let mut restore = || -> Result<InFlight<S::Input>, String> {
+                    let mut restore = || -> Result<InFlight<S::Input>, SolverError> {
                         let (header, state): (CheckpointHeader, ServerState<S::Input>) =
-                            read_file(path).map_err(|e| e.to_string())?;
+                            read_file(path).map_err(|e| SolverError::State(e.into()))?;
                         header
                             .expect(path, setup.role.as_str(), Some(step), &setup.scene_digest)
-                            .map_err(|e| e.to_string())?;
+                            .map_err(|e| SolverError::State(e.into()))?;
                         solver.restore_state(&state.solver)?;
                         Ok(state.in_flight)
                     };
-                    in_flight = restore().map_err(|reason| ServeError::Solver { step, reason })?;
+                    in_flight = restore().map_err(|source| ServeError::Solver { step, source })?;
                     expected = step;
                     first_step = step;
                     reply.send(&ControlMessage::Restored { step })?;
                 }
                 ControlMessage::Shutdown => {
-                    solver.finish().map_err(|reason| ServeError::Solver {
+                    solver.finish().map_err(|source| ServeError::Solver {
                         step: expected,
-                        reason,
+                        source,
                     })?;
                     return Ok(());
                 }
