@@ -36,8 +36,8 @@ pub struct CellGrid {
     /// for another thread's reactions) is about one slab of the other two.
     /// The fastest is the larger of those two: particles near a floor or
     /// wall then come in long runs, which keeps the body-contact branch
-    /// predictable (x fastest, z middle for a wide bed was 2.5 % faster
-    /// than z fastest at 1e5 particles).
+    /// predictable (x fastest, z middle for a wide bed, measured against
+    /// z fastest at 1e5 particles).
     pub axes: [usize; 3],
 }
 

@@ -23,7 +23,8 @@
 //! displacement since the last rebuild, extrapolated linearly, stays under
 //! half the skin; a rebuild or a new `advance` drops the saved state.
 
-use super::{BodySlot, ChunkAcc, GatherCtx, PairCtx, StepDiagnostics, BODY_SLOTS, CHUNK, V3};
+use super::kernels::{GatherCtx, PairCtx};
+use super::{BodySlot, ChunkAcc, StepDiagnostics, BODY_SLOTS, CHUNK, V3};
 use crate::body::{BodyState, WrenchAccumulator};
 use crate::energy::EnergyLedger;
 

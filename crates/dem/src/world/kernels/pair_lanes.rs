@@ -24,14 +24,16 @@
 //!    adds +0: the same, since a sum started at +0 is never −0), and each
 //!    active lane's stored elastic energy to the chunk's, in pair order.
 
-use super::{PairCtx, CHUNK, NO_REACTION, V3};
+use super::PairCtx;
 use crate::contact::lanes::{resolve_lanes, Coeffs, Geometry};
 use crate::contact::{ConstantDirectionalTorque, Features, HertzMindlin, NoRolling, RollingLaw};
 use crate::simd::{Offsets, F4, M4, V4};
+use crate::world::raw::Ptr;
+use crate::world::{CHUNK, NO_REACTION, V3};
 use std::any::TypeId;
 
 /// Whether `F` has a lane kernel: Hertz–Mindlin with CDT rolling or none.
-pub(super) fn has_lane_kernel<F: Features>() -> bool {
+pub(in crate::world) fn has_lane_kernel<F: Features>() -> bool {
     let rolling = TypeId::of::<F::Rolling>();
     TypeId::of::<F::Normal>() == TypeId::of::<HertzMindlin>()
         && (rolling == TypeId::of::<ConstantDirectionalTorque>()
@@ -69,7 +71,7 @@ struct Acc {
 /// # Safety
 /// As `pair_rows`; the CPU supports AVX; `has_lane_kernel::<F>()`.
 #[target_feature(enable = "avx")]
-pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
+pub(in crate::world) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
     ctx: &PairCtx,
     ch: usize,
 ) -> ([f64; 4], f64, u32, f64) {
@@ -178,9 +180,8 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
 
 /// Registers per lane value in stage 2: two groups of four contacts run
 /// in interleaved instruction pairs, so one group's long chain of square
-/// roots and divisions overlaps the other's. `cosim bench dem` on one
-/// thread: 0.1074 → 0.1035 µs per particle-step at 1e4 (one register →
-/// two); three registers spill more and took 0.112 µs.
+/// roots and divisions overlaps the other's; three registers spill (the
+/// measurements are in the benchmark log, BENCHMARKS.md).
 const EVAL_W: usize = 2;
 /// Contacts per stage-2 group.
 const GROUP: usize = 4 * EVAL_W;
@@ -217,7 +218,7 @@ unsafe fn evaluate<F: Features, const U: bool>(
         u,
         ..
     } = *ctx;
-    let f64s = |p: super::Ptr<V3>| p.0 as *const f64;
+    let f64s = |p: Ptr<V3>| p.0 as *const f64;
     let (pos, vel, omega) = (f64s(pos), f64s(vel), f64s(omega));
     let (radius, inv_m) = (radius.as_ptr(), inv_m.as_ptr());
     let (xi, fj, tj) = (xi.0 as *mut f64, fj.0 as *mut f64, tj.0 as *mut f64);
