@@ -2,9 +2,9 @@
 mod common;
 use common::*;
 use cosim_dem::contact::{
-    self, jkr, ContactGeometry, ContactHistory, HertzMindlinJkr, Model, NoRolling,
+    self, jkr, ContactGeometry, ContactHistory, HertzMindlinJkr, Model, NoRolling, PairCoeffs,
 };
-use cosim_dem::material::{LinearParams, PairCoeffs};
+use cosim_dem::material::LinearParams;
 use cosim_dem::{Material, PairProperties, ParticleInit, RollingModel, World};
 
 #[test]

@@ -9,8 +9,8 @@
 //! The tangential spring uses kₜ = Sₜ on the incremental history (see
 //! [`crate::contact::resolve`]).
 
+use super::PairCoeffs;
 use super::{NormalLaw, NormalResponse};
-use crate::material::PairCoeffs;
 
 /// Hertz normal spring with Mindlin no-slip tangential stiffness.
 #[derive(Clone, Copy, Debug, Default)]

@@ -14,8 +14,8 @@
 //! Sₜ = 8G*a, which stays real in tension (no square roots of negative δ).
 //! The Coulomb limit uses |Fₙ| of the total (JKR + damping) normal force.
 
+use super::PairCoeffs;
 use super::{NormalLaw, NormalResponse};
-use crate::material::PairCoeffs;
 
 /// Hertz–Mindlin + JKR cohesion.
 #[derive(Clone, Copy, Debug, Default)]

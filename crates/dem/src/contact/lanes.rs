@@ -11,8 +11,8 @@
 
 #![cfg(target_arch = "x86_64")]
 
+use super::PairCoeffs;
 use super::{Features, RollingLaw};
-use crate::material::PairCoeffs;
 use crate::simd::{F, M, V};
 
 /// Pair coefficients and Δt in every lane.

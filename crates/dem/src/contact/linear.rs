@@ -5,8 +5,8 @@
 //! * ζ = −ln e / √(ln²e + π²), which gives restitution e exactly
 //!   (tension allowed at the end of the contact).
 
+use super::PairCoeffs;
 use super::{NormalLaw, NormalResponse};
-use crate::material::PairCoeffs;
 
 /// Linear spring–dashpot (kₙ, kₜ from [`crate::material::LinearParams`]).
 #[derive(Clone, Copy, Debug, Default)]

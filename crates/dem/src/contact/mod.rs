@@ -22,6 +22,7 @@
 //! every impact speed (tested in `tests/chung_ooi.rs`). Clipping Fₙ at zero
 //! would raise the effective e (≈0.68 for an input of 0.66).
 
+mod coeffs;
 pub mod hertz_mindlin;
 pub mod jkr;
 #[cfg(target_arch = "x86_64")]
@@ -29,10 +30,10 @@ pub(crate) mod lanes;
 pub mod linear;
 pub mod rolling;
 
-use crate::material::PairCoeffs;
 use nalgebra::Vector3;
 use std::marker::PhantomData;
 
+pub use coeffs::PairCoeffs;
 pub use hertz_mindlin::HertzMindlin;
 pub use jkr::HertzMindlinJkr;
 pub use linear::LinearSpringDashpot;

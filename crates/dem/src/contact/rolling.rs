@@ -16,8 +16,8 @@
 //!   Mₘ = μᵣ R* |Fₙ|; viscous part **M**_d = −Cᵣ ωᵣ with
 //!   Cᵣ = 2ηᵣ √(Iᵣ kᵣ) while the spring is below the cap, zero at the cap.
 
+use super::PairCoeffs;
 use super::{project_keep_length, ContactGeometry, RollingLaw};
-use crate::material::PairCoeffs;
 use nalgebra::Vector3;
 
 type V3 = Vector3<f64>;

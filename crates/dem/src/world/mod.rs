@@ -48,8 +48,9 @@
 //! (`raw`).
 
 use crate::body::Body;
+use crate::contact::PairCoeffs;
 use crate::energy::EnergyLedger;
-use crate::material::{Material, PairCoeffs, PairProperties};
+use crate::material::{Material, PairProperties};
 use crate::neighbour::CellGrid;
 use nalgebra::Vector3;
 

@@ -3,7 +3,7 @@
 
 use super::raw::{fit, Ptr};
 use super::{NormalModel, RollingModel, World, NO_REACTION, V3};
-use crate::material::PairCoeffs;
+use crate::contact::PairCoeffs;
 use crate::neighbour::{sort_by_cell, CellGrid};
 use rayon::prelude::*;
 

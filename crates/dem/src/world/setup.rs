@@ -4,8 +4,9 @@
 use super::{BodySlot, ParticleInit, StepDiagnostics, World, WorldConfig, BODY_SLOTS, V3};
 use super::{PairStore, Particles, Schedule, Wavefront};
 use crate::body::{Body, BodyId, BodyState, IntervalWrench, Pose};
+use crate::contact::PairCoeffs;
 use crate::energy::EnergyLedger;
-use crate::material::{Material, PairCoeffs, PairProperties};
+use crate::material::{Material, PairProperties};
 use crate::neighbour::CellGrid;
 
 impl World {

@@ -4,9 +4,9 @@
 
 use super::{kick_drift_chunk, stored_after, KickCtx};
 use crate::body::Body;
+use crate::contact::PairCoeffs;
 use crate::contact::{self, ContactGeometry, Features};
 use crate::geometry::SurfaceContact;
-use crate::material::PairCoeffs;
 use crate::world::raw::Ptr;
 use crate::world::{BodySlot, ChunkAcc, BODY_SLOTS, CHUNK, V3};
 

@@ -23,8 +23,8 @@ pub(super) use pair_forces::pair_rows_avx;
 pub(super) use pair_forces::{pair_rows, PairCtx};
 
 use super::V3;
+use crate::contact::PairCoeffs;
 use crate::contact::{self, ContactGeometry, ContactHistory, Features, NormalLaw, RollingLaw};
-use crate::material::PairCoeffs;
 
 /// Pair-independent values of a world whose particles all have the same
 /// radius and mass (the same formulas as the per-pair ones, so the values

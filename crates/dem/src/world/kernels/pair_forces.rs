@@ -2,8 +2,8 @@
 //! added to particle *i*, its history updated, its reaction on *j* stored.
 
 use super::{rolling_inertia, stored_after, UniformPair};
+use crate::contact::PairCoeffs;
 use crate::contact::{self, ContactGeometry, ContactHistory, Features, NormalLaw, RollingLaw};
-use crate::material::PairCoeffs;
 use crate::world::raw::Ptr;
 use crate::world::{CHUNK, NO_REACTION, V3};
 
