@@ -2,21 +2,19 @@
 //! rebuilt, the history of active pairs carried over by ids.
 
 use super::raw::{fit, Ptr};
-use super::{NormalModel, RollingModel, World, NO_REACTION, V3};
-use crate::contact::PairCoeffs;
+use super::{World, NO_REACTION, V3};
+use crate::contact::{Features, NormalLaw, RollingLaw};
 use crate::neighbour::{sort_by_cell, CellGrid};
 use rayon::prelude::*;
 
 impl World {
-    fn max_gap(&self) -> f64 {
+    /// Largest gap [m] at which a particle–particle or particle–body
+    /// contact of the law `F::Normal` still acts (0 without cohesion).
+    fn max_gap<F: Features>(&self) -> f64 {
         let rmax = self.particles.radius.iter().cloned().fold(0.0, f64::max);
-        let g = |c: &PairCoeffs, r: f64| match self.config.normal {
-            NormalModel::HertzMindlinJkr => crate::contact::jkr::separation_gap(c, r),
-            _ => 0.0,
-        };
-        let mut m = g(&self.pp_coeffs, 0.5 * rmax);
+        let mut m = F::Normal::separation_gap(&self.pp_coeffs, 0.5 * rmax);
         for c in &self.body_coeffs {
-            m = m.max(g(c, rmax));
+            m = m.max(F::Normal::separation_gap(c, rmax));
         }
         m
     }
@@ -24,10 +22,13 @@ impl World {
     /// Rebuilds the neighbour list now (reorders particles by cell).
     pub fn rebuild(&mut self) {
         self.pass_stored = None;
-        self.rebuild_with_order(None);
+        dispatch!(self, rebuild_with_order(None));
     }
 
-    pub(super) fn rebuild_with_order(&mut self, subset: Option<&[u32]>) {
+    /// Rebuilds the neighbour list, first keeping only the particles at the
+    /// indices `subset` where given; the laws `F` tell how far contacts
+    /// reach and which pair history they keep.
+    pub(super) fn rebuild_with_order<F: Features>(&mut self, subset: Option<&[u32]>) {
         let t0 = std::time::Instant::now();
         let rmax = self.particles.radius.iter().cloned().fold(0.0, f64::max);
         self.rmax = rmax;
@@ -36,13 +37,10 @@ impl World {
         } else {
             self.skin = self.config.skin;
         }
-        self.reach = self.skin + self.max_gap();
+        self.reach = self.skin + self.max_gap::<F>();
         self.body_gaps.clear();
         for c in &self.body_coeffs {
-            self.body_gaps.push(match self.config.normal {
-                NormalModel::HertzMindlinJkr => crate::contact::jkr::separation_gap(c, rmax),
-                _ => 0.0,
-            });
+            self.body_gaps.push(F::Normal::separation_gap(c, rmax));
         }
         // Old pair data (double buffered, so no allocation in steady state),
         // keyed by ids through the old index → id map.
@@ -97,8 +95,8 @@ impl World {
             self.reach,
         );
         let np = pr.list.len();
-        let has_roll = self.config.rolling == RollingModel::Epsd;
-        let cohesive = self.config.normal == NormalModel::HertzMindlinJkr;
+        let has_roll = F::Rolling::HAS_STATE;
+        let cohesive = F::Normal::COHESIVE;
         fit(&mut pr.xi, np, V3::zeros());
         fit(&mut pr.roll, if has_roll { np } else { 0 }, V3::zeros());
         fit(&mut pr.bonded, if cohesive { np } else { 0 }, false);

@@ -185,7 +185,7 @@ impl World {
             .filter(|&i| keep(&self.particles.pos[i], self.particles.radius[i]))
             .map(|i| i as u32)
             .collect();
-        self.rebuild_with_order(Some(&order));
+        dispatch!(self, rebuild_with_order(Some(&order)));
     }
 
     /// Sets the force [N] and torque [N·m] of the particle at index `i` as
