@@ -1088,14 +1088,12 @@ fn settle_with(
         since_rest += peak_every;
         let total = w.kinetic_energy();
         ke = total / n;
-        if since_rest >= window {
-            if ke < spec.ke_per_particle_threshold {
-                // Started from rest a window ago and gained almost
-                // nothing: the unbalanced forces are small.
-                let mut s = Snapshot::from_world(&w);
-                s.time = 0.0;
-                return Ok((s, steps, ke));
-            }
+        if since_rest >= window && ke < spec.ke_per_particle_threshold {
+            // Started from rest a window ago and gained almost nothing: the
+            // unbalanced forces are small.
+            let mut s = Snapshot::from_world(&w);
+            s.time = 0.0;
+            return Ok((s, steps, ke));
         }
         if total < prev {
             // Just past a kinetic-energy peak, i.e. near the equilibrium of

@@ -156,6 +156,8 @@ pub(in crate::world) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
             parted &= parted - 1;
         }
         let mut len = b.len;
+        // The lane index also picks the pair (k + l) and its bit of `touching`.
+        #[allow(clippy::needless_range_loop)]
         for l in 0..4 {
             *b.k.get_unchecked_mut(len) = (k + l) as u32;
             *b.row.get_unchecked_mut(len) = li[l] as u32;
@@ -341,6 +343,8 @@ unsafe fn evaluate<F: Features, const U: bool>(
         }
         let f = active.select_v(out.force, neg0);
         let t = active.select_v(arm.scale(rci) + out.rolling_torque, neg0);
+        // The group index also picks the part of `f` and `t`.
+        #[allow(clippy::needless_range_loop)]
         for g in 0..EVAL_W {
             let (fl, tl) = (f.part(g).lanes(), t.part(g).lanes());
             for l in 0..4 {
