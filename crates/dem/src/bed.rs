@@ -89,19 +89,19 @@ const MAGIC: &[u8; 8] = b"CSDEMBED";
 pub enum SizeDistribution {
     /// All particles of one radius.
     Monodisperse {
-        /// Radius [m].
+        /// Radius \[m\].
         radius: f64,
     },
     /// Radius uniform in [min, max].
     Uniform {
-        /// Smallest radius [m].
+        /// Smallest radius \[m\].
         min: f64,
-        /// Largest radius [m].
+        /// Largest radius \[m\].
         max: f64,
     },
     /// Radii from a list, drawn with the given (number) weights.
     Discrete {
-        /// Radii [m].
+        /// Radii \[m\].
         radii: Vec<f64>,
         /// Relative number weights.
         weights: Vec<f64>,
@@ -109,7 +109,7 @@ pub enum SizeDistribution {
 }
 
 impl SizeDistribution {
-    /// Draws one radius [m].
+    /// Draws one radius \[m\].
     pub fn sample(&self, rng: &mut Rng) -> f64 {
         match self {
             SizeDistribution::Monodisperse { radius } => *radius,
@@ -128,7 +128,7 @@ impl SizeDistribution {
         }
     }
 
-    /// Largest radius [m].
+    /// Largest radius \[m\].
     pub fn max_radius(&self) -> f64 {
         match self {
             SizeDistribution::Monodisperse { radius } => *radius,
@@ -141,13 +141,13 @@ impl SizeDistribution {
 /// Everything that determines a settled bed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BedSpec {
-    /// Container lower corner [m].
+    /// Container lower corner \[m\].
     pub container_min: [f64; 3],
-    /// Container upper corner [m].
+    /// Container upper corner \[m\].
     pub container_max: [f64; 3],
-    /// Insertion region lower corner [m].
+    /// Insertion region lower corner \[m\].
     pub fill_min: [f64; 3],
-    /// Insertion region upper corner [m].
+    /// Insertion region upper corner \[m\].
     pub fill_max: [f64; 3],
     /// Number of particles.
     pub count: usize,
@@ -167,7 +167,7 @@ pub struct BedSpec {
     pub rolling: RollingModel,
     /// Gravity magnitude along −z [m/s²].
     pub gravity: f64,
-    /// Settling time step [s].
+    /// Settling time step \[s\].
     pub dt: f64,
     /// RNG seed.
     pub seed: u64,
@@ -191,7 +191,7 @@ pub struct BedSpec {
     /// that friction. Absent from the cache key when None.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_packing_fraction: Option<f64>,
-    /// Settled when kinetic energy per particle is below this [J].
+    /// Settled when kinetic energy per particle is below this \[J\].
     pub ke_per_particle_threshold: f64,
     /// Give up after this many settling steps.
     pub max_settle_steps: usize,
@@ -292,7 +292,7 @@ pub enum BedError {
     NotSettled {
         /// Steps taken.
         steps: usize,
-        /// Last kinetic energy per particle [J].
+        /// Last kinetic energy per particle \[J\].
         ke_per_particle: f64,
     },
     /// The simulation became unstable.
@@ -326,15 +326,15 @@ pub enum BedError {
 pub struct ParticleRecord {
     /// Id.
     pub id: u32,
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius: f64,
-    /// Centre [m].
+    /// Centre \[m\].
     pub position: V3,
     /// Velocity [m/s].
     pub velocity: V3,
     /// Angular velocity [rad/s].
     pub angular_velocity: V3,
-    /// Force of the last step [N].
+    /// Force of the last step \[N\].
     pub force: V3,
     /// Torque of the last step [N·m].
     pub torque: V3,
@@ -343,7 +343,7 @@ pub struct ParticleRecord {
 /// Full restartable particle state with contact history.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct Snapshot {
-    /// Simulation time [s].
+    /// Simulation time \[s\].
     pub time: f64,
     /// Particles, ordered by id.
     pub particles: Vec<ParticleRecord>,
@@ -608,9 +608,9 @@ impl Cursor<'_> {
 pub struct BedStats {
     /// Particles.
     pub particles: usize,
-    /// Bed height above the container floor: max(z + r) − floor [m].
+    /// Bed height above the container floor: max(z + r) − floor \[m\].
     pub bed_height: f64,
-    /// Height of the bed's free surface above the floor [m]: the median,
+    /// Height of the bed's free surface above the floor \[m\]: the median,
     /// over floor cells of [`SURFACE_CELL_DIAMETERS`] largest diameters,
     /// of the top of the highest particle in the cell. Unlike
     /// `bed_height` it does not grow with the bed's area (the highest of
@@ -624,7 +624,7 @@ pub struct BedStats {
     pub interior_packing_fraction: f64,
     /// Settling steps (0 when loaded from the cache).
     pub settle_steps: usize,
-    /// Kinetic energy per particle at the end [J].
+    /// Kinetic energy per particle at the end \[J\].
     pub ke_per_particle: f64,
     /// Loaded from the cache.
     pub from_cache: bool,
@@ -662,7 +662,7 @@ impl Bed {
         packing_fraction_in(&self.snapshot, lo, hi, 48)
     }
 
-    /// The bed's interior [m]: the container shrunk by one largest particle
+    /// The bed's interior \[m\]: the container shrunk by one largest particle
     /// diameter at the side walls and the floor, up to one diameter below
     /// the free surface ([`BedStats::surface_height`]), so wall layers and
     /// the rough surface are left out.
@@ -671,7 +671,7 @@ impl Bed {
     }
 
     /// Packing fraction of the column of the interior under a body whose axis
-    /// is at `axis_xy` [m]: |x − x₀|, |y − y₀| ≤ `half_width` [m].
+    /// is at `axis_xy` \[m\]: |x − x₀|, |y − y₀| ≤ `half_width` \[m\].
     pub fn packing_fraction_under(&self, axis_xy: [f64; 2], half_width: f64) -> f64 {
         let (mut lo, mut hi) = self.interior();
         for k in 0..2 {
@@ -860,7 +860,7 @@ fn bed_top(spec: &BedSpec, s: &Snapshot) -> f64 {
 /// the median of the local tops, in largest particle diameters.
 pub const SURFACE_CELL_DIAMETERS: f64 = 2.0;
 
-/// The free surface's height (z, not above the floor) [m]; see
+/// The free surface's height (z, not above the floor) \[m\]; see
 /// [`BedStats::surface_height`].
 fn surface_top(spec: &BedSpec, s: &Snapshot) -> f64 {
     let side = SURFACE_CELL_DIAMETERS * 2.0 * spec.sizes.max_radius();
@@ -902,7 +902,7 @@ fn interior(spec: &BedSpec, s: &Snapshot) -> ([f64; 3], [f64; 3]) {
 }
 
 /// Kinetic energy per particle of the saved velocities, translational and
-/// rotational (solid spheres) [J]: the same figure for a bed just settled
+/// rotational (solid spheres) \[J\]: the same figure for a bed just settled
 /// and for one loaded from the cache.
 fn residual_ke_per_particle(spec: &BedSpec, s: &Snapshot) -> f64 {
     let ke: f64 = s
@@ -1037,7 +1037,7 @@ fn load_or_settle(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
 }
 
 /// Inserts and settles a bed (see the module documentation); returns its
-/// snapshot, the steps taken and the final kinetic energy per particle [J].
+/// snapshot, the steps taken and the final kinetic energy per particle \[J\].
 /// Runs on the caller's rayon pool; the result does not depend on the number
 /// of threads.
 pub fn settle(spec: &BedSpec) -> Result<(Snapshot, usize, f64), BedError> {

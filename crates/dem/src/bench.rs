@@ -13,7 +13,7 @@ use std::time::Instant;
 /// Result of [`run`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct BenchResult {
-    /// Wall time per particle per step [µs].
+    /// Wall time per particle per step \[µs\].
     pub us_per_particle_step: f64,
     /// Particles.
     pub particles: usize,
@@ -21,7 +21,7 @@ pub struct BenchResult {
     pub threads: usize,
     /// Steps timed.
     pub steps: usize,
-    /// Memory held by particle and pair arrays per particle [B].
+    /// Memory held by particle and pair arrays per particle \[B\].
     pub bytes_per_particle: f64,
     /// Active contacts per particle at the end.
     pub contacts_per_particle: f64,

@@ -15,10 +15,10 @@ type V3 = Vector3<f64>;
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct BodyId(pub usize);
 
-/// Position [m] and orientation (unit quaternion, body → world) of a body.
+/// Position \[m\] and orientation (unit quaternion, body → world) of a body.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Pose {
-    /// Reference point (body-frame origin) in the world [m].
+    /// Reference point (body-frame origin) in the world \[m\].
     pub position: V3,
     /// Rotation from the body frame to the world frame.
     pub orientation: UnitQuaternion<f64>,
@@ -90,24 +90,24 @@ pub enum BodyMotion {
     Coupled,
     /// Moves with its current linear and angular velocity (no coupling).
     ConstantVelocity,
-    /// State given as a function of simulation time t [s] (no coupling).
+    /// State given as a function of simulation time t \[s\] (no coupling).
     Prescribed(Box<dyn Fn(f64) -> BodyState + Send + Sync>),
 }
 
 /// Mean and peak loads of the particles on a body over one `advance` call.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct IntervalWrench {
-    /// Mean force = impulse ÷ interval time [N].
+    /// Mean force = impulse ÷ interval time \[N\].
     pub force: [f64; 3],
     /// Mean torque about the body reference point [N·m].
     pub torque: [f64; 3],
-    /// Largest instantaneous |F| in the interval [N].
+    /// Largest instantaneous |F| in the interval \[N\].
     pub peak_force: f64,
     /// Impulse ∫F dt [N·s].
     pub impulse: [f64; 3],
     /// Angular impulse ∫τ dt about the reference point [N·m·s].
     pub angular_impulse: [f64; 3],
-    /// Interval time [s].
+    /// Interval time \[s\].
     pub duration: f64,
 }
 
@@ -185,7 +185,7 @@ impl Body {
     }
 
     /// Sets the state at fraction `s` of an advance spanning
-    /// `[t0, t0 + duration]`, time `t` [s].
+    /// `[t0, t0 + duration]`, time `t` \[s\].
     pub(crate) fn update_state(&mut self, s: f64, t: f64, dt: f64) {
         match &self.motion {
             BodyMotion::Static => {

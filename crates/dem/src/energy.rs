@@ -19,45 +19,45 @@
 //! the energy a changing kₜ(δ) gives the stored tangential spring
 //! (tested to close within 1 % of the energy turned over).
 
-/// Cumulative dissipation and work [J].
+/// Cumulative dissipation and work \[J\].
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnergyLedger {
-    /// Viscous damping (normal + tangential) [J].
+    /// Viscous damping (normal + tangential) \[J\].
     pub dissipated_damping: f64,
-    /// Coulomb sliding [J].
+    /// Coulomb sliding \[J\].
     pub dissipated_friction: f64,
-    /// Rolling resistance [J].
+    /// Rolling resistance \[J\].
     pub dissipated_rolling: f64,
-    /// JKR bond formation/breakage [J].
+    /// JKR bond formation/breakage \[J\].
     pub dissipated_adhesion: f64,
-    /// Work of gravity [J].
+    /// Work of gravity \[J\].
     pub work_gravity: f64,
-    /// Work of the bodies on the particles [J].
+    /// Work of the bodies on the particles \[J\].
     pub work_bodies: f64,
 }
 
 /// Energy state of a world.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EnergyReport {
-    /// ½mv² [J].
+    /// ½mv² \[J\].
     pub kinetic_translational: f64,
-    /// ½Iω² [J].
+    /// ½Iω² \[J\].
     pub kinetic_rotational: f64,
-    /// Elastic energy in all contact springs [J].
+    /// Elastic energy in all contact springs \[J\].
     pub stored_elastic: f64,
-    /// Viscous dissipation [J].
+    /// Viscous dissipation \[J\].
     pub dissipated_damping: f64,
-    /// Sliding dissipation [J].
+    /// Sliding dissipation \[J\].
     pub dissipated_friction: f64,
-    /// Rolling dissipation [J].
+    /// Rolling dissipation \[J\].
     pub dissipated_rolling: f64,
-    /// Adhesion hysteresis [J].
+    /// Adhesion hysteresis \[J\].
     pub dissipated_adhesion: f64,
-    /// Work of gravity [J].
+    /// Work of gravity \[J\].
     pub work_gravity: f64,
-    /// Work of bodies [J].
+    /// Work of bodies \[J\].
     pub work_bodies: f64,
-    /// K + U at the ledger reset [J] (None if never reset).
+    /// K + U at the ledger reset \[J\] (None if never reset).
     pub reference: Option<f64>,
 }
 
@@ -77,12 +77,12 @@ impl EnergyReport {
         }
     }
 
-    /// K [J].
+    /// K \[J\].
     pub fn kinetic_total(&self) -> f64 {
         self.kinetic_translational + self.kinetic_rotational
     }
 
-    /// Total dissipated [J].
+    /// Total dissipated \[J\].
     pub fn dissipated_total(&self) -> f64 {
         self.dissipated_damping
             + self.dissipated_friction
@@ -90,7 +90,7 @@ impl EnergyReport {
             + self.dissipated_adhesion
     }
 
-    /// K + U + D − W_g − W_b − E₀ [J] (0 for a perfect balance).
+    /// K + U + D − W_g − W_b − E₀ \[J\] (0 for a perfect balance).
     pub fn residual(&self) -> f64 {
         self.kinetic_total() + self.stored_elastic + self.dissipated_total()
             - self.work_gravity
@@ -98,7 +98,7 @@ impl EnergyReport {
             - self.reference.unwrap_or(0.0)
     }
 
-    /// Energy turned over: E₀ + |W_g| + |W_b| [J], the scale of the residual.
+    /// Energy turned over: E₀ + |W_g| + |W_b| \[J\], the scale of the residual.
     pub fn turnover(&self) -> f64 {
         self.reference.unwrap_or(0.0).abs() + self.work_gravity.abs() + self.work_bodies.abs()
     }

@@ -17,7 +17,7 @@ pub fn half_kick(v: &mut Vector3<f64>, f: &Vector3<f64>, inv_m: f64, dt: f64) {
     *v += f * (0.5 * dt * inv_m);
 }
 
-/// x ← x + Δt v; returns the displacement Δt v [m].
+/// x ← x + Δt v; returns the displacement Δt v \[m\].
 #[inline(always)]
 pub fn drift(x: &mut Vector3<f64>, v: &Vector3<f64>, dt: f64) -> Vector3<f64> {
     let dx = v * dt;

@@ -6,7 +6,7 @@
 //! surfaces come from [`geometry`]. [`world::World`] holds the state and
 //! steps it ([`integrate`], [`neighbour`]); [`bed`] generates and caches
 //! settled beds; [`stability`] checks time steps and guards runs; [`energy`]
-//! closes the energy balance; [`output`] writes ParaView files; [`bench`]
+//! closes the energy balance; [`output`] writes ParaView files; [`bench`](mod@bench)
 //! measures stepping cost.
 //!
 //! Units are SI throughout.

@@ -1,10 +1,10 @@
 //! Material and pair (interaction) properties, and the effective quantities
 //! of Hertz–Mindlin contact mechanics.
 //!
-//! * 1/E* = (1−ν₁²)/E₁ + (1−ν₂²)/E₂ [Pa]
-//! * 1/G* = (2−ν₁)/G₁ + (2−ν₂)/G₂ [Pa]
-//! * 1/R* = 1/R₁ + 1/R₂ [m] (a rigid plane has 1/R = 0)
-//! * 1/m* = 1/m₁ + 1/m₂ [kg] (a kinematic body has 1/m = 0)
+//! * 1/E* = (1−ν₁²)/E₁ + (1−ν₂²)/E₂ \[Pa\]
+//! * 1/G* = (2−ν₁)/G₁ + (2−ν₂)/G₂ \[Pa\]
+//! * 1/R* = 1/R₁ + 1/R₂ \[m\] (a rigid plane has 1/R = 0)
+//! * 1/m* = 1/m₁ + 1/m₂ \[kg\] (a kinematic body has 1/m = 0)
 //! * β = ln e / √(ln²e + π²) (dimensionless damping ratio from restitution e)
 
 use serde::{Deserialize, Serialize};
@@ -14,19 +14,19 @@ use serde::{Deserialize, Serialize};
 pub struct Material {
     /// Density ρ [kg/m³].
     pub density: f64,
-    /// Shear modulus G [Pa].
+    /// Shear modulus G \[Pa\].
     pub shear_modulus: f64,
     /// Poisson's ratio ν [-].
     pub poisson: f64,
 }
 
 impl Material {
-    /// Young's modulus E = 2G(1+ν) [Pa].
+    /// Young's modulus E = 2G(1+ν) \[Pa\].
     pub fn youngs_modulus(&self) -> f64 {
         2.0 * self.shear_modulus * (1.0 + self.poisson)
     }
 
-    /// Builds a material from Young's modulus E [Pa], ν and ρ [kg/m³].
+    /// Builds a material from Young's modulus E \[Pa\], ν and ρ [kg/m³].
     pub fn from_youngs(youngs: f64, poisson: f64, density: f64) -> Self {
         Material {
             density,
@@ -51,13 +51,13 @@ pub struct PairProperties {
     pub surface_energy: f64,
 }
 
-/// Effective Young's modulus E* [Pa] of two materials.
+/// Effective Young's modulus E* \[Pa\] of two materials.
 pub fn effective_youngs(a: &Material, b: &Material) -> f64 {
     1.0 / ((1.0 - a.poisson * a.poisson) / a.youngs_modulus()
         + (1.0 - b.poisson * b.poisson) / b.youngs_modulus())
 }
 
-/// Effective shear modulus G* [Pa] of two materials (Mindlin).
+/// Effective shear modulus G* \[Pa\] of two materials (Mindlin).
 pub fn effective_shear(a: &Material, b: &Material) -> f64 {
     1.0 / ((2.0 - a.poisson) / a.shear_modulus + (2.0 - b.poisson) / b.shear_modulus)
 }
@@ -68,7 +68,7 @@ pub fn damping_beta(restitution: f64) -> f64 {
     l / (l * l + std::f64::consts::PI * std::f64::consts::PI).sqrt()
 }
 
-/// Effective radius R* = R₁R₂/(R₁+R₂) [m].
+/// Effective radius R* = R₁R₂/(R₁+R₂) \[m\].
 pub fn effective_radius(r1: f64, r2: f64) -> f64 {
     r1 * r2 / (r1 + r2)
 }

@@ -24,9 +24,9 @@ type V3 = Vector3<f64>;
 /// Uniform cell grid over the particles' bounding box.
 #[derive(Clone, Debug, Default)]
 pub struct CellGrid {
-    /// Lower corner [m].
+    /// Lower corner \[m\].
     pub origin: V3,
-    /// Cell edge h [m].
+    /// Cell edge h \[m\].
     pub h: f64,
     /// Cells per axis.
     pub dims: [usize; 3],

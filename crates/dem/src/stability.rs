@@ -1,8 +1,8 @@
 //! Time-step limits and the run-time stability guard.
 //!
-//! * Rayleigh time T_R = π R_min √(ρ/G) / (0.1631ν + 0.8766) [s].
+//! * Rayleigh time T_R = π R_min √(ρ/G) / (0.1631ν + 0.8766) \[s\].
 //! * Hertz contact time at impact speed v:
-//!   t_c = 2.868 (m*²/(R* E*² v))^{1/5} [s], for the stiffest contact class
+//!   t_c = 2.868 (m*²/(R* E*² v))^{1/5} \[s\], for the stiffest contact class
 //!   (particle–particle, or particle–body with the body's E, ν).
 //! * Limits enforced by [`TimeStepReport::check_time_step`]:
 //!   Δt ≤ [`TimeStepLimits::rayleigh_fraction`]·T_R,
@@ -19,13 +19,13 @@ pub enum StabilityError {
     /// The time step is past a limit.
     #[error("time step {dt:e} s is too large: {reason} (limit {limit:e}); suggested dt = {suggested:e} s")]
     TimeStepTooLarge {
-        /// Requested Δt [s].
+        /// Requested Δt \[s\].
         dt: f64,
         /// Which limit.
         reason: &'static str,
         /// Value of the limit in the reason's units.
         limit: f64,
-        /// Largest Δt meeting every limit [s].
+        /// Largest Δt meeting every limit \[s\].
         suggested: f64,
     },
     /// A force or torque became non-finite; the step was not applied.
@@ -49,9 +49,9 @@ pub enum StabilityError {
     EnergyGrowth {
         /// Step number.
         step: u64,
-        /// Balance energy at the previous check [J].
+        /// Balance energy at the previous check \[J\].
         previous: f64,
-        /// Balance energy now [J].
+        /// Balance energy now \[J\].
         current: f64,
     },
 }
@@ -105,11 +105,11 @@ impl Default for TimeStepLimits {
 /// Time-scale summary for one time step.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TimeStepReport {
-    /// Time step Δt [s].
+    /// Time step Δt \[s\].
     pub dt: f64,
-    /// Rayleigh time T_R [s].
+    /// Rayleigh time T_R \[s\].
     pub rayleigh_dt: f64,
-    /// Hertz contact time at the impact speed for the stiffest class [s].
+    /// Hertz contact time at the impact speed for the stiffest class \[s\].
     pub hertz_contact_time: f64,
     /// t_c/Δt.
     pub steps_per_contact: f64,
@@ -117,24 +117,24 @@ pub struct TimeStepReport {
     pub travel_per_step: f64,
     /// Impact speed used [m/s].
     pub v_impact: f64,
-    /// Smallest particle radius [m].
+    /// Smallest particle radius \[m\].
     pub r_min: f64,
 }
 
-/// Hertz contact time t_c = 2.868 (m*²/(R* E*² v))^{1/5} [s].
+/// Hertz contact time t_c = 2.868 (m*²/(R* E*² v))^{1/5} \[s\].
 pub fn hertz_contact_time_at(e_star: f64, r_eff: f64, m_eff: f64, v: f64) -> f64 {
     2.868 * (m_eff * m_eff / (r_eff * e_star * e_star * v)).powf(0.2)
 }
 
-/// Rayleigh time T_R = π R √(ρ/G) / (0.1631ν + 0.8766) [s].
+/// Rayleigh time T_R = π R √(ρ/G) / (0.1631ν + 0.8766) \[s\].
 pub fn rayleigh_time(r: f64, m: &Material) -> f64 {
     std::f64::consts::PI * r * (m.density / m.shear_modulus).sqrt() / (0.1631 * m.poisson + 0.8766)
 }
 
 impl TimeStepReport {
     /// Time scales for particles of `particle` material, smallest radius
-    /// `r_min` [m], bodies of materials `bodies`, impact speed `v_impact`
-    /// [m/s] and step `dt` [s].
+    /// `r_min` \[m\], bodies of materials `bodies`, impact speed `v_impact`
+    /// [m/s] and step `dt` \[s\].
     pub fn new(
         particle: &Material,
         r_min: f64,
@@ -169,7 +169,7 @@ impl TimeStepReport {
         }
     }
 
-    /// Largest Δt meeting every limit [s].
+    /// Largest Δt meeting every limit \[s\].
     pub fn suggested_dt(&self, l: &TimeStepLimits) -> f64 {
         let mut s = l.rayleigh_fraction * self.rayleigh_dt;
         s = s.min(self.hertz_contact_time / l.min_steps_per_contact);

@@ -13,9 +13,9 @@ use crate::material::{LinearParams, Material, PairProperties};
 /// Everything a pair kernel needs about one interaction class, precomputed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct PairCoeffs {
-    /// E* [Pa].
+    /// E* \[Pa\].
     pub e_star: f64,
-    /// G* [Pa].
+    /// G* \[Pa\].
     pub g_star: f64,
     /// β [-] (≤ 0).
     pub beta: f64,
@@ -33,9 +33,9 @@ pub struct PairCoeffs {
     pub kt_ratio_linear: f64,
     /// EPSD viscous rolling damping ratio ηr [-].
     pub eta_rolling: f64,
-    /// 2E* [Pa] (Hertz Sₙ = 2E* a).
+    /// 2E* \[Pa\] (Hertz Sₙ = 2E* a).
     pub sn_factor: f64,
-    /// 8G* [Pa] (Mindlin Sₜ = 8G* a).
+    /// 8G* \[Pa\] (Mindlin Sₜ = 8G* a).
     pub st_factor: f64,
     /// −2√(5/6) β [-] (Hertz–Mindlin damping prefactor).
     pub hm_damp: f64,

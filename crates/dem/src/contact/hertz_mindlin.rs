@@ -1,9 +1,9 @@
 //! Hertz–Mindlin (no slip) contact law, as in EDEM (seed paper eq. 1).
 //!
 //! With contact radius a = √(R*δ):
-//! * Fₙ = 4/3 E* √R* δ^{3/2} [N]
+//! * Fₙ = 4/3 E* √R* δ^{3/2} \[N\]
 //! * Sₙ = 2E* a, Sₜ = 8G* a [N/m]
-//! * Fₙ,d = −2√(5/6) β √(Sₙ m*) vₙ, Fₜ,d = −2√(5/6) β √(Sₜ m*) vₜ [N]
+//! * Fₙ,d = −2√(5/6) β √(Sₙ m*) vₙ, Fₜ,d = −2√(5/6) β √(Sₜ m*) vₜ \[N\]
 //! * β = ln e / √(ln²e + π²)
 //!
 //! The tangential spring uses kₜ = Sₜ on the incremental history (see
@@ -52,7 +52,7 @@ impl NormalLaw for HertzMindlin {
         c.st_factor * (r_eff * delta.max(0.0)).sqrt()
     }
 
-    /// U = 8/15 E* √R* δ^{5/2} [J].
+    /// U = 8/15 E* √R* δ^{5/2} \[J\].
     #[inline(always)]
     fn stored_energy(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64 {
         if delta <= 0.0 {
@@ -65,7 +65,7 @@ impl NormalLaw for HertzMindlin {
 }
 
 /// Hertz closed forms for a normal elastic impact at speed `v` [m/s]:
-/// (δmax [m], Fmax [N], contact time tc [s]).
+/// (δmax \[m\], Fmax \[N\], contact time tc \[s\]).
 ///
 /// δmax = (15 m* v² / (16 E* √R*))^{2/5}, Fmax = 4/3 E* √R* δmax^{3/2},
 /// tc = 2.943 δmax / v.

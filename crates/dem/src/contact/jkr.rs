@@ -3,9 +3,9 @@
 //! Convention: the input is EDEM's surface energy γ [J/m²]
 //! ([`crate::material::PairProperties::surface_energy`]); the work of
 //! adhesion is Δγ = w = 2γ. With s = √(2πw/E*) and contact radius a:
-//! * δ(a) = a²/R* − s √a [m]
+//! * δ(a) = a²/R* − s √a \[m\]
 //! * Fₙ(a) = 4E*a³/(3R*) − 2E* s a^{3/2} = 4E*a³/(3R*) − √(8πwE*a³)
-//!   = 4E*a³/(3R*) − √(16πγE*a³) [N]
+//!   = 4E*a³/(3R*) − √(16πγE*a³) \[N\]
 //! * maximum tension (pull-off) 3πwR*/2 = 3πγR*
 //! * a contact forms at δ = 0 and persists in tension until the gap
 //!   δc = ¾ (π²w²R*/E*²)^{1/3} is exceeded (where dδ/da = 0).
@@ -26,7 +26,7 @@ fn s_param(c: &PairCoeffs) -> f64 {
     (2.0 * std::f64::consts::PI * c.work_of_adhesion / c.e_star).sqrt()
 }
 
-/// Contact radius a [m] on the stable JKR branch at overlap `delta` [m].
+/// Contact radius a \[m\] on the stable JKR branch at overlap `delta` \[m\].
 #[inline]
 pub fn contact_radius(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64 {
     let s = s_param(c);
@@ -55,14 +55,14 @@ pub fn contact_radius(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64 {
     x * x
 }
 
-/// JKR normal force Fₙ(a) [N], positive repulsive.
+/// JKR normal force Fₙ(a) \[N\], positive repulsive.
 #[inline]
 pub fn jkr_force(c: &PairCoeffs, r_eff: f64, a: f64) -> f64 {
     let s = s_param(c);
     4.0 * c.e_star * a * a * a / (3.0 * r_eff) - 2.0 * c.e_star * s * a * a.sqrt()
 }
 
-/// Separation gap δc [m] at which a JKR contact breaks.
+/// Separation gap δc \[m\] at which a JKR contact breaks.
 #[inline]
 pub fn separation_gap(c: &PairCoeffs, r_eff: f64) -> f64 {
     let w = c.work_of_adhesion;
@@ -106,7 +106,7 @@ impl NormalLaw for HertzMindlinJkr {
     }
 
     /// U(a) = ∫F dδ along the JKR curve from a = 0:
-    /// 8E*a⁵/(15R*²) − (4/3)(E*s/R*) a^{7/2} + E*s²a²/2 [J].
+    /// 8E*a⁵/(15R*²) − (4/3)(E*s/R*) a^{7/2} + E*s²a²/2 \[J\].
     fn stored_energy(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64 {
         let s = s_param(c);
         let a = contact_radius(c, r_eff, delta);

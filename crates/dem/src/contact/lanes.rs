@@ -50,11 +50,11 @@ impl<const W: usize> Coeffs<W> {
 pub struct Geometry<const W: usize> {
     /// Unit normal from *i* to *j*.
     pub n: V<W>,
-    /// Overlap δ [m].
+    /// Overlap δ \[m\].
     pub delta: F<W>,
-    /// R* [m].
+    /// R* \[m\].
     pub r_eff: F<W>,
-    /// m* [kg].
+    /// m* \[kg\].
     pub m_eff: F<W>,
     /// Velocity of *i* relative to *j* at the contact point [m/s].
     pub v_rel: V<W>,
@@ -67,22 +67,22 @@ pub struct Geometry<const W: usize> {
 /// Result of 4W contact evaluations.
 #[derive(Clone, Copy)]
 pub struct Output<const W: usize> {
-    /// Total force on *i* [N].
+    /// Total force on *i* \[N\].
     pub force: V<W>,
-    /// Tangential force on *i* [N].
+    /// Tangential force on *i* \[N\].
     pub tangential: V<W>,
     /// Rolling torque on *i* [N·m] (+0 without rolling).
     pub rolling_torque: V<W>,
-    /// New tangential spring ξ [m].
+    /// New tangential spring ξ \[m\].
     pub xi: V<W>,
     /// δ > 0.
     pub active: M<W>,
     /// Energy dissipated this step by normal and tangential damping, by
-    /// Coulomb sliding (and micro-slip) and by rolling resistance [J], as
+    /// Coulomb sliding (and micro-slip) and by rolling resistance \[J\], as
     /// [`super::ContactOutput`] (with energy tracking only, else 0).
     pub dissipated: [F<W>; 3],
     /// Elastic energy stored after the step, as [`super::stored_energy`]
-    /// with ξ = `xi` (with energy tracking only, else 0) [J].
+    /// with ξ = `xi` (with energy tracking only, else 0) \[J\].
     pub stored: F<W>,
 }
 

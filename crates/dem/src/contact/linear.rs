@@ -1,6 +1,6 @@
 //! Linear spring–dashpot contact law.
 //!
-//! * Fₙ = kₙ δ + cₙ vₙ, cₙ = 2ζ√(kₙ m*) [N]
+//! * Fₙ = kₙ δ + cₙ vₙ, cₙ = 2ζ√(kₙ m*) \[N\]
 //! * kₜ = (kₜ/kₙ) kₙ, cₜ = 2ζ√(kₜ m*)
 //! * ζ = −ln e / √(ln²e + π²), which gives restitution e exactly
 //!   (tension allowed at the end of the contact).
@@ -47,7 +47,7 @@ impl NormalLaw for LinearSpringDashpot {
         }
     }
 
-    /// U = ½ kₙ δ² [J].
+    /// U = ½ kₙ δ² \[J\].
     #[inline(always)]
     fn stored_energy(c: &PairCoeffs, _r_eff: f64, delta: f64) -> f64 {
         if delta <= 0.0 {

@@ -11,9 +11,9 @@
 //! so a scene without cohesion or rolling resistance never evaluates those
 //! branches.
 //!
-//! Sign conventions: δ = rᵢ + rⱼ − |xⱼ − xᵢ| [m], positive when touching;
+//! Sign conventions: δ = rᵢ + rⱼ − |xⱼ − xᵢ| \[m\], positive when touching;
 //! vₙ = **v**ᵣₑₗ·**n** [m/s], positive when approaching; the normal force
-//! magnitude Fₙ [N] is positive when repulsive and acts on *i* as −Fₙ**n**.
+//! magnitude Fₙ \[N\] is positive when repulsive and acts on *i* as −Fₙ**n**.
 //!
 //! **Tension at the end of a damped contact is allowed**: the contact lasts
 //! while δ > 0 (Hertz, linear), and during restitution the damping force may
@@ -48,7 +48,7 @@ pub const HM_DAMPING_PREFACTOR: f64 = 1.825_741_858_350_553_8;
 /// list rebuilds and particle reordering, keyed by particle ids).
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct ContactHistory {
-    /// Tangential spring displacement ξ of *i* relative to *j* [m].
+    /// Tangential spring displacement ξ of *i* relative to *j* \[m\].
     pub xi: V3,
     /// Elastic rolling spring torque on *i* [N·m] (EPSD only).
     pub roll: V3,
@@ -62,11 +62,11 @@ pub struct ContactHistory {
 pub struct ContactGeometry {
     /// Unit normal from *i* towards *j*.
     pub n: V3,
-    /// Overlap δ [m] (negative: gap).
+    /// Overlap δ \[m\] (negative: gap).
     pub delta: f64,
-    /// Effective radius R* [m].
+    /// Effective radius R* \[m\].
     pub r_eff: f64,
-    /// Effective mass m* [kg].
+    /// Effective mass m* \[kg\].
     pub m_eff: f64,
     /// Velocity of *i* relative to *j* at the contact point [m/s].
     pub v_rel: V3,
@@ -79,21 +79,21 @@ pub struct ContactGeometry {
 /// Result of one contact evaluation.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct ContactOutput {
-    /// Total force on *i* [N].
+    /// Total force on *i* \[N\].
     pub force: V3,
-    /// Tangential part of the force on *i* [N] (its lever gives the torques).
+    /// Tangential part of the force on *i* \[N\] (its lever gives the torques).
     pub tangential: V3,
     /// Rolling resistance torque on *i* [N·m] (−this on *j*).
     pub rolling_torque: V3,
-    /// Normal force magnitude Fₙ [N], positive repulsive.
+    /// Normal force magnitude Fₙ \[N\], positive repulsive.
     pub normal_force: f64,
-    /// Energy dissipated by normal and tangential damping this step [J].
+    /// Energy dissipated by normal and tangential damping this step \[J\].
     pub dissipated_damping: f64,
-    /// Energy dissipated by Coulomb sliding this step [J].
+    /// Energy dissipated by Coulomb sliding this step \[J\].
     pub dissipated_friction: f64,
-    /// Energy dissipated by rolling resistance this step [J].
+    /// Energy dissipated by rolling resistance this step \[J\].
     pub dissipated_rolling: f64,
-    /// Energy released by JKR bond formation/breakage this step [J].
+    /// Energy released by JKR bond formation/breakage this step \[J\].
     pub dissipated_adhesion: f64,
     /// The contact is active.
     pub active: bool,
@@ -102,9 +102,9 @@ pub struct ContactOutput {
 /// Normal response of a normal law at one state.
 #[derive(Clone, Copy, Debug)]
 pub struct NormalResponse {
-    /// Elastic (conservative) normal force [N], positive repulsive.
+    /// Elastic (conservative) normal force \[N\], positive repulsive.
     pub elastic: f64,
-    /// Viscous normal force [N], positive repulsive.
+    /// Viscous normal force \[N\], positive repulsive.
     pub damping: f64,
     /// Tangential stiffness kₜ [N/m].
     pub kt: f64,
@@ -118,7 +118,7 @@ pub struct NormalResponse {
 pub trait NormalLaw: Copy + Send + Sync + 'static {
     /// Whether the law can hold a contact in tension beyond touching.
     const COHESIVE: bool;
-    /// Largest gap [m] at which an established contact still acts
+    /// Largest gap \[m\] at which an established contact still acts
     /// (0 for non-cohesive laws). Neighbour lists must reach this far.
     fn separation_gap(c: &PairCoeffs, r_eff: f64) -> f64;
     /// Whether a contact acts at overlap `delta`, given whether it was
@@ -127,7 +127,7 @@ pub trait NormalLaw: Copy + Send + Sync + 'static {
     /// Normal force and tangential coefficients at overlap `delta`, normal
     /// approach rate `vn` [m/s].
     fn respond(c: &PairCoeffs, r_eff: f64, m_eff: f64, delta: f64, vn: f64) -> NormalResponse;
-    /// Elastic energy stored in the normal spring [J].
+    /// Elastic energy stored in the normal spring \[J\].
     fn stored_energy(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64;
     /// Tangential stiffness kₜ [N/m] at overlap `delta` (0 when apart).
     fn tangential_stiffness(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64;
@@ -139,7 +139,7 @@ pub trait RollingLaw: Copy + Send + Sync + 'static {
     const HAS_STATE: bool;
     /// Whether any torque is produced at all.
     const ENABLED: bool;
-    /// Rolling torque on *i* [N·m] and energy it dissipated this step [J].
+    /// Rolling torque on *i* [N·m] and energy it dissipated this step \[J\].
     fn torque(
         c: &PairCoeffs,
         g: &ContactGeometry,
@@ -148,7 +148,7 @@ pub trait RollingLaw: Copy + Send + Sync + 'static {
         roll: &mut V3,
         dt: f64,
     ) -> (V3, f64);
-    /// Elastic energy stored in the rolling spring [J].
+    /// Elastic energy stored in the rolling spring \[J\].
     fn stored_energy(c: &PairCoeffs, kn: f64, r_eff: f64, roll: &V3) -> f64;
 }
 
@@ -286,7 +286,7 @@ pub fn resolve<F: Features>(
     out
 }
 
-/// Stored elastic energy of one contact in its current state [J]:
+/// Stored elastic energy of one contact in its current state \[J\]:
 /// normal spring + ½kₜ|ξ|² + rolling spring. Reads only.
 pub fn stored_energy<F: Features>(c: &PairCoeffs, g: &ContactGeometry, h: &ContactHistory) -> f64 {
     if !F::Normal::in_contact(c, g.r_eff, g.delta, h.bonded) || !h.bonded {

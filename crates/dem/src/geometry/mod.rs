@@ -63,7 +63,7 @@ pub struct SurfaceContact {
 }
 
 impl SurfaceContact {
-    /// Hertz effective radius R* = 1/(1/r + 1/R_surface) [m] of a particle of
+    /// Hertz effective radius R* = 1/(1/r + 1/R_surface) \[m\] of a particle of
     /// radius `r` against this contact; flat surfaces give r, and a concave
     /// surface tighter than the particle is treated as flat.
     #[inline]
@@ -90,7 +90,7 @@ pub trait Surface: Send + Sync {
         margin: f64,
         emit: &mut dyn FnMut(SurfaceContact),
     );
-    /// Appends display triangles of the surface in the body frame [m] (for
+    /// Appends display triangles of the surface in the body frame \[m\] (for
     /// ParaView output; containers and planes add none).
     fn display_triangles(&self, _out: &mut Vec<[Vector3<f64>; 3]>) {}
 }

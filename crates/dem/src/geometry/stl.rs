@@ -24,9 +24,9 @@
 use nalgebra::Vector3;
 use std::path::{Path, PathBuf};
 
-/// Size of the binary header plus the triangle count [bytes].
+/// Size of the binary header plus the triangle count \[bytes\].
 const BINARY_PREAMBLE: u64 = 84;
-/// Size of one binary triangle record [bytes].
+/// Size of one binary triangle record \[bytes\].
 const BINARY_RECORD: u64 = 50;
 
 /// Why an STL file could not be read.

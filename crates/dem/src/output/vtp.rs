@@ -1,11 +1,11 @@
 //! ParaView PolyData (`.vtp`, ASCII) particle and body snapshots and the
 //! `.pvd` time-series index.
 //!
-//! Particles, point data: `id` (Int32), `radius` [m], `velocity` [m/s],
-//! `angular_velocity` [rad/s], `force` [N] (Float64).
+//! Particles, point data: `id` (Int32), `radius` \[m\], `velocity` [m/s],
+//! `angular_velocity` [rad/s], `force` \[N\] (Float64).
 //! Bodies ([`write_bodies_vtp`]): each body's display triangles in the
 //! world; cell data `body` (Int32, the engine's body index), `velocity` of
-//! its reference point [m/s] and its instantaneous contact `force` [N].
+//! its reference point [m/s] and its instantaneous contact `force` \[N\].
 
 use crate::body::BodyId;
 use crate::world::World;

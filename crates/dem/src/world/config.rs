@@ -30,7 +30,7 @@ pub enum RollingModel {
 /// Scene-wide settings of a world.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct WorldConfig {
-    /// Time step Δt [s].
+    /// Time step Δt \[s\].
     pub dt: f64,
     /// Gravity [m/s²].
     pub gravity: [f64; 3],
@@ -38,7 +38,7 @@ pub struct WorldConfig {
     pub normal: NormalModel,
     /// Rolling law.
     pub rolling: RollingModel,
-    /// Verlet skin [m]; 0 picks 0.1 × the largest diameter.
+    /// Verlet skin \[m\]; 0 picks 0.1 × the largest diameter.
     pub skin: f64,
     /// Linear-model and EPSD parameters.
     pub linear: LinearParams,

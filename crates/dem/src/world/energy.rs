@@ -50,7 +50,7 @@ impl World {
         EnergyReport::new(kt, kr, stored, self.ledger, self.energy_reference)
     }
 
-    /// Elastic energy stored in the contacts of particles `rows` [J]: the
+    /// Elastic energy stored in the contacts of particles `rows` \[J\]: the
     /// pairs of their rows, then their body contacts.
     fn stored_energy_of<F: Features>(&self, rows: std::ops::Range<usize>) -> f64 {
         let ps = &self.particles;
@@ -121,7 +121,7 @@ impl World {
         stored
     }
 
-    /// Kinetic energy (translational + rotational) [J].
+    /// Kinetic energy (translational + rotational) \[J\].
     pub fn kinetic_energy(&self) -> f64 {
         let r = self.energy_kinetic();
         r.0 + r.1

@@ -16,10 +16,10 @@ use crate::stability::StabilityError;
 
 impl World {
     /// Passes 1 and 2 at the current positions/velocities, chunk by chunk
-    /// in the order of [`Schedule`]. Pass 1 ([`pair_rows`]) takes the pairs
-    /// by rows of i: the force/torque on i goes straight into particle i
-    /// (gravity first, then the row in order), the reaction on j into the
-    /// pair's slot. Pass 2 ([`gather_chunk`]) adds the reactions and the
+    /// in the order of [`Schedule`](super::schedule::Schedule). Pass 1
+    /// ([`pair_rows`]) takes the pairs by rows of i: the force/torque on i
+    /// goes straight into particle i (gravity first, then the row in
+    /// order), the reaction on j into the pair's slot. Pass 2 ([`gather_chunk`]) adds the reactions and the
     /// body contacts; with `fuse` it also gives each particle, once its
     /// force is complete, this step's second half kick and the next step's
     /// first half kick and drift (the next step's kick–drift pass, done
@@ -30,7 +30,7 @@ impl World {
     }
 
     /// Passes 1 and 2 of [`Self::compute_forces`] for `fronts` steps: one
-    /// in the order of [`Schedule`], results in `chunk_acc` and
+    /// in the order of [`Schedule`](super::schedule::Schedule), results in `chunk_acc` and
     /// `chunk_wrench`; more as a group on one thread (see [`wavefront`]),
     /// each step fused, results per front in `wave`, which first saves the
     /// state where `save`.

@@ -1,7 +1,7 @@
 //! The particle system (flat SoA arrays) and the kinematic bodies, stepped
 //! by velocity Verlet (see [`crate::integrate`]).
 //!
-//! One step (`dt` [s]):
+//! One step (`dt` \[s\]):
 //! 1. half kick + drift of every particle (parallel over fixed chunks); the
 //!    previous step's second half kick is applied in the same pass (same
 //!    operations in the same order as two passes, so bitwise equal);
@@ -153,7 +153,7 @@ pub struct World {
     body_gaps: Vec<f64>,
     /// Bounding radius of each body's surface (at the last rebuild).
     body_bounds: Vec<f64>,
-    /// Largest particle radius at the last rebuild [m].
+    /// Largest particle radius at the last rebuild \[m\].
     rmax: f64,
     /// Per particle: bit b set when static body b (< 64) may touch it before
     /// the next rebuild (found at the rebuild with a margin of one skin).
@@ -178,7 +178,7 @@ pub struct World {
     simd_kernel: bool,
     /// Elastic energy stored in the contacts as the last step's force pass
     /// summed it, while the state is the one that pass saw (see
-    /// [`World::step_energy`]) [J].
+    /// [`World::step_energy`]) \[J\].
     pass_stored: Option<f64>,
     /// Steps in groups swept together, and what a group saves (see
     /// [`wavefront`]).

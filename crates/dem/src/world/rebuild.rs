@@ -8,7 +8,7 @@ use crate::neighbour::{sort_by_cell, CellGrid};
 use rayon::prelude::*;
 
 impl World {
-    /// Largest gap [m] at which a particle–particle or particle–body
+    /// Largest gap \[m\] at which a particle–particle or particle–body
     /// contact of the law `F::Normal` still acts (0 without cohesion).
     fn max_gap<F: Features>(&self) -> f64 {
         let rmax = self.particles.radius.iter().cloned().fold(0.0, f64::max);

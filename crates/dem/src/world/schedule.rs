@@ -48,7 +48,7 @@ pub(super) struct Schedule {
     waiting: usize,
     /// Per segment boundary: how many sides have done their part.
     signal: Vec<AtomicU32>,
-    /// Per segment: time its task took in the last run [ns].
+    /// Per segment: time its task took in the last run \[ns\].
     busy_ns: Vec<AtomicU64>,
     /// (chunks, threads) the cut was made for.
     cut_for: (usize, usize),

@@ -74,11 +74,11 @@ impl World {
     pub fn particle_pair(&self) -> &PairProperties {
         &self.particle_pair
     }
-    /// Simulation time [s].
+    /// Simulation time \[s\].
     pub fn time(&self) -> f64 {
         self.time
     }
-    /// Sets the simulation time [s] (e.g. after loading a bed).
+    /// Sets the simulation time \[s\] (e.g. after loading a bed).
     pub fn set_time(&mut self, t: f64) {
         self.time = t;
     }
@@ -86,11 +86,11 @@ impl World {
     pub fn steps(&self) -> u64 {
         self.steps
     }
-    /// Time step [s].
+    /// Time step \[s\].
     pub fn dt(&self) -> f64 {
         self.config.dt
     }
-    /// Changes the time step [s] (check it with [`crate::stability`]).
+    /// Changes the time step \[s\] (check it with [`crate::stability`]).
     pub fn set_dt(&mut self, dt: f64) {
         self.config.dt = dt;
     }
@@ -188,7 +188,7 @@ impl World {
         dispatch!(self, rebuild_with_order(Some(&order)));
     }
 
-    /// Sets the force [N] and torque [N·m] of the particle at index `i` as
+    /// Sets the force \[N\] and torque [N·m] of the particle at index `i` as
     /// if computed by the last step (restarts), so the next step does not
     /// re-evaluate (and re-increment) contact history.
     pub fn set_last_force(&mut self, i: usize, force: V3, torque: V3) {
@@ -268,7 +268,7 @@ impl World {
         self.bodies[b.0].wrench.wrench()
     }
 
-    /// Instantaneous force [N] and torque [N·m] on body `b` at the last step.
+    /// Instantaneous force \[N\] and torque [N·m] on body `b` at the last step.
     pub fn body_instant_wrench(&self, b: BodyId) -> (V3, V3) {
         let w = &self.bodies[b.0].wrench;
         (w.last_force, w.last_torque)

@@ -13,13 +13,13 @@ pub const BODY_SLOTS: usize = 4;
 /// Initial state of one particle.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct ParticleInit {
-    /// Centre [m].
+    /// Centre \[m\].
     pub position: V3,
     /// Velocity [m/s].
     pub velocity: V3,
     /// Angular velocity [rad/s].
     pub angular_velocity: V3,
-    /// Radius [m].
+    /// Radius \[m\].
     pub radius: f64,
 }
 
@@ -57,17 +57,17 @@ impl Default for BodySlot {
 /// neighbour rebuild (sorted by cell); `id` is stable.
 #[derive(Clone, Debug, Default)]
 pub struct Particles {
-    /// Centres [m].
+    /// Centres \[m\].
     pub pos: Vec<V3>,
     /// Velocities [m/s].
     pub vel: Vec<V3>,
     /// Angular velocities [rad/s].
     pub omega: Vec<V3>,
-    /// Forces [N] from the last step.
+    /// Forces \[N\] from the last step.
     pub force: Vec<V3>,
     /// Torques [N·m] from the last step.
     pub torque: Vec<V3>,
-    /// Radii [m].
+    /// Radii \[m\].
     pub radius: Vec<f64>,
     /// 1/m [1/kg].
     pub inv_mass: Vec<f64>,
@@ -90,7 +90,7 @@ impl Particles {
     pub fn is_empty(&self) -> bool {
         self.pos.is_empty()
     }
-    /// Reorders every array by `order` (new[i] = old[order[i]]) in place,
+    /// Reorders every array by `order` (new\[i\] = old[order\[i\]]) in place,
     /// following the permutation's cycles (one bit of scratch per particle,
     /// kept between rebuilds), and trims capacities grown by `push`.
     pub(super) fn permute(&mut self, order: &[u32]) {
@@ -182,7 +182,7 @@ pub(crate) const NO_REACTION: V3 = V3::new(-0.0, -0.0, -0.0);
 pub(super) struct ChunkAcc {
     pub(super) diss: [f64; 4],
     /// Elastic energy stored in the chunk's pairs, then in its particles'
-    /// body contacts, after the step (with energy tracking) [J].
+    /// body contacts, after the step (with energy tracking) \[J\].
     pub(super) stored: f64,
     pub(super) work_gravity: f64,
     pub(super) work_bodies: f64,

@@ -31,8 +31,9 @@ pub struct StepDiagnostics {
 
 impl World {
     /// Takes `n` steps. Coupled bodies move from their interval start state
-    /// to their target over the `n` steps; each body's [`IntervalWrench`]
-    /// covers exactly these steps.
+    /// to their target over the `n` steps; each body's
+    /// [`IntervalWrench`](crate::body::IntervalWrench) covers exactly these
+    /// steps.
     pub fn advance(&mut self, n: usize) -> Result<(), StabilityError> {
         if !self.forces_valid {
             self.rebuild();

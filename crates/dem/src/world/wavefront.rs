@@ -45,7 +45,7 @@ pub(super) struct SavedStep {
     pub(super) bodies: Vec<(BodyState, WrenchAccumulator)>,
 }
 
-/// Smallest state [B] ([`super::World::memory_bytes`]) for which an
+/// Smallest state \[B\] ([`super::World::memory_bytes`]) for which an
 /// `advance` on one thread runs groups unless told otherwise: about twice
 /// a large last-level cache. A state that fits in the cache gains nothing
 /// from groups and pays for the saved state (figures: BENCHMARKS.md).
@@ -58,7 +58,7 @@ pub(super) const AUTO_STEPS: usize = 8;
 /// step (figures: BENCHMARKS.md), a rollback reruns the steps since.
 pub(super) const SAVE_EVERY: usize = 4;
 
-/// Farthest a pair reaches forward, in chunks: the largest c − reach[c]
+/// Farthest a pair reaches forward, in chunks: the largest c − reach\[c\]
 /// over the chunks' reaches (`PairList::chunk_reach`).
 pub(super) fn lag(reach: &[u32]) -> usize {
     reach

@@ -46,11 +46,12 @@ pub(in crate::world) struct GatherCtx<'a> {
     pub(in crate::world) body_gap: &'a [f64],
     pub(in crate::world) body_bound: &'a [f64],
     pub(in crate::world) bcoef: &'a [PairCoeffs],
-    /// The next step's kick–drift, fused (see [`World::compute_forces`]).
+    /// The next step's kick–drift, fused (see
+    /// [`World::compute_forces`](crate::world::World::compute_forces)).
     pub(in crate::world) kick: Option<KickCtx>,
 }
 
-/// [`gather_chunk`] compiled for AVX (see [`pair_rows_avx`]).
+/// [`gather_chunk`] compiled for AVX (see [`pair_rows_avx`](super::pair_rows_avx)).
 ///
 /// # Safety
 /// As [`gather_chunk`]; the CPU supports AVX.
@@ -116,7 +117,8 @@ unsafe fn reactions_avx(ctx: &GatherCtx, i: usize, q0: usize, q1: usize) -> (V3,
 /// body contacts.
 ///
 /// # Safety
-/// Array lengths as asserted in [`World::compute_forces`]; chunks run
+/// Array lengths as asserted in
+/// [`World::force_passes`](crate::world::World::force_passes); chunks run
 /// concurrently write disjoint particles and their own accumulators.
 #[inline(always)]
 pub(in crate::world) unsafe fn gather_chunk<F: Features, const AVX: bool>(

@@ -112,7 +112,7 @@ pub(in crate::world) unsafe fn kick_drift_chunk<F: Features, const PENDING: bool
     (wg, md + (sum - sum))
 }
 
-/// [`kick_drift_chunk`] compiled for AVX (see [`pair_rows_avx`]).
+/// [`kick_drift_chunk`] compiled for AVX (see [`pair_rows_avx`](super::pair_rows_avx)).
 ///
 /// # Safety
 /// As [`kick_drift_chunk`]; the CPU supports AVX.

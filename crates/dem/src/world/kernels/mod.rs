@@ -86,7 +86,7 @@ pub(super) fn avx_available() -> bool {
 
 /// Elastic energy a contact stores after its step, with history `h` as
 /// stored; for a law without cohesion the bond is δ > 0 (the force pass
-/// and [`World::energy`] both sum it this way) [J].
+/// and [`World::energy`](crate::world::World::energy) both sum it this way) \[J\].
 #[inline(always)]
 pub(super) fn stored_after<F: Features>(
     c: &PairCoeffs,

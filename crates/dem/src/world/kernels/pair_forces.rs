@@ -14,7 +14,8 @@ pub(in crate::world) struct PairCtx<'a> {
     pub(in crate::world) partner: &'a [u32],
     pub(in crate::world) pair_row: &'a [u32],
     /// Kinematics, read only (raw: pass 2 of other chunks updates theirs
-    /// meanwhile, see [`World::compute_forces`]).
+    /// meanwhile, see
+    /// [`World::compute_forces`](crate::world::World::compute_forces)).
     pub(in crate::world) pos: Ptr<V3>,
     pub(in crate::world) vel: Ptr<V3>,
     pub(in crate::world) omega: Ptr<V3>,
@@ -41,8 +42,9 @@ pub(in crate::world) struct PairCtx<'a> {
 /// pair-independent values taken from `ctx.u`).
 ///
 /// # Safety
-/// Array lengths as asserted in [`World::pair_pass`]; partners < n; chunks
-/// run concurrently write disjoint rows.
+/// Array lengths as asserted in
+/// [`World::force_passes`](crate::world::World::force_passes); partners
+/// < n; chunks run concurrently write disjoint rows.
 #[inline(always)]
 pub(in crate::world) unsafe fn pair_rows<F: Features, const U: bool>(
     ctx: &PairCtx,

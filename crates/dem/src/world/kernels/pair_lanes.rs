@@ -58,9 +58,9 @@ struct Acc {
     mo_num: f64,
     mo_den: f64,
     active: u32,
-    /// Dissipation ledger (damping, friction, rolling, adhesion) [J].
+    /// Dissipation ledger (damping, friction, rolling, adhesion) \[J\].
     diss: F4,
-    /// Elastic energy stored in the chunk's pairs, in pair order [J].
+    /// Elastic energy stored in the chunk's pairs, in pair order \[J\].
     stored: f64,
     sums: RowSums,
 }
@@ -381,7 +381,7 @@ impl RowSums {
             t: F4::zero(),
         }
     }
-    /// Gravity on particle `i` [N], computed as `pair_rows_lanes` sets it.
+    /// Gravity on particle `i` \[N\], computed as `pair_rows_lanes` sets it.
     #[inline(always)]
     unsafe fn weight<const U: bool>(i: usize, ctx: &PairCtx) -> F4 {
         let w = if U {
