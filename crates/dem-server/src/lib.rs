@@ -6,6 +6,8 @@
 //! the interval-mean wrench. Its checkpoints hold the world's exact state
 //! ([`WorldState`]), so a restored run continues bitwise.
 
+#![forbid(unsafe_code)]
+
 use std::path::{Path, PathBuf};
 
 use cosim_dem::bed::{generate_or_load, Bed, BedSpec, SizeDistribution};
