@@ -1,10 +1,10 @@
 //! Material and pair (interaction) properties, and the effective quantities
 //! of Hertz–Mindlin contact mechanics.
 //!
-//! * 1/E* = (1−ν₁²)/E₁ + (1−ν₂²)/E₂ [Pa]
-//! * 1/G* = (2−ν₁)/G₁ + (2−ν₂)/G₂ [Pa]
-//! * 1/R* = 1/R₁ + 1/R₂ [m] (a rigid plane has 1/R = 0)
-//! * 1/m* = 1/m₁ + 1/m₂ [kg] (a kinematic body has 1/m = 0)
+//! * 1/E* = (1−ν₁²)/E₁ + (1−ν₂²)/E₂ \[Pa\]
+//! * 1/G* = (2−ν₁)/G₁ + (2−ν₂)/G₂ \[Pa\]
+//! * 1/R* = 1/R₁ + 1/R₂ \[m\] (a rigid plane has 1/R = 0)
+//! * 1/m* = 1/m₁ + 1/m₂ \[kg\] (a kinematic body has 1/m = 0)
 //! * β = ln e / √(ln²e + π²) (dimensionless damping ratio from restitution e)
 
 use serde::{Deserialize, Serialize};
@@ -14,19 +14,19 @@ use serde::{Deserialize, Serialize};
 pub struct Material {
     /// Density ρ [kg/m³].
     pub density: f64,
-    /// Shear modulus G [Pa].
+    /// Shear modulus G \[Pa\].
     pub shear_modulus: f64,
     /// Poisson's ratio ν [-].
     pub poisson: f64,
 }
 
 impl Material {
-    /// Young's modulus E = 2G(1+ν) [Pa].
+    /// Young's modulus E = 2G(1+ν) \[Pa\].
     pub fn youngs_modulus(&self) -> f64 {
         2.0 * self.shear_modulus * (1.0 + self.poisson)
     }
 
-    /// Builds a material from Young's modulus E [Pa], ν and ρ [kg/m³].
+    /// Builds a material from Young's modulus E \[Pa\], ν and ρ [kg/m³].
     pub fn from_youngs(youngs: f64, poisson: f64, density: f64) -> Self {
         Material {
             density,
@@ -51,13 +51,13 @@ pub struct PairProperties {
     pub surface_energy: f64,
 }
 
-/// Effective Young's modulus E* [Pa] of two materials.
+/// Effective Young's modulus E* \[Pa\] of two materials.
 pub fn effective_youngs(a: &Material, b: &Material) -> f64 {
     1.0 / ((1.0 - a.poisson * a.poisson) / a.youngs_modulus()
         + (1.0 - b.poisson * b.poisson) / b.youngs_modulus())
 }
 
-/// Effective shear modulus G* [Pa] of two materials (Mindlin).
+/// Effective shear modulus G* \[Pa\] of two materials (Mindlin).
 pub fn effective_shear(a: &Material, b: &Material) -> f64 {
     1.0 / ((2.0 - a.poisson) / a.shear_modulus + (2.0 - b.poisson) / b.shear_modulus)
 }
@@ -68,67 +68,9 @@ pub fn damping_beta(restitution: f64) -> f64 {
     l / (l * l + std::f64::consts::PI * std::f64::consts::PI).sqrt()
 }
 
-/// Effective radius R* = R₁R₂/(R₁+R₂) [m].
+/// Effective radius R* = R₁R₂/(R₁+R₂) \[m\].
 pub fn effective_radius(r1: f64, r2: f64) -> f64 {
     r1 * r2 / (r1 + r2)
-}
-
-/// Everything a pair kernel needs about one interaction class, precomputed.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct PairCoeffs {
-    /// E* [Pa].
-    pub e_star: f64,
-    /// G* [Pa].
-    pub g_star: f64,
-    /// β [-] (≤ 0).
-    pub beta: f64,
-    /// ζ = −β, damping ratio of the linear model [-].
-    pub zeta: f64,
-    /// μs [-].
-    pub mu: f64,
-    /// μr [-].
-    pub mu_r: f64,
-    /// Work of adhesion Δγ = 2γ [J/m²].
-    pub work_of_adhesion: f64,
-    /// Linear model normal stiffness kn [N/m].
-    pub kn_linear: f64,
-    /// Linear model ratio kt/kn [-].
-    pub kt_ratio_linear: f64,
-    /// EPSD viscous rolling damping ratio ηr [-].
-    pub eta_rolling: f64,
-    /// 2E* [Pa] (Hertz Sₙ = 2E* a).
-    pub sn_factor: f64,
-    /// 8G* [Pa] (Mindlin Sₜ = 8G* a).
-    pub st_factor: f64,
-    /// −2√(5/6) β [-] (Hertz–Mindlin damping prefactor).
-    pub hm_damp: f64,
-    /// √(Sₜ/Sₙ) = √(4G*/E*) [-].
-    pub st_sn_root: f64,
-}
-
-impl PairCoeffs {
-    /// Precomputes the coefficients of a pair of materials with properties `p`.
-    pub fn new(a: &Material, b: &Material, p: &PairProperties, linear: &LinearParams) -> Self {
-        let beta = damping_beta(p.restitution);
-        let e_star = effective_youngs(a, b);
-        let g_star = effective_shear(a, b);
-        PairCoeffs {
-            e_star,
-            g_star,
-            beta,
-            zeta: -beta,
-            mu: p.friction,
-            mu_r: p.rolling_friction,
-            work_of_adhesion: 2.0 * p.surface_energy,
-            kn_linear: linear.kn,
-            kt_ratio_linear: linear.kt_over_kn,
-            eta_rolling: linear.eta_rolling,
-            sn_factor: 2.0 * e_star,
-            st_factor: 8.0 * g_star,
-            hm_damp: -crate::contact::HM_DAMPING_PREFACTOR * beta,
-            st_sn_root: (4.0 * g_star / e_star).sqrt(),
-        }
-    }
 }
 
 /// Parameters of the linear spring–dashpot model and of EPSD rolling damping.

@@ -24,9 +24,9 @@ type V3 = Vector3<f64>;
 /// Uniform cell grid over the particles' bounding box.
 #[derive(Clone, Debug, Default)]
 pub struct CellGrid {
-    /// Lower corner [m].
+    /// Lower corner \[m\].
     pub origin: V3,
-    /// Cell edge h [m].
+    /// Cell edge h \[m\].
     pub h: f64,
     /// Cells per axis.
     pub dims: [usize; 3],
@@ -36,8 +36,8 @@ pub struct CellGrid {
     /// for another thread's reactions) is about one slab of the other two.
     /// The fastest is the larger of those two: particles near a floor or
     /// wall then come in long runs, which keeps the body-contact branch
-    /// predictable (x fastest, z middle for a wide bed was 2.5 % faster
-    /// than z fastest at 1e5 particles).
+    /// predictable (x fastest, z middle for a wide bed, measured against
+    /// z fastest at 1e5 particles).
     pub axes: [usize; 3],
 }
 

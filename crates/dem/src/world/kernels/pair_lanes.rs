@@ -24,14 +24,16 @@
 //!    adds +0: the same, since a sum started at +0 is never −0), and each
 //!    active lane's stored elastic energy to the chunk's, in pair order.
 
-use super::{PairCtx, CHUNK, NO_REACTION, V3};
+use super::PairCtx;
 use crate::contact::lanes::{resolve_lanes, Coeffs, Geometry};
 use crate::contact::{ConstantDirectionalTorque, Features, HertzMindlin, NoRolling, RollingLaw};
 use crate::simd::{Offsets, F4, M4, V4};
+use crate::world::raw::Ptr;
+use crate::world::{CHUNK, NO_REACTION, V3};
 use std::any::TypeId;
 
 /// Whether `F` has a lane kernel: Hertz–Mindlin with CDT rolling or none.
-pub(super) fn has_lane_kernel<F: Features>() -> bool {
+pub(in crate::world) fn has_lane_kernel<F: Features>() -> bool {
     let rolling = TypeId::of::<F::Rolling>();
     TypeId::of::<F::Normal>() == TypeId::of::<HertzMindlin>()
         && (rolling == TypeId::of::<ConstantDirectionalTorque>()
@@ -56,9 +58,9 @@ struct Acc {
     mo_num: f64,
     mo_den: f64,
     active: u32,
-    /// Dissipation ledger (damping, friction, rolling, adhesion) [J].
+    /// Dissipation ledger (damping, friction, rolling, adhesion) \[J\].
     diss: F4,
-    /// Elastic energy stored in the chunk's pairs, in pair order [J].
+    /// Elastic energy stored in the chunk's pairs, in pair order \[J\].
     stored: f64,
     sums: RowSums,
 }
@@ -69,7 +71,7 @@ struct Acc {
 /// # Safety
 /// As `pair_rows`; the CPU supports AVX; `has_lane_kernel::<F>()`.
 #[target_feature(enable = "avx")]
-pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
+pub(in crate::world) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
     ctx: &PairCtx,
     ch: usize,
 ) -> ([f64; 4], f64, u32, f64) {
@@ -154,6 +156,8 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
             parted &= parted - 1;
         }
         let mut len = b.len;
+        // The lane index also picks the pair (k + l) and its bit of `touching`.
+        #[allow(clippy::needless_range_loop)]
         for l in 0..4 {
             *b.k.get_unchecked_mut(len) = (k + l) as u32;
             *b.row.get_unchecked_mut(len) = li[l] as u32;
@@ -178,9 +182,8 @@ pub(super) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
 
 /// Registers per lane value in stage 2: two groups of four contacts run
 /// in interleaved instruction pairs, so one group's long chain of square
-/// roots and divisions overlaps the other's. `cosim bench dem` on one
-/// thread: 0.1074 → 0.1035 µs per particle-step at 1e4 (one register →
-/// two); three registers spill more and took 0.112 µs.
+/// roots and divisions overlaps the other's; three registers spill (the
+/// measurements are in the benchmark log, BENCHMARKS.md).
 const EVAL_W: usize = 2;
 /// Contacts per stage-2 group.
 const GROUP: usize = 4 * EVAL_W;
@@ -217,7 +220,7 @@ unsafe fn evaluate<F: Features, const U: bool>(
         u,
         ..
     } = *ctx;
-    let f64s = |p: super::Ptr<V3>| p.0 as *const f64;
+    let f64s = |p: Ptr<V3>| p.0 as *const f64;
     let (pos, vel, omega) = (f64s(pos), f64s(vel), f64s(omega));
     let (radius, inv_m) = (radius.as_ptr(), inv_m.as_ptr());
     let (xi, fj, tj) = (xi.0 as *mut f64, fj.0 as *mut f64, tj.0 as *mut f64);
@@ -340,6 +343,8 @@ unsafe fn evaluate<F: Features, const U: bool>(
         }
         let f = active.select_v(out.force, neg0);
         let t = active.select_v(arm.scale(rci) + out.rolling_torque, neg0);
+        // The group index also picks the part of `f` and `t`.
+        #[allow(clippy::needless_range_loop)]
         for g in 0..EVAL_W {
             let (fl, tl) = (f.part(g).lanes(), t.part(g).lanes());
             for l in 0..4 {
@@ -376,7 +381,7 @@ impl RowSums {
             t: F4::zero(),
         }
     }
-    /// Gravity on particle `i` [N], computed as `pair_rows_lanes` sets it.
+    /// Gravity on particle `i` \[N\], computed as `pair_rows_lanes` sets it.
     #[inline(always)]
     unsafe fn weight<const U: bool>(i: usize, ctx: &PairCtx) -> F4 {
         let w = if U {
