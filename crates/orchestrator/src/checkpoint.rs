@@ -71,7 +71,7 @@ pub struct OrchestratorState {
     pub samples: Vec<[f64; 7]>,
     /// Particle count the DEM server reported.
     pub particles: Option<f64>,
-    /// Wall time of the run up to the checkpoint, earlier sessions included [s].
+    /// Wall time of the run up to the checkpoint, earlier sessions included \[s\].
     pub wall_time_s: f64,
 }
 

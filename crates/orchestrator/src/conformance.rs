@@ -47,13 +47,13 @@ pub enum Target {
     Dem,
 }
 
-/// Longest wait for the solver's ports after spawning [s].
+/// Longest wait for the solver's ports after spawning \[s\].
 const ATTACH_S: f64 = 30.0;
-/// Longest wait for `Ready` (the DEM server settles its bed first) [s].
+/// Longest wait for `Ready` (the DEM server settles its bed first) \[s\].
 const READY_S: f64 = 120.0;
-/// Longest wait for one step's reply and data [s].
+/// Longest wait for one step's reply and data \[s\].
 const STEP_S: f64 = 10.0;
-/// A solver must exit within this after `Shutdown` or a refused `Hello` [s].
+/// A solver must exit within this after `Shutdown` or a refused `Hello` \[s\].
 const EXIT_S: f64 = 2.0;
 
 /// One named check and its outcome.
@@ -603,7 +603,7 @@ pub fn run(target: Target, command: &[String]) -> ExitCode {
     }
 }
 
-/// Coupling interval of the multibody session [s].
+/// Coupling interval of the multibody session \[s\].
 const MB_DT: f64 = 1e-3;
 /// Steps of the multibody session.
 const MB_STEPS: u64 = 1000;
@@ -926,11 +926,10 @@ fn checkpoint_restart(
         Ok(CheckpointAnswer::Done) => match restarted_poses(r, bodies) {
             Err(e) => (false, format!("restored instance: {e}")),
             Ok(again) => {
-                let differing = again.iter().zip(&poses[k0 as usize..]).position(|(a, b)| {
-                    a.iter().zip(b).any(|(p, q)| {
-                        cosim_protocol::wire::as_bytes(p) != cosim_protocol::wire::as_bytes(q)
-                    })
-                });
+                let differing = again
+                    .iter()
+                    .zip(&poses[k0 as usize..])
+                    .position(|(a, b)| a.iter().zip(b).any(|(p, q)| !p.bitwise_eq(q)));
                 match differing {
                     None if again.len() == MB_RESTART_STEPS as usize => {
                         (true, format!("{} steps bitwise equal", again.len()))
@@ -1125,26 +1124,26 @@ fn version_refusal(
     );
 }
 
-/// Particle radius of the DEM scenes [m].
+/// Particle radius of the DEM scenes \[m\].
 const PARTICLE_R: f64 = 0.005;
-/// Radius of the pressing sphere [m]: large, so the particle's lateral
+/// Radius of the pressing sphere \[m\]: large, so the particle's lateral
 /// position hardly matters and R* = rR/(r+R) is close to r.
 const PRESS_R: f64 = 0.5;
-/// Total overlap body–particle plus particle–floor while held [m].
+/// Total overlap body–particle plus particle–floor while held \[m\].
 const PRESS_OVERLAP: f64 = 1e-4;
-/// Coupling interval of the DEM session [s] (5 DEM steps).
+/// Coupling interval of the DEM session \[s\] (5 DEM steps).
 const DEM_INTERVAL: f64 = 1e-4;
-/// Phases of the pressing body [s]: fast approach to 1 mm above contact,
+/// Phases of the pressing body \[s\]: fast approach to 1 mm above contact,
 /// slow approach to the held height, hold; the force is averaged over the
 /// last `DEM_MEASURE` of the hold.
 const DEM_APPROACH: f64 = 0.01;
 const DEM_PRESS: f64 = 0.01;
 const DEM_HOLD: f64 = 0.03;
 const DEM_MEASURE: f64 = 0.01;
-/// Height of the far body's centre and its radius [m].
+/// Height of the far body's centre and its radius \[m\].
 const FAR_POSITION: V3 = [2.0, 0.0, 0.0];
 
-/// Hertz normal force 4/3 E* √R* δ^{3/2} [N].
+/// Hertz normal force 4/3 E* √R* δ^{3/2} \[N\].
 fn hertz(e_star: f64, r_star: f64, delta: f64) -> f64 {
     4.0 / 3.0 * e_star * r_star.sqrt() * delta.max(0.0).powf(1.5)
 }
@@ -1293,13 +1292,13 @@ fn dem(report: &mut Report, command: &[String], dir: &Path, names: RunNames) -> 
 struct DemRun {
     /// Wrench of the far body, every step.
     far: Vec<BodyWrench>,
-    /// Mean vertical force on the pressing body over the measuring window [N].
+    /// Mean vertical force on the pressing body over the measuring window \[N\].
     mean_force: f64,
     /// Whether the particle's position came from the solver's bed file.
     particle_known: bool,
 }
 
-/// Position of the pressing body at time `t` [s]: straight to 1 mm above
+/// Position of the pressing body at time `t` \[s\]: straight to 1 mm above
 /// contact over the particle, slowly down to the held height, then held.
 fn press_path(t: f64, start: V3, above: V3, held: V3) -> V3 {
     let lerp = |a: V3, b: V3, s: f64| add(a, scale(sub(b, a), s.clamp(0.0, 1.0)));

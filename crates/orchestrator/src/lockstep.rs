@@ -342,7 +342,7 @@ impl<'a> Lockstep<'a> {
         Ok(())
     }
 
-    /// The poses and wrenches at `t_end` [s], the end of the step just
+    /// The poses and wrenches at `t_end` \[s\], the end of the step just
     /// advanced: the multibody server's poses (prescribed bodies follow
     /// their motion) and the DEM server's wrenches.
     fn exchanged(&self, t_end: f64, poses: &mut [BodyPose], wrenches: &mut [BodyWrench]) {

@@ -1,5 +1,7 @@
 //! `cosim`: the orchestrator and every user command.
 
+#![forbid(unsafe_code)]
+
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -60,7 +62,7 @@ enum Command {
     /// Run a scene: spawn the servers, step them in lock-step, write results.
     Run {
         scene: PathBuf,
-        /// Output folder (default runs/<scene>-<timestamp>/).
+        /// Output folder (default runs/`<scene>`-`<timestamp>`/).
         #[arg(short, long)]
         output: Option<PathBuf>,
         /// Override a scene key before loading: `--set coupling.interval=2e-4`,
@@ -85,7 +87,7 @@ enum Command {
         /// `KEY=V1,V2,...` (repeatable), e.g. `particles.radius=15e-3,20e-3`.
         #[arg(long, required = true, value_name = "KEY=V1,V2,...")]
         param: Vec<String>,
-        /// Output folder (default runs/<scene>-sweep-<timestamp>/).
+        /// Output folder (default runs/`<scene>`-sweep-`<timestamp>`/).
         #[arg(short, long)]
         output: Option<PathBuf>,
         /// Sweep from the scene with its `[presets.NAME]` applied.
@@ -96,7 +98,7 @@ enum Command {
     /// for DEM step, coupling interval, radius, contact models and scheme.
     Study {
         scene: PathBuf,
-        /// Output folder (default runs/<scene>-study-<timestamp>/).
+        /// Output folder (default runs/`<scene>`-study-`<timestamp>`/).
         #[arg(short, long)]
         output: Option<PathBuf>,
         /// Fewer settings (one or two per knob).

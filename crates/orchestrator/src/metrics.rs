@@ -10,13 +10,13 @@ pub const G0: f64 = 9.80665;
 /// (opposite to gravity).
 #[derive(Clone, Copy, Debug)]
 pub struct Sample {
-    /// End of the coupling interval [s].
+    /// End of the coupling interval \[s\].
     pub t: f64,
-    /// Height of the reference point [m].
+    /// Height of the reference point \[m\].
     pub height: f64,
     /// Upward velocity [m/s].
     pub velocity: f64,
-    /// Upward contact force, mean over the interval [N].
+    /// Upward contact force, mean over the interval \[N\].
     pub force: f64,
     /// Contact torque about the reference point, mean over the interval,
     /// world frame [N·m].
@@ -32,19 +32,19 @@ pub const PULSE_THRESHOLD: f64 = 0.1;
 #[derive(Clone, Debug, Serialize, PartialEq)]
 pub struct ImpactMetrics {
     pub body: String,
-    /// Peak contact deceleration F/(m g₀) [g].
+    /// Peak contact deceleration F/(m g₀) \[g\].
     pub peak_deceleration_g: f64,
     pub time_of_peak_s: f64,
     /// Upward velocity when the pulse ends [m/s].
     pub rebound_velocity_m_s: f64,
     /// Time between the force first exceeding and then falling below
-    /// [`PULSE_THRESHOLD`] of its peak [s].
+    /// [`PULSE_THRESHOLD`] of its peak \[s\].
     pub impact_duration_s: f64,
     /// Whether the force fell below the threshold before the run ended;
     /// when false, the duration and the rebound velocity are those at the
     /// end of the run (lower bounds): run longer.
     pub pulse_complete: bool,
-    /// Depth of the reference point below its height at first contact [m].
+    /// Depth of the reference point below its height at first contact \[m\].
     pub max_penetration_m: f64,
     /// ∫F dt over the run [N·s].
     pub impulse_n_s: f64,
@@ -55,7 +55,7 @@ pub struct ImpactMetrics {
     pub velocity_change_from_force_m_s: f64,
 }
 
-/// Metrics of a body of mass `mass` [kg] under gravity `g` [m/s²] (magnitude),
+/// Metrics of a body of mass `mass` \[kg\] under gravity `g` [m/s²] (magnitude),
 /// `None` when it never touched anything.
 pub fn impact(
     body: &str,
@@ -134,10 +134,10 @@ fn contact_height(samples: &[Sample], start: usize) -> f64 {
     }
 }
 
-/// Writes the impacting body's time history as CSV: time [s], penetration
+/// Writes the impacting body's time history as CSV: time \[s\], penetration
 /// (depth of the reference point below its height when the pulse began,
-/// negative before) [m], upward velocity [m/s], deceleration (upward
-/// contact force / (m g₀)) [g], upward contact force [N] and contact torque
+/// negative before) \[m\], upward velocity [m/s], deceleration (upward
+/// contact force / (m g₀)) \[g\], upward contact force \[N\] and contact torque
 /// [N·m], the interval means of each coupling step.
 pub fn write_history(path: &std::path::Path, mass: f64, samples: &[Sample]) -> std::io::Result<()> {
     use std::io::Write;

@@ -108,7 +108,7 @@ fn span(values: impl Iterator<Item = f64>, margin: f64) -> (f64, f64) {
 }
 
 /// The deceleration history of a run's impact body from its `bodies.csv`:
-/// (t [s], contact force along the up axis / (m g₀) [g]). `None` when the
+/// (t \[s\], contact force along the up axis / (m g₀) \[g\]). `None` when the
 /// scene has no body with a contact shape.
 pub fn deceleration_curve(scene: &Scene, dir: &Path) -> Result<Option<Vec<(f64, f64)>>, String> {
     let Some(body) = scene.bodies.iter().find(|b| b.shape.is_some()) else {
@@ -168,7 +168,7 @@ pub fn run_deceleration_png(scene: &Scene, dir: &Path) -> Result<bool, String> {
     Ok(true)
 }
 
-/// Overlaid deceleration curves (t [s], a [g]), each with its legend label
+/// Overlaid deceleration curves (t \[s\], a \[g\]), each with its legend label
 /// (an empty label draws no legend entry), and a horizontal line at the
 /// measured peak when given.
 pub fn curves_png(

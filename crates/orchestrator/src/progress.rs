@@ -29,7 +29,7 @@ impl Progress {
         }
     }
 
-    /// Step `k`, which ended at `t_end` [s], is done (the bar moves every
+    /// Step `k`, which ended at `t_end` \[s\], is done (the bar moves every
     /// 16 steps).
     pub fn step_done(&self, k: u64, t_end: f64) {
         if k.is_multiple_of(16) {

@@ -157,7 +157,7 @@ impl Recorder {
         })
     }
 
-    /// Records step `k`, which ended at `t_end` [s] with `poses` and
+    /// Records step `k`, which ended at `t_end` \[s\] with `poses` and
     /// `wrenches`; `diagnostics` are each server's, in role order. The
     /// impact sample goes to `outcome`, as do the particle count and bed
     /// figures of the first row.

@@ -107,7 +107,7 @@ pub struct VariantResult {
     /// early) or `refused` (the scene or the variant was not accepted).
     pub status: String,
     pub error: Option<String>,
-    /// Wall time of the lock-step run (bed preparation excluded) [s].
+    /// Wall time of the lock-step run (bed preparation excluded) \[s\].
     pub wall_time_s: f64,
     /// The child's `summary.json`, when it wrote one.
     pub summary: Option<serde_json::Value>,
@@ -401,7 +401,7 @@ fn write_tables(dir: &Path, rows: &[Row]) -> std::io::Result<()> {
     std::fs::write(dir.join("sweep.json"), format!("{json}\n"))
 }
 
-/// One variant's deceleration curve: its key, its value and the (t [s], g) points.
+/// One variant's deceleration curve: its key, its value and the (t \[s\], g) points.
 type Curve = (String, String, Vec<(f64, f64)>);
 
 fn plot_param(

@@ -178,7 +178,7 @@ pub fn read_file<T: DeserializeOwned>(
     decode_file(path, &bytes)
 }
 
-/// Writes a checkpoint file atomically; returns its size [bytes].
+/// Writes a checkpoint file atomically; returns its size \[bytes\].
 pub fn write_file<T: Serialize>(
     path: &Path,
     header: &CheckpointHeader,

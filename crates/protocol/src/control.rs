@@ -18,7 +18,7 @@ pub const BINCODE_CONFIG: bincode::config::Configuration<
     .with_fixed_int_encoding()
     .with_limit::<MAX_CONTROL_BYTES>();
 
-/// Largest control message accepted [bytes].
+/// Largest control message accepted \[bytes\].
 pub const MAX_CONTROL_BYTES: usize = 64 * 1024;
 
 /// The two server roles.
@@ -46,9 +46,9 @@ impl std::fmt::Display for Role {
 /// What a server reports after each step. Energies in joules.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Diagnostics {
-    /// Kinetic energy of everything the server integrates [J].
+    /// Kinetic energy of everything the server integrates \[J\].
     pub kinetic_energy: f64,
-    /// Energy the server's models have dissipated so far [J].
+    /// Energy the server's models have dissipated so far \[J\].
     pub dissipated_energy: f64,
     /// Number of active contacts (DEM) or constraint-violation norm (multibody).
     pub contacts: u64,
@@ -56,7 +56,7 @@ pub struct Diagnostics {
     pub max_overlap_ratio: f64,
     /// Constraint violation norm (multibody) [m or rad].
     pub constraint_violation: f64,
-    /// Wall time the server spent on this step [s].
+    /// Wall time the server spent on this step \[s\].
     pub step_wall_s: f64,
     /// Further named figures, solver-specific.
     pub values: Vec<(String, f64)>,
@@ -81,7 +81,7 @@ pub enum ControlMessage {
         solver: String,
     },
     /// Orchestrator → server: advance the coupling interval `step`, from time
-    /// `t` [s] by `dt` [s].
+    /// `t` \[s\] by `dt` \[s\].
     Advance { step: u64, t: f64, dt: f64 },
     /// Server → orchestrator: interval `step` is done and its data published.
     Done { step: u64, diagnostics: Diagnostics },

@@ -420,7 +420,7 @@ impl Controller {
     }
 }
 
-/// `Advance` for step `k` of interval `dt` [s]: it starts at t = k·dt.
+/// `Advance` for step `k` of interval `dt` \[s\]: it starts at t = k·dt.
 pub fn advance_message(k: u64, dt: f64) -> ControlMessage {
     ControlMessage::Advance {
         step: k,

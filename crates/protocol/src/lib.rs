@@ -19,6 +19,8 @@
 //!
 //! `docs/PROTOCOL.md` at the repository root is the normative description.
 
+#![forbid(unsafe_code)]
+
 pub mod checkpoint;
 pub mod cleanup;
 pub mod conformance;

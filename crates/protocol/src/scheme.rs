@@ -63,7 +63,7 @@ pub fn dem_target(scheme: Scheme) -> DemTarget {
     }
 }
 
-/// Constant-velocity extrapolation of a rigid state over `dt` [s]:
+/// Constant-velocity extrapolation of a rigid state over `dt` \[s\]:
 /// x' = x + v dt, q' = exp(ω dt) q (ω in world axes [rad/s]).
 pub fn extrapolate(
     position: Vector3<f64>,

@@ -109,9 +109,9 @@ pub struct ServerSetup {
     /// Digest of the scene file this server loaded.
     pub scene_digest: String,
     pub wait: Wait,
-    /// Deadline for the handshake and for model building [s].
+    /// Deadline for the handshake and for model building \[s\].
     pub startup_deadline: Duration,
-    /// Deadline for one step, peer data included [s].
+    /// Deadline for one step, peer data included \[s\].
     pub step_deadline: Duration,
     /// Service the input arrives on and the one the output goes to, and who
     /// else reads the output.

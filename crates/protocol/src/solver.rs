@@ -61,7 +61,7 @@ pub trait Solver {
     /// Which step's peer data interval `step` needs, or `None` when it needs
     /// none (the peer is absent, or this is the first step of a lagging scheme).
     fn input_step(&self, step: u64) -> Option<u64>;
-    /// Advances the interval `step` from `t` by `dt` [s]. `input` holds the
+    /// Advances the interval `step` from `t` by `dt` \[s\]. `input` holds the
     /// peer's data (or is empty when [`Solver::input_step`] gave `None`);
     /// `output` must be filled with one element per body.
     fn advance(

@@ -384,7 +384,7 @@ pub struct DataOut<T: std::fmt::Debug + ZeroCopySend + Copy + 'static> {
 }
 
 impl<T: std::fmt::Debug + ZeroCopySend + Copy + Default + 'static> DataOut<T> {
-    /// Publishes `items` (one per body) for `step`, time `time` [s].
+    /// Publishes `items` (one per body) for `step`, time `time` \[s\].
     pub fn send(&mut self, step: u64, time: f64, items: &[T]) -> Result<(), SendError> {
         debug_assert_eq!(items.len(), self.n_bodies);
         let mut sample = self

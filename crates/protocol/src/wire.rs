@@ -16,7 +16,7 @@ use serde::{Deserialize, Serialize};
 pub struct StepHeader {
     /// Coupling step index the data belongs to.
     pub step: u64,
-    /// Simulated time the data refers to [s] (end of the interval).
+    /// Simulated time the data refers to \[s\] (end of the interval).
     pub time: f64,
     /// Number of bodies in the slice.
     pub n_bodies: u32,
@@ -34,7 +34,7 @@ pub struct BodyPose {
     pub body_id: u32,
     /// Reserved, zero.
     pub reserved: u32,
-    /// Reference point [m].
+    /// Reference point \[m\].
     pub position: [f64; 3],
     /// Unit quaternion (w, x, y, z), body → world.
     pub orientation: [f64; 4],
@@ -55,11 +55,11 @@ pub struct BodyWrench {
     pub body_id: u32,
     /// Reserved, zero.
     pub reserved: u32,
-    /// Mean contact force [N].
+    /// Mean contact force \[N\].
     pub force: [f64; 3],
     /// Mean contact torque about the body reference point [N·m].
     pub torque: [f64; 3],
-    /// Largest instantaneous contact-force magnitude within the interval [N].
+    /// Largest instantaneous contact-force magnitude within the interval \[N\].
     pub peak_force: f64,
 }
 
@@ -189,11 +189,25 @@ pub fn check_sample<T: CheckedElement>(
     Ok(())
 }
 
-/// The bytes of a plain `#[repr(C)]` value, as they cross shared memory.
-pub fn as_bytes<T: ZeroCopySend + Copy>(value: &T) -> &[u8] {
-    // SAFETY: the wire types are `#[repr(C)]` plain data with explicit
-    // reserved fields, so they have no padding bytes and every byte is initialised.
-    unsafe {
-        std::slice::from_raw_parts((value as *const T).cast::<u8>(), std::mem::size_of::<T>())
+impl BodyPose {
+    /// Whether `self` and `other` are the same to the bit (−0 ≠ +0, and a
+    /// NaN equals a NaN of the same payload), as bitwise-restart checks need.
+    pub fn bitwise_eq(&self, other: &Self) -> bool {
+        let bits = |p: &Self| {
+            let mut b = [0u64; 13];
+            let values = p
+                .position
+                .iter()
+                .chain(&p.orientation)
+                .chain(&p.velocity)
+                .chain(&p.angular_velocity);
+            for (slot, v) in b.iter_mut().zip(values) {
+                *slot = v.to_bits();
+            }
+            b
+        };
+        self.body_id == other.body_id
+            && self.reserved == other.reserved
+            && bits(self) == bits(other)
     }
 }

@@ -1,9 +1,20 @@
 //! Round trips, golden bytes and refusals of every message type.
 
 use cosim_protocol::control::{check_hello, HandshakeError};
-use cosim_protocol::wire::{as_bytes, check_sample, DataError};
+use cosim_protocol::wire::{check_sample, DataError};
 use cosim_protocol::*;
 use proptest::prelude::*;
+
+/// The bytes of a wire value as they cross shared memory. Called only with
+/// `BodyPose` and `StepHeader`, whose layouts this file pins.
+fn as_bytes<T: Copy>(value: &T) -> &[u8] {
+    // SAFETY: both types are `#[repr(C)]` plain data whose fields fill them
+    // without padding (the size and offset asserts below), so every byte is
+    // initialised; the slice borrows `value` and lives no longer.
+    unsafe {
+        std::slice::from_raw_parts((value as *const T).cast::<u8>(), std::mem::size_of::<T>())
+    }
+}
 
 fn le(parts: &[&[u8]]) -> Vec<u8> {
     parts.concat()

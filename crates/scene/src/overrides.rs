@@ -50,7 +50,7 @@ struct Segment {
 }
 
 /// Loads a scene file, applies `overrides` (key path, value text) in order,
-/// then deserialises and validates it like [`crate::load`].
+/// then deserialises and validates it like [`crate::load()`].
 pub fn load_with_overrides<K: AsRef<str>, V: AsRef<str>>(
     path: &Path,
     overrides: &[(K, V)],

@@ -54,7 +54,7 @@ impl PrescribedMotion {
         })
     }
 
-    /// State at time `t` [s].
+    /// State at time `t` \[s\].
     pub fn at(&self, t: f64) -> KinematicState {
         let i = self.times.partition_point(|&s| s <= t).saturating_sub(1);
         let (position, velocity) = if i + 1 >= self.times.len() {

@@ -10,7 +10,7 @@ use serde::{Deserialize, Serialize};
 pub struct Scene {
     /// Name used for the output folder.
     pub name: String,
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub duration: f64,
     /// Gravitational acceleration [m/s²], world frame.
     #[serde(default = "default_gravity")]
@@ -55,17 +55,17 @@ fn default_gravity() -> [f64; 3] {
 pub struct Coupling {
     #[serde(default)]
     pub scheme: Scheme,
-    /// Coupling (data-exchange) interval [s]; an integer multiple of `dem.dt`.
+    /// Coupling (data-exchange) interval \[s\]; an integer multiple of `dem.dt`.
     pub interval: f64,
     #[serde(default)]
     pub wait: WaitMode,
-    /// Spin time before blocking in `wait = "spin"` mode [µs].
+    /// Spin time before blocking in `wait = "spin"` mode \[µs\].
     #[serde(default = "default_spin_us")]
     pub spin_us: u64,
-    /// Longest a server may take for one coupling step before it counts as hung [s].
+    /// Longest a server may take for one coupling step before it counts as hung \[s\].
     #[serde(default = "default_step_deadline")]
     pub step_deadline_s: f64,
-    /// Longest a server may take to start, build its model and answer the handshake [s].
+    /// Longest a server may take to start, build its model and answer the handshake \[s\].
     #[serde(default = "default_startup_deadline")]
     pub startup_deadline_s: f64,
 }
@@ -108,7 +108,7 @@ pub enum WaitMode {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Dem {
-    /// DEM time step [s].
+    /// DEM time step \[s\].
     pub dt: f64,
     #[serde(default)]
     pub contact_model: ContactModel,
@@ -122,7 +122,7 @@ pub struct Dem {
     /// Verlet skin as a fraction of the largest particle radius.
     #[serde(default = "default_skin")]
     pub skin_fraction: f64,
-    /// Interval between ParaView snapshots [s]; none when absent.
+    /// Interval between ParaView snapshots \[s\]; none when absent.
     #[serde(default)]
     pub snapshot_interval: Option<f64>,
     /// Stop the run when an overlap exceeds this fraction of the smaller radius.
@@ -229,7 +229,7 @@ pub struct RotationalSpring {
     /// Damping C [N·m·s/rad].
     #[serde(default)]
     pub damping: f64,
-    /// Free angle θ0 relative to the configuration at t = 0 [rad].
+    /// Free angle θ0 relative to the configuration at t = 0 \[rad\].
     #[serde(default)]
     pub free_angle: f64,
 }
@@ -241,7 +241,7 @@ pub struct Bushing {
     pub name: String,
     pub body_a: String,
     pub body_b: String,
-    /// Location [m], world frame at t = 0.
+    /// Location \[m\], world frame at t = 0.
     pub point: [f64; 3],
     /// Translational stiffness along x, y, z [N/m].
     pub stiffness: [f64; 3],
@@ -256,7 +256,7 @@ pub struct Bushing {
 }
 
 /// A joint coordinate that follows f(t) = offset + amplitude sin(ω t + phase)
-/// + Σ coefficients[k] t^k (angle [rad] or slide [m]).
+/// + Σ coefficients\[k\] t^k (angle \[rad\] or slide \[m\]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct JointDriver {
@@ -308,7 +308,7 @@ pub struct Joint {
     /// Body name or `"ground"`.
     pub body_a: String,
     pub body_b: String,
-    /// Joint location [m], world frame at t = 0.
+    /// Joint location \[m\], world frame at t = 0.
     pub point: [f64; 3],
     /// Joint axis (unit after normalising), world frame at t = 0.
     #[serde(default = "default_axis")]
@@ -341,7 +341,7 @@ pub struct Spring {
     pub name: String,
     pub body_a: String,
     pub body_b: String,
-    /// Attachment points [m], world frame at t = 0.
+    /// Attachment points \[m\], world frame at t = 0.
     pub point_a: [f64; 3],
     pub point_b: [f64; 3],
     /// Stiffness K [N/m].
@@ -349,10 +349,10 @@ pub struct Spring {
     /// Damping C [N·s/m].
     #[serde(default)]
     pub damping: f64,
-    /// Free length l0 [m]; default: the length at t = 0.
+    /// Free length l0 \[m\]; default: the length at t = 0.
     #[serde(default)]
     pub free_length: Option<f64>,
-    /// Constant actuator force [N], positive pushing the points apart.
+    /// Constant actuator force \[N\], positive pushing the points apart.
     #[serde(default)]
     pub actuator_force: f64,
 }
@@ -364,7 +364,7 @@ pub struct Material {
     pub name: String,
     /// Density [kg/m³].
     pub density: f64,
-    /// Shear modulus G [Pa].
+    /// Shear modulus G \[Pa\].
     pub shear_modulus: f64,
     /// Poisson's ratio ν.
     pub poisson: f64,
@@ -400,11 +400,11 @@ pub struct Particles {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum SizeDistribution {
-    /// One radius [m].
+    /// One radius \[m\].
     Mono { radius: f64 },
-    /// Radii uniform in [min, max] [m].
+    /// Radii uniform in [min, max] \[m\].
     Uniform { min: f64, max: f64 },
-    /// Radii from a list [m] with number fractions summing to 1.
+    /// Radii from a list \[m\] with number fractions summing to 1.
     Discrete {
         radii: Vec<f64>,
         fractions: Vec<f64>,
@@ -415,7 +415,7 @@ pub enum SizeDistribution {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Bed {
-    /// Container corners [m]; the container is open at the top.
+    /// Container corners \[m\]; the container is open at the top.
     pub container_min: [f64; 3],
     pub container_max: [f64; 3],
     /// Number of particles.
@@ -423,7 +423,7 @@ pub struct Bed {
     /// Seed of the random insertion.
     #[serde(default = "default_seed")]
     pub seed: u64,
-    /// Settling ends when the kinetic energy per particle falls below this [J].
+    /// Settling ends when the kinetic energy per particle falls below this \[J\].
     #[serde(default = "default_settle_ke")]
     pub settle_ke_per_particle: f64,
     /// Particle–particle restitution used while settling (lower settles
@@ -452,7 +452,7 @@ pub struct Bed {
     /// `settle_friction`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wall_friction: Option<f64>,
-    /// Footprint the run keeps, `[[x_min, y_min], [x_max, y_max]]` [m]
+    /// Footprint the run keeps, `[[x_min, y_min], [x_max, y_max]]` \[m\]
     /// (default: the whole container). The bed is prepared (and cached) in
     /// the whole container; the run keeps only the particles lying wholly
     /// inside this footprint and moves the container's side walls to its
@@ -485,17 +485,17 @@ fn default_cache_dir() -> String {
 #[serde(deny_unknown_fields)]
 pub struct Body {
     pub name: String,
-    /// Mass [kg].
+    /// Mass \[kg\].
     pub mass: f64,
     /// Principal moments of inertia about the centre of mass, body frame [kg·m²].
     pub inertia: [f64; 3],
     /// Products of inertia (Ixy, Ixz, Iyz) about the centre of mass [kg·m²].
     #[serde(default)]
     pub inertia_products: [f64; 3],
-    /// Centre of mass relative to the reference point, body frame [m].
+    /// Centre of mass relative to the reference point, body frame \[m\].
     #[serde(default)]
     pub com_offset: [f64; 3],
-    /// Reference point at t = 0, world frame [m].
+    /// Reference point at t = 0, world frame \[m\].
     pub position: [f64; 3],
     /// Orientation at t = 0, unit quaternion (w, x, y, z).
     #[serde(default = "default_orientation")]
@@ -524,9 +524,9 @@ fn default_orientation() -> [f64; 4] {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
 pub enum Shape {
-    /// Solid sphere of `radius` [m] centred at the reference point.
+    /// Solid sphere of `radius` \[m\] centred at the reference point.
     Sphere { radius: f64 },
-    /// Hemispherical shell of outer `radius` [m], centred at the reference
+    /// Hemispherical shell of outer `radius` \[m\], centred at the reference
     /// point, convex side towards body −z.
     HemisphericalShell { radius: f64 },
     /// Solid cylinder along body z, centred at the reference point.
@@ -566,7 +566,7 @@ pub struct Checkpoint {
     /// After every this many coupling steps (counted from step 0).
     #[serde(default)]
     pub every_steps: Option<u64>,
-    /// After this much wall-clock time [s] since the last checkpoint (or
+    /// After this much wall-clock time \[s\] since the last checkpoint (or
     /// since the run, or its resumption, started).
     #[serde(default)]
     pub every_seconds: Option<f64>,
@@ -579,7 +579,7 @@ pub struct Output {
     /// Write one time-history row every this many coupling steps.
     #[serde(default = "default_every")]
     pub every: u64,
-    /// Measured peak deceleration to mark on the plot [g].
+    /// Measured peak deceleration to mark on the plot \[g\].
     #[serde(default)]
     pub reference_peak_g: Option<f64>,
 }

@@ -466,7 +466,7 @@ fn check_size(c: &mut Checker, size: &SizeDistribution) {
     }
 }
 
-/// Smallest particle radius of a distribution [m].
+/// Smallest particle radius of a distribution \[m\].
 pub fn min_radius(size: &SizeDistribution) -> Option<f64> {
     let r = match size {
         SizeDistribution::Mono { radius } => *radius,
@@ -476,7 +476,7 @@ pub fn min_radius(size: &SizeDistribution) -> Option<f64> {
     (r.is_finite() && r > 0.0).then_some(r)
 }
 
-/// Largest particle radius of a distribution [m].
+/// Largest particle radius of a distribution \[m\].
 pub fn max_radius(size: &SizeDistribution) -> Option<f64> {
     let r = match size {
         SizeDistribution::Mono { radius } => *radius,
@@ -735,7 +735,7 @@ fn check_shape(c: &mut Checker, i: usize, shape: &Shape, base: &Path) {
     }
 }
 
-/// Bounding radius of a body shape [m].
+/// Bounding radius of a body shape \[m\].
 pub fn shape_radius(shape: &Shape) -> Option<f64> {
     match shape {
         Shape::Sphere { radius } | Shape::HemisphericalShell { radius } => Some(*radius),
@@ -803,7 +803,7 @@ fn check_initial_overlap(c: &mut Checker, scene: &Scene) {
     }
 }
 
-/// Lowest possible top of the settled bed [m]: all particles at the smallest
+/// Lowest possible top of the settled bed \[m\]: all particles at the smallest
 /// radius, packed at random close packing (0.64).
 pub fn lowest_bed_top(bed: &Bed, min_radius: f64) -> Option<f64> {
     let area = (bed.container_max[0] - bed.container_min[0])
