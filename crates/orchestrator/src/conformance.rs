@@ -25,7 +25,7 @@ use std::time::{Duration, Instant};
 use cosim_protocol::cleanup;
 use cosim_protocol::conformance::{checks, session_checks};
 use cosim_protocol::controller::{
-    advance_message, expect_checkpoint, expect_ready, expect_restored, CheckpointAnswer,
+    advance_message, done_of, expect_checkpoint, expect_ready, expect_restored, CheckpointAnswer,
     ControlError, Controller, PeerDown,
 };
 use cosim_protocol::names::Party;
@@ -378,14 +378,9 @@ impl Session {
     /// (the `step_order` check compares it with `k`).
     fn advance(&mut self, k: u64, dt: f64) -> Result<(u64, Diagnostics), SessionError> {
         self.send(&advance_message(k, dt))?;
-        match self.recv(STEP_S, &format!("Done for step {k}"))? {
-            ControlMessage::Done { step, diagnostics } => Ok((step, diagnostics)),
-            ControlMessage::Error { reason } => Err(SessionError::Remote(reason)),
-            other => Err(SessionError::Protocol(format!(
-                "expected Done for step {k}, got {}",
-                other.kind()
-            ))),
-        }
+        let what = format!("Done for step {k}");
+        let reply = self.recv(STEP_S, &what)?;
+        done_of(self.role, reply, k).map_err(|e| self.error(e, &what))
     }
 }
 

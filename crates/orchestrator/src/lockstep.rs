@@ -15,7 +15,7 @@ use std::time::{Duration, Instant};
 
 use cosim_protocol::cleanup;
 use cosim_protocol::controller::{
-    advance_message, expect_done, CheckpointAnswer, ControlError, Controller, PeerDown,
+    advance_message, expect_done, CheckpointAnswer, ControlError, Controller, PeerDown, Peers,
 };
 use cosim_protocol::scheme;
 use cosim_protocol::transport::{DataIn, ReceiveError, Wait};
@@ -121,12 +121,14 @@ pub struct RunOutcome {
 }
 
 /// The liveness probe of a run's waits: every server process, then Ctrl-C.
-fn peers<'p>(
+struct RunPeers<'p> {
     processes: &'p mut [ServerProcess],
     interrupted: &'p AtomicBool,
-) -> impl FnMut() -> Result<(), PeerDown> + 'p {
-    move || {
-        for p in processes.iter_mut() {
+}
+
+impl Peers for RunPeers<'_> {
+    fn check(&mut self) -> Result<(), PeerDown> {
+        for p in self.processes.iter_mut() {
             if let Some(status) = p.poll() {
                 return Err(PeerDown::Exited {
                     role: p.role,
@@ -134,7 +136,7 @@ fn peers<'p>(
                 });
             }
         }
-        if interrupted.load(Ordering::Relaxed) {
+        if self.interrupted.load(Ordering::Relaxed) {
             return Err(PeerDown::Interrupted);
         }
         Ok(())
@@ -191,15 +193,31 @@ impl<'a> Lockstep<'a> {
         self.ctl.roles()
     }
 
+    /// One control exchange, its waits watched by the run's liveness probe;
+    /// its error as a run error.
+    fn control<T>(
+        &mut self,
+        op: impl FnOnce(&mut Controller, &mut RunPeers<'_>) -> Result<T, ControlError>,
+    ) -> Result<T, RunError> {
+        let mut alive = RunPeers {
+            processes: &mut self.processes,
+            interrupted: &self.interrupted,
+        };
+        let r = op(&mut self.ctl, &mut alive);
+        r.map_err(|e| self.run_error(e))
+    }
+
     fn send(&mut self, role: Role, msg: &ControlMessage) -> Result<(), RunError> {
         self.ctl.send(role, msg).map_err(|e| self.run_error(e))
     }
 
     /// Waits until every server has attached to the run.
     fn attach(&mut self, within: Duration) -> Result<(), RunError> {
-        let mut alive = peers(&mut self.processes, &self.interrupted);
+        let mut alive = RunPeers {
+            processes: &mut self.processes,
+            interrupted: &self.interrupted,
+        };
         let r = self.ctl.attach(within, &mut alive);
-        drop(alive);
         r.map_err(|e| match e {
             ControlError::Timeout { role, seconds, .. } => {
                 let p = self.process(role);
@@ -216,10 +234,7 @@ impl<'a> Lockstep<'a> {
     }
 
     fn handshake(&mut self, digest: &str, within: Duration) -> Result<(), RunError> {
-        let mut alive = peers(&mut self.processes, &self.interrupted);
-        let r = self.ctl.handshake(digest, within, &mut alive);
-        drop(alive);
-        let solvers = r.map_err(|e| self.run_error(e))?;
+        let solvers = self.control(|ctl, alive| ctl.handshake(digest, within, alive))?;
         for (role, solver) in self.roles().iter().zip(solvers) {
             info!(%role, %solver, "server ready");
         }
@@ -238,11 +253,8 @@ impl<'a> Lockstep<'a> {
             for role in &stage {
                 self.send(*role, &advance_message(k, dt))?;
             }
-            let mut alive = peers(&mut self.processes, &self.interrupted);
             let what = format!("Done for step {k}");
-            let r = self.ctl.replies(&stage, deadline, &what, &mut alive);
-            drop(alive);
-            let replies = r.map_err(|e| self.run_error(e))?;
+            let replies = self.control(|ctl, alive| ctl.replies(&stage, deadline, &what, alive))?;
             for (role, reply) in stage.iter().zip(replies) {
                 let d = expect_done(*role, reply, k).map_err(|e| self.run_error(e))?;
                 let i = roles.iter().position(|r| r == role).expect("role");
@@ -305,10 +317,7 @@ impl<'a> Lockstep<'a> {
                 .display()
                 .to_string()
         };
-        let mut alive = peers(&mut self.processes, &self.interrupted);
-        let r = self.ctl.checkpoint(step, path, deadline, &mut alive);
-        drop(alive);
-        let answers = r.map_err(|e| self.run_error(e))?;
+        let answers = self.control(|ctl, alive| ctl.checkpoint(step, path, deadline, alive))?;
         let mut supported = true;
         for (role, answer) in self.roles().iter().zip(answers) {
             if let CheckpointAnswer::Unsupported(reason) = answer {
@@ -334,10 +343,7 @@ impl<'a> Lockstep<'a> {
                 .display()
                 .to_string()
         };
-        let mut alive = peers(&mut self.processes, &self.interrupted);
-        let r = self.ctl.restore(step, path, within, &mut alive);
-        drop(alive);
-        r.map_err(|e| self.run_error(e))?;
+        self.control(|ctl, alive| ctl.restore(step, path, within, alive))?;
         info!(step, folder = %resume.folder.display(), "servers restored");
         Ok(())
     }

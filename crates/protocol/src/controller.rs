@@ -457,21 +457,31 @@ pub fn expect_ready(answer: &ControlMessage, role: Role, digest: &str) -> Result
     }
 }
 
+/// Reads a `Done` answer to `Advance{k}`: the step it names and its
+/// diagnostics, whether or not that step is `k`.
+pub fn done_of(
+    role: Role,
+    reply: ControlMessage,
+    k: u64,
+) -> Result<(u64, Diagnostics), ControlError> {
+    match reply {
+        ControlMessage::Done { step, diagnostics } => Ok((step, diagnostics)),
+        ControlMessage::Error { reason } => Err(ControlError::Remote { role, reason }),
+        other => Err(ControlError::Protocol {
+            role,
+            detail: format!("expected Done for step {k}, got {}", other.kind()),
+        }),
+    }
+}
+
 /// Checks a `Done` answer for step `k`; returns its diagnostics.
 pub fn expect_done(role: Role, reply: ControlMessage, k: u64) -> Result<Diagnostics, ControlError> {
-    match reply {
-        ControlMessage::Done { step, diagnostics } if step == k => Ok(diagnostics),
-        ControlMessage::Error { reason } => Err(ControlError::Remote { role, reason }),
-        other => {
-            let got = match &other {
-                ControlMessage::Done { step, .. } => format!("Done for step {step}"),
-                m => m.kind().to_string(),
-            };
-            Err(ControlError::Protocol {
-                role,
-                detail: format!("expected Done for step {k}, got {got}"),
-            })
-        }
+    match done_of(role, reply, k)? {
+        (step, diagnostics) if step == k => Ok(diagnostics),
+        (step, _) => Err(ControlError::Protocol {
+            role,
+            detail: format!("expected Done for step {k}, got Done for step {step}"),
+        }),
     }
 }
 
