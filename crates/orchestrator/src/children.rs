@@ -37,6 +37,18 @@ pub fn describe(status: ExitStatus) -> String {
     }
 }
 
+/// The running `cosim` binary as a path that stays valid while this process
+/// lives: the kernel resolves it to this process's own image even after the
+/// file was replaced or deleted (a rebuild during a run).
+pub const SELF_EXE: &str = "/proc/self/exe";
+
+/// The name to show for the running binary in messages and `ps`.
+pub fn self_name() -> String {
+    std::env::current_exe()
+        .map(|p| p.display().to_string())
+        .unwrap_or_else(|_| "cosim".into())
+}
+
 impl ServerProcess {
     /// Starts `argv` plus the standard server arguments, its output going
     /// to `log` (appended to when `append`, e.g. a resumed run; else replaced).
@@ -53,8 +65,14 @@ impl ServerProcess {
             File::create(log)?
         };
         let err = out.try_clone()?;
+        let program = if argv[0] == SELF_EXE {
+            self_name()
+        } else {
+            argv[0].clone()
+        };
         let mut cmd = Command::new(&argv[0]);
-        cmd.args(&argv[1..])
+        cmd.arg0(&program)
+            .args(&argv[1..])
             .args(extra)
             .env(
                 cosim_protocol::server::ORCHESTRATOR_PID_ENV,
@@ -67,7 +85,7 @@ impl ServerProcess {
         let child = cmd.spawn()?;
         Ok(Self {
             role,
-            program: argv[0].clone(),
+            program,
             child,
             exited: None,
         })
@@ -87,26 +105,40 @@ impl ServerProcess {
         self.exited
     }
 
-    /// Waits up to `grace` for a voluntary exit, then kills. Returns the status.
+    /// Waits up to `grace` for a voluntary exit, then kills; either way
+    /// nothing of its process group is left. Returns the status.
     pub fn stop(&mut self, grace: Duration) -> Option<ExitStatus> {
         let until = Instant::now() + grace;
         while Instant::now() < until {
             if let Some(s) = self.poll() {
+                self.kill_group();
                 return Some(s);
             }
             std::thread::sleep(Duration::from_millis(5));
         }
-        let _ = self.child.kill();
+        self.kill_group();
         let s = self.child.wait().ok();
         self.exited = s;
+        self.kill_group();
         s
+    }
+
+    /// Kills the server's whole process group (it leads its own, see
+    /// [`ServerProcess::spawn`]): whatever it started (a wrapper script's
+    /// child, a helper it forked) goes with it.
+    fn kill_group(&mut self) {
+        if let Some(pid) = rustix::process::Pid::from_raw(self.child.id() as i32) {
+            let _ = rustix::process::kill_process_group(pid, rustix::process::Signal::KILL);
+        }
+        let _ = self.child.kill();
     }
 }
 
 impl Drop for ServerProcess {
     fn drop(&mut self) {
-        if self.poll().is_none() {
-            let _ = self.child.kill();
+        let running = self.poll().is_none();
+        self.kill_group();
+        if running {
             let _ = self.child.wait();
         }
     }

@@ -30,18 +30,17 @@ pub fn reexec_with_huge_pages() {
         if current.contains("glibc.malloc.hugetlb") {
             return;
         }
-        let Ok(exe) = std::env::current_exe() else {
-            return;
-        };
         let mut args = std::env::args_os();
-        let arg0 = args.next().unwrap_or_else(|| exe.clone().into_os_string());
+        let arg0 = args
+            .next()
+            .unwrap_or_else(|| crate::children::self_name().into());
         let value = if current.is_empty() {
             TUNABLE.to_string()
         } else {
             format!("{current}:{TUNABLE}")
         };
         // exec returns only when it fails; the run then goes on as it is.
-        let _ = std::process::Command::new(&exe)
+        let _ = std::process::Command::new(crate::children::SELF_EXE)
             .arg0(arg0)
             .args(args)
             .env("GLIBC_TUNABLES", value)

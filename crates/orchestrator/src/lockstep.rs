@@ -459,7 +459,7 @@ fn execute_with(
         .collect::<Result<Vec<_>, _>>()
         .map_err(RunError::Transport)?;
 
-    let me = std::env::current_exe().map_err(RunError::Output)?;
+    let me = crate::children::SELF_EXE;
     let resolved = dir.join("scene.resolved.json");
     let extra = vec![
         "--run-id".to_string(),
@@ -472,10 +472,10 @@ fn execute_with(
     let mut processes = Vec::new();
     for role in &roles {
         let argv = match role {
-            Role::Dem => vec![me.display().to_string(), "dem-server".to_string()],
+            Role::Dem => vec![me.to_string(), "dem-server".to_string()],
             Role::Multibody => match scene.multibody.as_ref().and_then(|m| m.command.clone()) {
                 Some(cmd) => cmd,
-                None => vec![me.display().to_string(), "multibody-server".to_string()],
+                None => vec![me.to_string(), "multibody-server".to_string()],
             },
         };
         let log = dir.join(format!("{role}.log"));

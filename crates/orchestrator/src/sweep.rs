@@ -10,6 +10,7 @@
 //! `DIR/curves.png` (overlaid deceleration curves). With several parameters
 //! the plots are prefixed by the key: `DIR/<key>.<metric>.png`.
 
+use std::os::unix::process::CommandExt;
 use std::path::{Path, PathBuf};
 use std::process::{Command, ExitCode, Stdio};
 use std::time::Instant;
@@ -133,17 +134,17 @@ pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> Va
     if let Err(e) = std::fs::create_dir_all(dir) {
         return refused(format!("cannot create {}: {e}", dir.display()));
     }
-    let exe = match std::env::current_exe() {
-        Ok(p) => p,
-        Err(e) => return refused(format!("cannot find the cosim executable: {e}")),
-    };
     let log = dir.join("console.log");
     let (out, err) = match std::fs::File::create(&log).and_then(|f| Ok((f.try_clone()?, f))) {
         Ok(f) => f,
         Err(e) => return refused(format!("cannot create {}: {e}", log.display())),
     };
-    let mut cmd = Command::new(exe);
-    cmd.arg("run").arg(scene).arg("-o").arg(dir);
+    let mut cmd = Command::new(crate::children::SELF_EXE);
+    cmd.arg0(crate::children::self_name())
+        .arg("run")
+        .arg(scene)
+        .arg("-o")
+        .arg(dir);
     for (k, v) in overrides {
         cmd.arg("--set").arg(format!("{k}={v}"));
     }
