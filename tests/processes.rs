@@ -10,7 +10,10 @@ use common::{cosim, describe, out_dir, COSIM};
 
 /// Pids of live processes whose command line is exactly `argv`.
 fn processes_with(argv: &[&str]) -> Vec<u32> {
-    let want: Vec<u8> = argv.iter().flat_map(|a| [a.as_bytes(), b"\0"].concat()).collect();
+    let want: Vec<u8> = argv
+        .iter()
+        .flat_map(|a| [a.as_bytes(), b"\0"].concat())
+        .collect();
     let mut found = Vec::new();
     for entry in std::fs::read_dir("/proc").unwrap().flatten() {
         let Ok(pid) = entry.file_name().to_string_lossy().parse::<u32>() else {
@@ -51,7 +54,10 @@ fn a_solver_wrapper_that_does_not_exec_leaves_no_process_behind() {
         std::thread::sleep(Duration::from_millis(20));
         left = processes_with(&["sleep", &marker]);
     }
-    assert!(left.is_empty(), "the wrapper's child outlived the run: pids {left:?}");
+    assert!(
+        left.is_empty(),
+        "the wrapper's child outlived the run: pids {left:?}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -67,13 +73,14 @@ fn a_run_survives_its_binary_being_deleted_before_the_servers_start() {
     let child = std::process::Command::new(&copy)
         .args(["run", "configs/sphere_drop_small.toml", "-o"])
         .arg(&dir)
-        .args(["--set", &cache_key, "--set", "bed.count=3000"])
+        .args(["--set", &cache_key, "--set", "bed.count=1500"])
+        .args(["--set", "bodies[0].position[2]=0.25"])
         .current_dir(common::repo())
         .stdout(std::process::Stdio::piped())
         .stderr(std::process::Stdio::piped())
         .spawn()
         .unwrap();
-    // Bed preparation of 3000 particles takes seconds; the servers are
+    // Bed preparation of 1500 particles takes seconds; the servers are
     // spawned after it.
     std::thread::sleep(Duration::from_millis(300));
     assert!(
