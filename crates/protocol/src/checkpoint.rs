@@ -1,7 +1,8 @@
 //! Checkpoint files: the state a party writes so a killed run can continue.
 //!
-//! Every file of a checkpoint (one per server, one for the orchestrator)
-//! starts with the same header, little endian:
+//! Every file of a checkpoint (one per server, one for the orchestrator) is
+//! framed by [`cosim_framing`] and starts with the same header, little
+//! endian:
 //!
 //! | offset | field | type |
 //! |---|---|---|
@@ -11,10 +12,18 @@
 //! | 16 | [`CheckpointHeader`] | bincode |
 //!
 //! then the owner's payload, bincode 2 in the control plane's configuration
-//! (little endian, fixed-width integers). A file written by another format or
-//! protocol version is refused naming both versions, before its payload is
-//! decoded. Files are written atomically: to a temporary file in the same
-//! folder, flushed to disk, then renamed over the final name.
+//! (little endian, fixed-width integers), then the CRC-32 of every byte
+//! before it (u32). A file written by another format or protocol version is
+//! refused naming both versions; a file whose checksum does not match is
+//! refused as corrupt; both before its payload is decoded. Files are
+//! written atomically: to a temporary file in the same folder, flushed to
+//! disk, then renamed over the final name.
+//!
+//! Lengths inside a file are bounded before anything is allocated:
+//! sequences are read element by element from the file's bytes (serde
+//! reserves at most 1 MiB ahead), and strings and byte buffers, which
+//! bincode allocates whole before reading, may claim at most
+//! [`STRING_BYTES_LIMIT`] in all.
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -27,17 +36,28 @@ pub const CHECKPOINT_MAGIC: [u8; 8] = *b"COSIMCKP";
 
 /// Layout version of the checkpoint files (header and every payload: the
 /// orchestrator's, the DEM and the multibody server's). Bump it whenever any
-/// of them changes.
-pub const CHECKPOINT_FORMAT_VERSION: u32 = 1;
+/// of them changes. Version 2 added the CRC-32 trailer.
+pub const CHECKPOINT_FORMAT_VERSION: u32 = 2;
 
-/// Encoding of headers and payloads: the control plane's, without its size
-/// limit (a DEM state holds every particle).
+/// Most bytes the strings and byte buffers of one decoded header or payload
+/// may hold in all [bytes]: bincode allocates each of them whole from its
+/// length field before reading it, so this bounds what a forged length can
+/// allocate. A checkpoint's strings (owner, scene digest, file names) are a
+/// few kB; sequences of numbers do not count (they are read element by
+/// element).
+pub const STRING_BYTES_LIMIT: usize = 64 << 20;
+
+/// Encoding of headers and payloads: the control plane's, with
+/// [`STRING_BYTES_LIMIT`] in place of its message size limit (a DEM state
+/// holds every particle).
 const FILE_CONFIG: bincode::config::Configuration<
     bincode::config::LittleEndian,
     bincode::config::Fixint,
+    bincode::config::Limit<STRING_BYTES_LIMIT>,
 > = bincode::config::standard()
     .with_little_endian()
-    .with_fixed_int_encoding();
+    .with_fixed_int_encoding()
+    .with_limit::<STRING_BYTES_LIMIT>();
 
 /// What a checkpoint file says about itself, after the versions.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -90,42 +110,51 @@ pub enum CheckpointError {
         file: String,
         ours: String,
     },
+    #[error("checkpoint {path} is corrupt: it records CRC-32 {stored:08x}, its bytes give {computed:08x} (a flipped bit, a truncated or an overwritten file)")]
+    Checksum {
+        path: PathBuf,
+        stored: u32,
+        computed: u32,
+    },
     #[error("checkpoint {path} is malformed: {detail}")]
     Malformed { path: PathBuf, detail: String },
 }
 
-/// The bytes of a checkpoint file: header, then `payload`.
+/// The bytes of a checkpoint file: header, then `payload`, then the
+/// checksum.
 pub fn encode_file<T: Serialize>(header: &CheckpointHeader, payload: &T) -> Vec<u8> {
-    let mut out = Vec::new();
-    out.extend_from_slice(&CHECKPOINT_MAGIC);
-    out.extend_from_slice(&CHECKPOINT_FORMAT_VERSION.to_le_bytes());
+    let mut out = cosim_framing::begin(&CHECKPOINT_MAGIC, CHECKPOINT_FORMAT_VERSION);
     out.extend_from_slice(&crate::PROTOCOL_VERSION.to_le_bytes());
     bincode::serde::encode_into_std_write(header, &mut out, FILE_CONFIG)
         .expect("a header always encodes into a Vec");
     bincode::serde::encode_into_std_write(payload, &mut out, FILE_CONFIG)
         .expect("a payload always encodes into a Vec");
+    cosim_framing::seal(&mut out);
     out
 }
 
-/// Decodes a checkpoint file's bytes (`path` only names it in errors):
-/// magic, versions, header, then the whole rest as `T`.
-pub fn decode_file<T: DeserializeOwned>(
+/// Checks a checkpoint file's frame (magic, versions, checksum) and
+/// decodes its header; returns the header and the bytes of the payload.
+fn open_file<'a>(
     path: &Path,
-    bytes: &[u8],
-) -> Result<(CheckpointHeader, T), CheckpointError> {
+    bytes: &'a [u8],
+) -> Result<(CheckpointHeader, &'a [u8]), CheckpointError> {
+    use cosim_framing::FrameError;
     let path = || path.to_path_buf();
-    if bytes.len() < 16 || bytes[..8] != CHECKPOINT_MAGIC {
+    cosim_framing::check_kind(&CHECKPOINT_MAGIC, CHECKPOINT_FORMAT_VERSION, bytes).map_err(
+        |e| match e {
+            FrameError::Version { file, ours } => CheckpointError::FormatVersion {
+                path: path(),
+                file,
+                ours,
+            },
+            _ => CheckpointError::NotACheckpoint { path: path() },
+        },
+    )?;
+    let Some(word) = bytes.get(12..16) else {
         return Err(CheckpointError::NotACheckpoint { path: path() });
-    }
-    let word = |at: usize| u32::from_le_bytes(bytes[at..at + 4].try_into().expect("4 bytes"));
-    let (format, protocol) = (word(8), word(12));
-    if format != CHECKPOINT_FORMAT_VERSION {
-        return Err(CheckpointError::FormatVersion {
-            path: path(),
-            file: format,
-            ours: CHECKPOINT_FORMAT_VERSION,
-        });
-    }
+    };
+    let protocol = u32::from_le_bytes(word.try_into().expect("4 bytes"));
     if protocol != crate::PROTOCOL_VERSION {
         return Err(CheckpointError::ProtocolVersion {
             path: path(),
@@ -133,22 +162,55 @@ pub fn decode_file<T: DeserializeOwned>(
             ours: crate::PROTOCOL_VERSION,
         });
     }
-    let malformed = |e: bincode::error::DecodeError| CheckpointError::Malformed {
-        path: path(),
-        detail: e.to_string(),
-    };
-    let (header, used): (CheckpointHeader, usize) =
-        bincode::serde::decode_from_slice(&bytes[16..], FILE_CONFIG).map_err(malformed)?;
-    let rest = &bytes[16 + used..];
-    let (payload, used): (T, usize) =
-        bincode::serde::decode_from_slice(rest, FILE_CONFIG).map_err(malformed)?;
-    if used != rest.len() {
-        return Err(CheckpointError::Malformed {
+    let body = cosim_framing::verify(bytes).map_err(|e| match e {
+        FrameError::Checksum { stored, computed } => CheckpointError::Checksum {
             path: path(),
-            detail: format!("{} trailing bytes", rest.len() - used),
-        });
-    }
+            stored,
+            computed,
+        },
+        other => CheckpointError::Malformed {
+            path: path(),
+            detail: other.to_string(),
+        },
+    })?;
+    let after_protocol = body.get(4..).ok_or_else(|| CheckpointError::Malformed {
+        path: path(),
+        detail: "no header".into(),
+    })?;
+    let (header, used): (CheckpointHeader, usize) =
+        bincode::serde::decode_from_slice(after_protocol, FILE_CONFIG).map_err(|e| {
+            CheckpointError::Malformed {
+                path: path(),
+                detail: e.to_string(),
+            }
+        })?;
+    Ok((header, &after_protocol[used..]))
+}
+
+/// Decodes a checkpoint file's bytes (`path` only names it in errors):
+/// magic, versions, checksum, header, then the whole rest as `T`.
+pub fn decode_file<T: DeserializeOwned>(
+    path: &Path,
+    bytes: &[u8],
+) -> Result<(CheckpointHeader, T), CheckpointError> {
+    let (header, rest) = open_file(path, bytes)?;
+    let payload = decode_payload(rest).map_err(|detail| CheckpointError::Malformed {
+        path: path.to_path_buf(),
+        detail,
+    })?;
     Ok((header, payload))
+}
+
+/// Checks a checkpoint file without decoding its payload: readable, of
+/// this format and protocol version, checksum sound, header decodable.
+/// Cheap next to [`read_file`]: what a resume checks of every file of a
+/// checkpoint before choosing it.
+pub fn verify_file(path: &Path) -> Result<CheckpointHeader, CheckpointError> {
+    let bytes = std::fs::read(path).map_err(|source| CheckpointError::Read {
+        path: path.to_path_buf(),
+        source,
+    })?;
+    open_file(path, &bytes).map(|(header, _)| header)
 }
 
 /// A solver's state as bytes, in the files' encoding (for
@@ -341,14 +403,103 @@ mod tests {
         ));
         assert!(matches!(
             decode_file::<u64>(Path::new("f"), &bytes[..bytes.len() - 1]),
-            Err(CheckpointError::Malformed { .. })
+            Err(CheckpointError::Checksum { .. })
         ));
         let mut padded = bytes.clone();
         padded.push(0);
         assert!(matches!(
             decode_file::<u64>(Path::new("f"), &padded),
-            Err(CheckpointError::Malformed { .. })
+            Err(CheckpointError::Checksum { .. })
         ));
+        assert!(matches!(
+            decode_file::<u64>(Path::new("f"), &bytes[..14]),
+            Err(CheckpointError::NotACheckpoint { .. })
+        ));
+    }
+
+    type Payload = (Vec<f64>, String);
+
+    fn payload() -> Payload {
+        (vec![1.5, -0.0, 2.25], "snapshots/dem_000001.vtp".into())
+    }
+
+    #[test]
+    fn every_single_bit_flip_is_refused_naming_the_file() {
+        // Positions in the magic, the versions, the header, the payload and
+        // the checksum: every bit of the file.
+        let good = encode_file(&header(), &payload());
+        let path = Path::new("run/checkpoints/step-000000000012/dem.state");
+        assert!(decode_file::<Payload>(path, &good).is_ok());
+        for bit in 0..good.len() * 8 {
+            let mut bad = good.clone();
+            bad[bit / 8] ^= 1 << (bit % 8);
+            let err = decode_file::<Payload>(path, &bad)
+                .err()
+                .unwrap_or_else(|| panic!("bit {bit} of byte {} accepted", bit / 8));
+            assert!(err.to_string().contains(&path.display().to_string()), "{err}");
+            if bit / 8 >= 16 {
+                assert!(
+                    matches!(err, CheckpointError::Checksum { .. }),
+                    "bit {bit}: {err}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn a_flipped_bit_on_disk_is_refused_by_read_and_verify() {
+        let path = temp("flipped.state");
+        write_file(&path, &header(), &payload()).unwrap();
+        assert_eq!(verify_file(&path).unwrap(), header());
+        let mut bytes = std::fs::read(&path).unwrap();
+        let mid = bytes.len() / 2;
+        bytes[mid] ^= 0x10;
+        std::fs::write(&path, &bytes).unwrap();
+        let err = read_file::<Payload>(&path).unwrap_err();
+        assert!(matches!(err, CheckpointError::Checksum { .. }), "{err}");
+        assert!(err.to_string().contains("corrupt"), "{err}");
+        assert!(matches!(
+            verify_file(&path),
+            Err(CheckpointError::Checksum { .. })
+        ));
+        std::fs::remove_file(&path).unwrap();
+    }
+
+    /// `file` with the u64 at `at` set to `len` and the checksum made to
+    /// match: a length no bit flip explains (a forged or buggy file).
+    fn with_length(file: &[u8], at: usize, len: u64) -> Vec<u8> {
+        let mut bytes = file[..file.len() - 4].to_vec();
+        bytes[at..at + 8].copy_from_slice(&len.to_le_bytes());
+        cosim_framing::seal(&mut bytes);
+        bytes
+    }
+
+    #[test]
+    fn huge_length_fields_are_refused_without_allocating() {
+        let good = encode_file(&header(), &payload());
+        let owner_len = 16;
+        let digest_len = 16 + 8 + header().owner.len() + 8;
+        let payload_at = 16 + encode_payload(&header()).len();
+        let string_len = payload_at + 8 + 3 * 8;
+        let path = Path::new("x/multibody.state");
+        for at in [owner_len, digest_len, payload_at, string_len] {
+            for len in [u64::MAX, 1 << 62, 1 << 40, STRING_BYTES_LIMIT as u64 + 1] {
+                let bad = with_length(&good, at, len);
+                let err = decode_file::<Payload>(path, &bad).unwrap_err();
+                assert!(
+                    matches!(err, CheckpointError::Malformed { .. })
+                        && err.to_string().contains("x/multibody.state"),
+                    "length {len} at {at}: {err}"
+                );
+            }
+        }
+        let bytes = encode_payload(&vec![7u8; 16]);
+        for len in [u64::MAX, 1 << 40] {
+            let mut bad = bytes.clone();
+            bad[..8].copy_from_slice(&len.to_le_bytes());
+            assert!(decode_payload::<Vec<u8>>(&bad).is_err());
+            assert!(decode_payload::<String>(&bad).is_err());
+        }
     }
 
     #[test]
