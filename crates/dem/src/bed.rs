@@ -35,19 +35,14 @@
 //! The saved state is at rest (kinetic energy per particle below
 //! [`BedSpec::ke_per_particle_threshold`]), so the damping used to get there
 //! does not enter the impact. A loaded world gets the scene's restitution
-//! and time step. The procedure is part of the cache key
-//! ([`BED_GENERATOR_VERSION`]).
+//! and time step. The procedure and the DEM numerics are part of the cache
+//! key ([`fingerprint`]).
 //!
-//! Snapshot file (little endian): magic `CSDEMBED`, format version u32,
-//! time f64, counts (particles, pair records, body slots) u64, then per
-//! particle id u32, radius, position, velocity, angular velocity, last
-//! force, last torque (f64),
-//! per pair record id_i, id_j u32, ξ, rolling torque (f64), bonded u8, per
-//! body slot particle id u32, key u64, ξ, rolling torque, bonded u8. Contact
-//! history is included so restarts are exact.
+//! The snapshot file ([`file`]) is checksummed and records the fingerprint
+//! of the build that made it; a cached bed that fails either check is
+//! regenerated, and the console says why.
 
 use crate::body::{Body, BodyMotion, BodyState, Pose};
-use crate::contact::ContactHistory;
 use crate::geometry::BoxContainer;
 use crate::material::{Material, PairProperties};
 use crate::rng::Rng;
@@ -58,20 +53,21 @@ use crate::world::{
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
-use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 pub mod calibrate;
+pub mod file;
+pub mod fingerprint;
 pub use calibrate::{calibrate_settle_friction, calibration_column, Calibration};
+pub use file::SnapshotFileError;
+pub use fingerprint::{BedFingerprint, BED_GENERATOR_VERSION, DEM_NUMERICS_VERSION};
 
 type V3 = Vector3<f64>;
 
-/// Snapshot format version; bump when the layout changes.
-pub const SNAPSHOT_VERSION: u32 = 2;
-/// Version of the insertion and settling procedure, hashed into
-/// [`BedSpec::key`]; bump when a change gives different beds.
-pub const BED_GENERATOR_VERSION: u32 = 3;
+/// Snapshot format version; bump when the layout changes. Version 3 added
+/// the fingerprint and the CRC-32 trailer.
+pub const SNAPSHOT_VERSION: u32 = 3;
 /// Solid fraction of the insertion slab (see the module documentation).
 pub const INSERT_PACKING: f64 = 0.35;
 /// Time from rest over which the settled criterion is judged, in Rayleigh
@@ -82,6 +78,7 @@ pub const KE_WINDOW_RAYLEIGH: f64 = 2.0;
 /// Rayleigh times: a small fraction of the bed's oscillation period, so a
 /// peak is caught near the equilibrium the motion passes through.
 pub const KE_PEAK_RAYLEIGH: f64 = 0.2;
+/// First bytes of a snapshot file.
 const MAGIC: &[u8; 8] = b"CSDEMBED";
 
 /// Particle size distribution (radii in m).
@@ -198,14 +195,15 @@ pub struct BedSpec {
 }
 
 impl BedSpec {
-    /// Hex SHA-256 of the snapshot format version, the generator version
-    /// and the spec as settling sees it ([`BedSpec::settling_view`], as
-    /// JSON): properties settling does not use leave the key alone, so a
-    /// sweep over restitution reuses one bed.
+    /// Hex SHA-256 of the snapshot format version, the code's fingerprint
+    /// (generator and DEM numerics versions, [`BedFingerprint`]) and the
+    /// spec as settling sees it ([`BedSpec::settling_view`], as JSON):
+    /// properties settling does not use leave the key alone, so a sweep over
+    /// restitution reuses one bed.
     pub fn key(&self) -> String {
         let mut h = Sha256::new();
         h.update(SNAPSHOT_VERSION.to_le_bytes());
-        h.update(BED_GENERATOR_VERSION.to_le_bytes());
+        h.update(BedFingerprint::CURRENT.to_bytes());
         h.update(serde_json::to_vec(&self.settling_view()).expect("spec serialises"));
         h.finalize().iter().map(|b| format!("{b:02x}")).collect()
     }
@@ -301,6 +299,14 @@ pub enum BedError {
     /// File error.
     #[error("snapshot i/o: {0}")]
     Io(#[from] std::io::Error),
+    /// A snapshot file cannot be used.
+    #[error("bed snapshot {path}: {source}")]
+    File {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: SnapshotFileError,
+    },
     /// Bad snapshot file.
     #[error("snapshot format: {0}")]
     Format(String),
@@ -440,167 +446,6 @@ impl Snapshot {
         w.mark_forces_valid();
         w.set_time(self.time);
     }
-
-    /// Writes the binary snapshot.
-    pub fn write(&self, path: &Path) -> Result<(), BedError> {
-        let mut b: Vec<u8> = Vec::new();
-        b.extend_from_slice(MAGIC);
-        b.extend_from_slice(&SNAPSHOT_VERSION.to_le_bytes());
-        b.extend_from_slice(&self.time.to_le_bytes());
-        for n in [
-            self.particles.len(),
-            self.pairs.len(),
-            self.body_slots.len(),
-        ] {
-            b.extend_from_slice(&(n as u64).to_le_bytes());
-        }
-        let v3 = |b: &mut Vec<u8>, v: &V3| {
-            for x in v.iter() {
-                b.extend_from_slice(&x.to_le_bytes());
-            }
-        };
-        let hist = |b: &mut Vec<u8>, h: &ContactHistory| {
-            v3(b, &h.xi);
-            v3(b, &h.roll);
-            b.push(h.bonded as u8);
-        };
-        for p in &self.particles {
-            b.extend_from_slice(&p.id.to_le_bytes());
-            b.extend_from_slice(&p.radius.to_le_bytes());
-            v3(&mut b, &p.position);
-            v3(&mut b, &p.velocity);
-            v3(&mut b, &p.angular_velocity);
-            v3(&mut b, &p.force);
-            v3(&mut b, &p.torque);
-        }
-        for r in &self.pairs {
-            b.extend_from_slice(&r.id_i.to_le_bytes());
-            b.extend_from_slice(&r.id_j.to_le_bytes());
-            hist(&mut b, &r.hist);
-        }
-        for (id, s) in &self.body_slots {
-            b.extend_from_slice(&id.to_le_bytes());
-            b.extend_from_slice(&s.key.to_le_bytes());
-            hist(&mut b, &s.hist);
-        }
-        // Atomic: write a temporary file with a name unique to this process
-        // and call in the same folder, then rename it over `path`, so a
-        // concurrent reader (or a second run generating the same bed) never
-        // sees a half-written file.
-        static SEQ: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
-        let seq = SEQ.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
-        let nanos = std::time::SystemTime::now()
-            .duration_since(std::time::UNIX_EPOCH)
-            .map(|d| d.as_nanos())
-            .unwrap_or(0);
-        let name = path
-            .file_name()
-            .map(|f| f.to_string_lossy().into_owned())
-            .unwrap_or_else(|| "snapshot".into());
-        let tmp = path.with_file_name(format!(".{name}.{}.{seq}.{nanos}.tmp", std::process::id()));
-        let res = (|| -> std::io::Result<()> {
-            let mut f = std::fs::File::create(&tmp)?;
-            f.write_all(&b)?;
-            f.sync_all()?;
-            drop(f);
-            std::fs::rename(&tmp, path)
-        })();
-        if res.is_err() {
-            let _ = std::fs::remove_file(&tmp);
-        }
-        res?;
-        Ok(())
-    }
-
-    /// Reads a binary snapshot, checking magic and version.
-    pub fn read(path: &Path) -> Result<Self, BedError> {
-        let mut data = Vec::new();
-        std::fs::File::open(path)?.read_to_end(&mut data)?;
-        let mut c = Cursor { d: &data, p: 0 };
-        if c.take(8)? != MAGIC {
-            return Err(BedError::Format("bad magic".into()));
-        }
-        let version = c.u32()?;
-        if version != SNAPSHOT_VERSION {
-            return Err(BedError::Format(format!(
-                "version {version}, expected {SNAPSHOT_VERSION}"
-            )));
-        }
-        let time = c.f64()?;
-        let (np, nr, ns) = (c.u64()? as usize, c.u64()? as usize, c.u64()? as usize);
-        let mut s = Snapshot {
-            time,
-            ..Default::default()
-        };
-        for _ in 0..np {
-            s.particles.push(ParticleRecord {
-                id: c.u32()?,
-                radius: c.f64()?,
-                position: c.v3()?,
-                velocity: c.v3()?,
-                angular_velocity: c.v3()?,
-                force: c.v3()?,
-                torque: c.v3()?,
-            });
-        }
-        for _ in 0..nr {
-            s.pairs.push(PairRecord {
-                id_i: c.u32()?,
-                id_j: c.u32()?,
-                hist: c.hist()?,
-            });
-        }
-        for _ in 0..ns {
-            let id = c.u32()?;
-            let key = c.u64()?;
-            s.body_slots.push((
-                id,
-                BodySlot {
-                    key,
-                    hist: c.hist()?,
-                },
-            ));
-        }
-        if c.p != data.len() {
-            return Err(BedError::Format("trailing bytes".into()));
-        }
-        Ok(s)
-    }
-}
-
-struct Cursor<'a> {
-    d: &'a [u8],
-    p: usize,
-}
-
-impl Cursor<'_> {
-    fn take(&mut self, n: usize) -> Result<&[u8], BedError> {
-        if self.p + n > self.d.len() {
-            return Err(BedError::Format("truncated".into()));
-        }
-        let s = &self.d[self.p..self.p + n];
-        self.p += n;
-        Ok(s)
-    }
-    fn u32(&mut self) -> Result<u32, BedError> {
-        Ok(u32::from_le_bytes(self.take(4)?.try_into().unwrap()))
-    }
-    fn u64(&mut self) -> Result<u64, BedError> {
-        Ok(u64::from_le_bytes(self.take(8)?.try_into().unwrap()))
-    }
-    fn f64(&mut self) -> Result<f64, BedError> {
-        Ok(f64::from_le_bytes(self.take(8)?.try_into().unwrap()))
-    }
-    fn v3(&mut self) -> Result<V3, BedError> {
-        Ok(V3::new(self.f64()?, self.f64()?, self.f64()?))
-    }
-    fn hist(&mut self) -> Result<ContactHistory, BedError> {
-        Ok(ContactHistory {
-            xi: self.v3()?,
-            roll: self.v3()?,
-            bonded: self.take(1)?[0] != 0,
-        })
-    }
 }
 
 /// Bulk statistics of a bed.
@@ -644,6 +489,9 @@ pub struct Bed {
     /// How the settle friction was found for a target packing (None: the
     /// spec gave no target).
     pub calibration: Option<Calibration>,
+    /// Why the cached file of this bed was not used and the bed was
+    /// generated again (None: loaded, or no file was cached).
+    pub regenerated_because: Option<String>,
 }
 
 impl Bed {
@@ -1012,16 +860,24 @@ pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedErro
 fn load_or_settle(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
     std::fs::create_dir_all(cache_dir)?;
     let path = cache_dir.join(format!("bed-{}.bin", spec.key()));
+    let mut regenerated_because = None;
     if path.exists() {
-        if let Ok(snapshot) = Snapshot::read(&path) {
-            let st = stats(spec, &snapshot, 0, true);
-            return Ok(Bed {
-                spec: spec.clone(),
-                snapshot,
-                stats: st,
-                path,
-                calibration: None,
-            });
+        match Snapshot::read(&path) {
+            Ok(snapshot) => {
+                let st = stats(spec, &snapshot, 0, true);
+                return Ok(Bed {
+                    spec: spec.clone(),
+                    snapshot,
+                    stats: st,
+                    path,
+                    calibration: None,
+                    regenerated_because: None,
+                });
+            }
+            Err(e) => {
+                eprintln!("bed: not reusing the cached file: {e}; generating the bed again");
+                regenerated_because = Some(e.to_string());
+            }
         }
     }
     let (snapshot, steps, _) = settle(spec)?;
@@ -1033,6 +889,7 @@ fn load_or_settle(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
         stats: st,
         path,
         calibration: None,
+        regenerated_because,
     })
 }
 
