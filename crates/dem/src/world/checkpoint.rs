@@ -293,6 +293,16 @@ impl World {
                 "inconsistent saved state ({n} particles, {np} pairs)"
             ));
         }
+        // The id → index table gets `next_id` entries: bound it by what a
+        // world built the same way or the saved ids need, before allocating.
+        let ids_need = s.id.iter().max().map_or(0, |&id| id + 1);
+        if s.next_id > self.next_id.max(ids_need) {
+            return Err(format!(
+                "saved next particle id {} is above this world's ({}) and above what the \
+                 saved ids need ({ids_need})",
+                s.next_id, self.next_id
+            ));
+        }
         let ps = &mut self.particles;
         ps.pos = vecs(&s.pos);
         ps.vel = vecs(&s.vel);
