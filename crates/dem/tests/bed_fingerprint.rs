@@ -88,8 +88,14 @@ fn bed_bytes_match_the_fingerprint() {
 fn recorded_fingerprints_and_hashes_are_all_distinct() {
     for (i, a) in RECORDED.iter().enumerate() {
         for b in &RECORDED[i + 1..] {
-            assert!((a.0, a.1) != (b.0, b.1), "fingerprint recorded twice: {a:?}");
-            assert!(a.2 != b.2, "two fingerprints with the same bed: {a:?} {b:?}");
+            assert!(
+                (a.0, a.1) != (b.0, b.1),
+                "fingerprint recorded twice: {a:?}"
+            );
+            assert!(
+                a.2 != b.2,
+                "two fingerprints with the same bed: {a:?} {b:?}"
+            );
         }
     }
 }

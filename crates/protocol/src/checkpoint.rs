@@ -181,7 +181,7 @@ fn open_file<'a>(
         bincode::serde::decode_from_slice(after_protocol, FILE_CONFIG).map_err(|e| {
             CheckpointError::Malformed {
                 path: path(),
-                detail: e.to_string(),
+                detail: decode_detail(e),
             }
         })?;
     Ok((header, &after_protocol[used..]))
@@ -219,10 +219,25 @@ pub fn encode_payload<T: Serialize>(value: &T) -> Vec<u8> {
     bincode::serde::encode_to_vec(value, FILE_CONFIG).expect("a payload always encodes into a Vec")
 }
 
+/// What a decoding error means for a file.
+fn decode_detail(e: bincode::error::DecodeError) -> String {
+    use bincode::error::DecodeError;
+    match e {
+        DecodeError::LimitExceeded => format!(
+            "a string length asks for more than the {} MiB its strings may hold",
+            STRING_BYTES_LIMIT >> 20
+        ),
+        DecodeError::UnexpectedEnd { additional } => {
+            format!("it ends {additional} bytes before what its lengths announce")
+        }
+        other => other.to_string(),
+    }
+}
+
 /// The inverse of [`encode_payload`]; trailing bytes are refused.
 pub fn decode_payload<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
     let (value, used): (T, usize) =
-        bincode::serde::decode_from_slice(bytes, FILE_CONFIG).map_err(|e| e.to_string())?;
+        bincode::serde::decode_from_slice(bytes, FILE_CONFIG).map_err(decode_detail)?;
     if used != bytes.len() {
         return Err(format!("{} trailing bytes", bytes.len() - used));
     }
@@ -436,7 +451,10 @@ mod tests {
             let err = decode_file::<Payload>(path, &bad)
                 .err()
                 .unwrap_or_else(|| panic!("bit {bit} of byte {} accepted", bit / 8));
-            assert!(err.to_string().contains(&path.display().to_string()), "{err}");
+            assert!(
+                err.to_string().contains(&path.display().to_string()),
+                "{err}"
+            );
             if bit / 8 >= 16 {
                 assert!(
                     matches!(err, CheckpointError::Checksum { .. }),
