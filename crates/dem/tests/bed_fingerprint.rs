@@ -85,17 +85,14 @@ fn bed_bytes_match_the_fingerprint() {
 }
 
 #[test]
-fn recorded_fingerprints_and_hashes_are_all_distinct() {
-    for (i, a) in RECORDED.iter().enumerate() {
-        for b in &RECORDED[i + 1..] {
-            assert!(
-                (a.0, a.1) != (b.0, b.1),
-                "fingerprint recorded twice: {a:?}"
-            );
-            assert!(
-                a.2 != b.2,
-                "two fingerprints with the same bed: {a:?} {b:?}"
-            );
-        }
+fn recorded_fingerprints_only_ever_grow() {
+    // A bump that leaves the small bed alone (a change this bed does not
+    // exercise) may repeat a hash; a fingerprint may not come back.
+    for pair in RECORDED.windows(2) {
+        let (a, b) = (pair[0], pair[1]);
+        assert!(
+            b.0 >= a.0 && b.1 >= a.1 && (b.0, b.1) != (a.0, a.1),
+            "RECORDED goes back from {a:?} to {b:?}: versions are only bumped"
+        );
     }
 }
