@@ -38,7 +38,7 @@
 //! and time step. The procedure and the DEM numerics are part of the cache
 //! key ([`fingerprint`]).
 //!
-//! The snapshot file ([`file`]) is checksummed and records the fingerprint
+//! The snapshot file ([`file`](mod@file)) is checksummed and records the fingerprint
 //! of the build that made it; a cached bed that fails either check is
 //! regenerated, and the console says why.
 

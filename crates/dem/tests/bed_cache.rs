@@ -72,9 +72,12 @@ fn regenerated_after(tag: &str, damage: impl Fn(&mut Vec<u8>)) -> String {
     why
 }
 
+/// A place in a file: what is there, and its offset given the file's length.
+type Position = (&'static str, fn(usize) -> usize);
+
 #[test]
 fn a_flipped_bit_in_a_cached_bed_regenerates_it_saying_why() {
-    let positions: [(&str, fn(usize) -> usize); 4] = [
+    let positions: [Position; 4] = [
         ("the format version", |_| 9),
         ("the first particle's radius", |_| 50),
         ("the fingerprint", |len| len - 6),

@@ -53,7 +53,7 @@ pub enum FrameError {
     /// The file is too short to hold its frame.
     #[error("it is truncated: {len} bytes cannot hold magic, version and checksum")]
     Truncated {
-        /// The file's length [bytes].
+        /// The file's length \[bytes\].
         len: usize,
     },
     /// The bytes do not give the checksum the file records.

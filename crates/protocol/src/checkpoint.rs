@@ -40,7 +40,7 @@ pub const CHECKPOINT_MAGIC: [u8; 8] = *b"COSIMCKP";
 pub const CHECKPOINT_FORMAT_VERSION: u32 = 2;
 
 /// Most bytes the strings and byte buffers of one decoded header or payload
-/// may hold in all [bytes]: bincode allocates each of them whole from its
+/// may hold in all \[bytes\]: bincode allocates each of them whole from its
 /// length field before reading it, so this bounds what a forged length can
 /// allocate. A checkpoint's strings (owner, scene digest, file names) are a
 /// few kB; sequences of numbers do not count (they are read element by
@@ -255,7 +255,7 @@ pub fn read_file<T: DeserializeOwned>(
     decode_file(path, &bytes)
 }
 
-/// Writes a checkpoint file atomically; returns its size [bytes].
+/// Writes a checkpoint file atomically; returns its size \[bytes\].
 pub fn write_file<T: Serialize>(
     path: &Path,
     header: &CheckpointHeader,

@@ -6,7 +6,7 @@
 //! |---|---|---|
 //! | 0 | magic `CSDEMBED` | 8 bytes |
 //! | 8 | format version ([`SNAPSHOT_VERSION`]) | u32 |
-//! | 12 | time [s] | f64 |
+//! | 12 | time \[s\] | f64 |
 //! | 20 | counts: particles, pair records, body slots | 3 × u64 |
 //! | 44 | the state ([`Snapshot::state_bytes`] from here on) | records |
 //! | end − 12 | [`BedFingerprint`] of the build that wrote it | 2 × u32 |

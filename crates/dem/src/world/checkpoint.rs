@@ -133,7 +133,7 @@ pub struct WorldState {
     pub steps: u64,
     pub rebuilds: u64,
     pub rebuild_seconds: f64,
-    /// Ledger: damping, friction, rolling, adhesion, gravity work, body work [J].
+    /// Ledger: damping, friction, rolling, adhesion, gravity work, body work \[J\].
     pub ledger: [f64; 6],
     pub energy_reference: Option<f64>,
     pub guard_last_energy: Option<f64>,
