@@ -13,13 +13,31 @@
 //!
 //! The methods are `#[inline(always)]` and meant to be called only from
 //! functions compiled with `#[target_feature(enable = "avx")]` on a CPU
-//! that has AVX (the callers check); they are then inlined to single
-//! instructions (one per register).
+//! that has AVX; they are then inlined to single instructions (one per
+//! register). Those kernels take an [`Avx`] token, which only
+//! [`Avx::detect`] makes, after the run-time check, so they cannot be
+//! called on a CPU without AVX.
 
 #![cfg(target_arch = "x86_64")]
 
+use crate::contact::Real;
 use std::arch::x86_64::*;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
+
+/// Proof that the CPU runs AVX instructions: a value exists only where
+/// [`Avx::detect`] found AVX, and every kernel compiled with
+/// `#[target_feature(enable = "avx")]` takes one.
+#[derive(Clone, Copy, Debug)]
+pub struct Avx(());
+
+impl Avx {
+    /// The token where the CPU has AVX (checked at run time, cached by
+    /// the standard library), else `None`.
+    #[inline]
+    pub fn detect() -> Option<Self> {
+        std::arch::is_x86_feature_detected!("avx").then_some(Avx(()))
+    }
+}
 
 /// 4W f64 lanes in `W` registers; lane 4g + l is lane l of register g.
 #[derive(Clone, Copy)]
@@ -60,21 +78,29 @@ impl<const W: usize> F<W> {
     /// All lanes `x`.
     #[inline(always)]
     pub fn splat(x: f64) -> Self {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { F(each(|_| _mm256_set1_pd(x))) }
     }
     /// All lanes +0.
     #[inline(always)]
     pub fn zero() -> Self {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { F(each(|_| _mm256_setzero_pd())) }
     }
     /// √x per lane.
     #[inline(always)]
     pub fn sqrt(self) -> Self {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { F(each(|g| _mm256_sqrt_pd(self.0[g]))) }
     }
     /// |x| per lane.
     #[inline(always)]
     pub fn abs(self) -> Self {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { F(each(|g| _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0[g]))) }
     }
     /// Values `p[o[g][l]]`.
@@ -104,6 +130,9 @@ impl<const W: usize> F<W> {
             }
             m
         };
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests); the load reads a static table in
+        // bounds (index < 16).
         unsafe {
             M(each(|g| {
                 _mm256_loadu_pd(MASKS[(bits >> (4 * g)) as usize & 15].as_ptr() as *const f64)
@@ -113,17 +142,23 @@ impl<const W: usize> F<W> {
     /// `f64::max(self, b)` per lane for lanes that are not NaN.
     #[inline(always)]
     pub fn max(self, b: Self) -> Self {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { F(each(|g| _mm256_max_pd(self.0[g], b.0[g]))) }
     }
     /// `f64::min(self, b)` per lane for lanes that are not NaN.
     #[inline(always)]
     pub fn min(self, b: Self) -> Self {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { F(each(|g| _mm256_min_pd(self.0[g], b.0[g]))) }
     }
     /// `f64::max(self, 0.0)` per lane (0 for a NaN lane).
     #[inline(always)]
     pub fn max_zero(self) -> Self {
         // maxpd returns its second operand when either is NaN.
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { F(each(|g| _mm256_max_pd(self.0[g], _mm256_setzero_pd()))) }
     }
     /// Register g as a one-register value.
@@ -134,21 +169,29 @@ impl<const W: usize> F<W> {
     /// self < b.
     #[inline(always)]
     pub fn lt(self, b: Self) -> M<W> {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { M(each(|g| _mm256_cmp_pd::<_CMP_LT_OQ>(self.0[g], b.0[g]))) }
     }
     /// self <= b.
     #[inline(always)]
     pub fn le(self, b: Self) -> M<W> {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { M(each(|g| _mm256_cmp_pd::<_CMP_LE_OQ>(self.0[g], b.0[g]))) }
     }
     /// self > b.
     #[inline(always)]
     pub fn gt(self, b: Self) -> M<W> {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { M(each(|g| _mm256_cmp_pd::<_CMP_GT_OQ>(self.0[g], b.0[g]))) }
     }
     /// self == b.
     #[inline(always)]
     pub fn eq(self, b: Self) -> M<W> {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { M(each(|g| _mm256_cmp_pd::<_CMP_EQ_OQ>(self.0[g], b.0[g]))) }
     }
 }
@@ -194,6 +237,8 @@ impl F4 {
     /// Largest lane (lanes not NaN).
     #[inline(always)]
     pub fn max_lane(self) -> f64 {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe {
             let m = _mm_max_pd(
                 _mm256_castpd256_pd128(self.0[0]),
@@ -205,6 +250,8 @@ impl F4 {
     /// The lanes as an array.
     #[inline(always)]
     pub fn to_array(self) -> [f64; 4] {
+        // SAFETY: `__m256d` and `[f64; 4]` have the same size, and any bits
+        // are an f64.
         unsafe { std::mem::transmute(self.0[0]) }
     }
 }
@@ -216,6 +263,9 @@ impl<const W: usize> M<W> {
         // A load: without AVX2 a broadcast of -(b as i64) takes eight
         // integer shuffles and shifts.
         static BOTH: [[u64; 4]; 2] = [[0; 4], [u64::MAX; 4]];
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests); the load reads a static table in
+        // bounds.
         unsafe {
             M(each(|_| {
                 _mm256_loadu_pd(BOTH[b as usize].as_ptr() as *const f64)
@@ -226,6 +276,8 @@ impl<const W: usize> M<W> {
     #[inline(always)]
     pub fn select(self, a: F<W>, b: F<W>) -> F<W> {
         // (m ∧ a) ∨ (¬m ∧ b): masks are all ones or all zeros per lane.
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe {
             F(each(|g| {
                 _mm256_or_pd(
@@ -240,6 +292,8 @@ impl<const W: usize> M<W> {
     pub fn bits(self) -> u32 {
         let mut b = 0;
         for g in 0..W {
+            // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+            // AVX kernels and their tests): lane values exist nowhere else.
             b |= unsafe { (_mm256_movemask_pd(self.0[g]) as u32) << (4 * g) };
         }
         b
@@ -261,6 +315,8 @@ macro_rules! binop {
             type Output = Self;
             #[inline(always)]
             fn $f(self, b: Self) -> Self {
+                // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+                // AVX kernels and their tests): lane values exist nowhere else.
                 unsafe { F(each(|g| $intr(self.0[g], b.0[g]))) }
             }
         }
@@ -270,6 +326,24 @@ binop!(Add, add, _mm256_add_pd);
 binop!(Sub, sub, _mm256_sub_pd);
 binop!(Mul, mul, _mm256_mul_pd);
 binop!(Div, div, _mm256_div_pd);
+
+/// The lane type as a [`Real`]: the same instructions as its inherent
+/// methods, so a law written over [`Real`] compiles to the hand-written
+/// lane code.
+impl<const W: usize> Real for F<W> {
+    #[inline(always)]
+    fn splat(x: f64) -> Self {
+        F::splat(x)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        F::sqrt(self)
+    }
+    #[inline(always)]
+    fn max_zero(self) -> Self {
+        F::max_zero(self)
+    }
+}
 
 impl<const W: usize> AddAssign for F<W> {
     #[inline(always)]
@@ -282,6 +356,8 @@ impl<const W: usize> Neg for F<W> {
     type Output = Self;
     #[inline(always)]
     fn neg(self) -> Self {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe { F(each(|g| _mm256_xor_pd(_mm256_set1_pd(-0.0), self.0[g]))) }
     }
 }
@@ -409,6 +485,8 @@ impl V4 {
     /// Lane l as (x, y, z, 0), for l = 0..4.
     #[inline(always)]
     pub fn lanes(self) -> [F4; 4] {
+        // SAFETY: AVX intrinsics, in code that holds an `Avx` token (the
+        // AVX kernels and their tests): lane values exist nowhere else.
         unsafe {
             let (x, y, z, o) = (self.x.0[0], self.y.0[0], self.z.0[0], _mm256_setzero_pd());
             let (xy02, xy13) = (_mm256_unpacklo_pd(x, y), _mm256_unpackhi_pd(x, y));

@@ -28,6 +28,7 @@ pub mod jkr;
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod lanes;
 pub mod linear;
+mod real;
 pub mod rolling;
 
 use nalgebra::Vector3;
@@ -37,6 +38,7 @@ pub use coeffs::PairCoeffs;
 pub use hertz_mindlin::HertzMindlin;
 pub use jkr::HertzMindlinJkr;
 pub use linear::LinearSpringDashpot;
+pub use real::Real;
 pub use rolling::{ConstantDirectionalTorque, Epsd, NoRolling};
 
 type V3 = Vector3<f64>;
@@ -99,19 +101,20 @@ pub struct ContactOutput {
     pub active: bool,
 }
 
-/// Normal response of a normal law at one state.
+/// Normal response of a normal law at one state (of one contact in `f64`,
+/// of one per lane in the lane type, see [`Real`]).
 #[derive(Clone, Copy, Debug)]
-pub struct NormalResponse {
+pub struct NormalResponse<T = f64> {
     /// Elastic (conservative) normal force \[N\], positive repulsive.
-    pub elastic: f64,
+    pub elastic: T,
     /// Viscous normal force \[N\], positive repulsive.
-    pub damping: f64,
+    pub damping: T,
     /// Tangential stiffness kₜ [N/m].
-    pub kt: f64,
+    pub kt: T,
     /// Tangential damping coefficient cₜ [N·s/m] (≥ 0).
-    pub ct: f64,
+    pub ct: T,
     /// Normal stiffness used by EPSD rolling kₙ [N/m].
-    pub kn: f64,
+    pub kn: T,
 }
 
 /// A normal contact law (with the tangential stiffness it implies).

@@ -48,12 +48,16 @@ impl World {
         };
         let u = uniform.unwrap_or((1.0, 1.0));
         let is_uniform = uniform.is_some();
-        let avx = self.simd_kernel && avx_available();
+        let avx = if self.simd_kernel {
+            avx_available()
+        } else {
+            None
+        };
         // Four contacts per instruction where `F` has a lane kernel.
         #[cfg(target_arch = "x86_64")]
-        let lanes = avx && pair_lanes::has_lane_kernel::<F>();
+        let lanes = avx.filter(|_| pair_lanes::has_lane_kernel::<F>());
         #[cfg(not(target_arch = "x86_64"))]
-        let lanes = false;
+        let lanes = avx;
         let gap = F::Normal::separation_gap(&self.pp_coeffs, 0.5 * self.rmax);
         let (ps, pr) = (&mut self.particles, &mut self.pairs);
         let k = KickCtx::of(ps, dt, g);
@@ -127,20 +131,20 @@ impl World {
             // and torque of its own rows and the pair slots of its own rows;
             // it reads the kinematics of chunks whose pass 2 the schedule
             // has not run; array lengths were checked above; the AVX
-            // kernels run only where the CPU has AVX.
+            // kernels run only with the token that proves the CPU has AVX.
             let a = unsafe { acc.at(ch) };
             let (d, mo, active, stored) = unsafe {
                 #[cfg(target_arch = "x86_64")]
                 use pair_lanes::pair_rows_lanes as lanes4;
                 match (lanes, is_uniform, avx) {
                     #[cfg(target_arch = "x86_64")]
-                    (true, true, _) => lanes4::<F, true>(&pctx, ch),
+                    (Some(t), true, _) => lanes4::<F, true>(t, &pctx, ch),
                     #[cfg(target_arch = "x86_64")]
-                    (true, false, _) => lanes4::<F, false>(&pctx, ch),
+                    (Some(t), false, _) => lanes4::<F, false>(t, &pctx, ch),
                     #[cfg(target_arch = "x86_64")]
-                    (false, true, true) => pair_rows_avx::<F, true>(&pctx, ch),
+                    (None, true, Some(t)) => pair_rows_avx::<F, true>(t, &pctx, ch),
                     #[cfg(target_arch = "x86_64")]
-                    (false, false, true) => pair_rows_avx::<F, false>(&pctx, ch),
+                    (None, false, Some(t)) => pair_rows_avx::<F, false>(t, &pctx, ch),
                     (_, true, _) => pair_rows::<F, true>(&pctx, ch),
                     (_, false, _) => pair_rows::<F, false>(&pctx, ch),
                 }
@@ -156,8 +160,8 @@ impl World {
             // a pair into it; lengths as asserted above.
             unsafe {
                 #[cfg(target_arch = "x86_64")]
-                if avx {
-                    gather_chunk_avx::<F>(gctx, ch);
+                if let Some(t) = avx {
+                    gather_chunk_avx::<F>(t, gctx, ch);
                     return;
                 }
                 gather_chunk::<F, false>(gctx, ch)

@@ -136,7 +136,11 @@ impl World {
             let acc = Ptr(self.chunk_acc.as_mut_ptr());
             let pending = self.kick_pending;
             let k = KickCtx::of(&mut self.particles, dt, g);
-            let avx = self.simd_kernel && avx_available();
+            let avx = if self.simd_kernel {
+                avx_available()
+            } else {
+                None
+            };
             (0..self.chunk_acc.len()).into_par_iter().for_each(|c| {
                 // SAFETY: each chunk writes its own particles and accumulator;
                 // lengths asserted above.
@@ -145,9 +149,9 @@ impl World {
                 let (wg, md) = unsafe {
                     match (pending, avx) {
                         #[cfg(target_arch = "x86_64")]
-                        (true, true) => kick_drift_chunk_avx::<F, true>(&k, c),
+                        (true, Some(t)) => kick_drift_chunk_avx::<F, true>(t, &k, c),
                         #[cfg(target_arch = "x86_64")]
-                        (false, true) => kick_drift_chunk_avx::<F, false>(&k, c),
+                        (false, Some(t)) => kick_drift_chunk_avx::<F, false>(t, &k, c),
                         (true, _) => kick_drift_chunk::<F, true>(&k, c),
                         (false, _) => kick_drift_chunk::<F, false>(&k, c),
                     }

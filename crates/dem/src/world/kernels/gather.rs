@@ -54,10 +54,14 @@ pub(in crate::world) struct GatherCtx<'a> {
 /// [`gather_chunk`] compiled for AVX (see [`pair_rows_avx`](super::pair_rows_avx)).
 ///
 /// # Safety
-/// As [`gather_chunk`]; the CPU supports AVX.
+/// As [`gather_chunk`] (`_avx` proves that the CPU supports AVX).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
-pub(in crate::world) unsafe fn gather_chunk_avx<F: Features>(ctx: &GatherCtx, ch: usize) {
+pub(in crate::world) unsafe fn gather_chunk_avx<F: Features>(
+    _avx: super::Avx,
+    ctx: &GatherCtx,
+    ch: usize,
+) {
     gather_chunk::<F, true>(ctx, ch)
 }
 

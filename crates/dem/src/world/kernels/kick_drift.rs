@@ -115,10 +115,11 @@ pub(in crate::world) unsafe fn kick_drift_chunk<F: Features, const PENDING: bool
 /// [`kick_drift_chunk`] compiled for AVX (see [`pair_rows_avx`](super::pair_rows_avx)).
 ///
 /// # Safety
-/// As [`kick_drift_chunk`]; the CPU supports AVX.
+/// As [`kick_drift_chunk`] (`_avx` proves that the CPU supports AVX).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 pub(in crate::world) unsafe fn kick_drift_chunk_avx<F: Features, const PENDING: bool>(
+    _avx: super::Avx,
     k: &KickCtx,
     c: usize,
 ) -> (f64, f64) {

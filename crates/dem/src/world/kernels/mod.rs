@@ -4,7 +4,8 @@
 //!
 //! Each kernel also has a copy compiled with AVX (`*_avx`), chosen at run
 //! time; FMA is not enabled, so every operation rounds as in the portable
-//! copy and results are bitwise the same.
+//! copy and results are bitwise the same. The AVX copies and the lane
+//! kernel take an [`Avx`] token, the proof that the CPU has AVX.
 
 mod gather;
 mod kick_drift;
@@ -25,6 +26,8 @@ pub(super) use pair_forces::{pair_rows, PairCtx};
 use super::V3;
 use crate::contact::PairCoeffs;
 use crate::contact::{self, ContactGeometry, ContactHistory, Features, NormalLaw, RollingLaw};
+#[cfg(target_arch = "x86_64")]
+pub(super) use crate::simd::Avx;
 
 /// Pair-independent values of a world whose particles all have the same
 /// radius and mass (the same formulas as the per-pair ones, so the values
@@ -71,16 +74,22 @@ pub(super) fn rolling_inertia<F: Features>(ri: f64, rj: f64, mi: f64, mj: f64) -
     }
 }
 
-/// Whether the CPU runs the AVX copy of pass 1 (checked once, cached).
+/// No AVX off x86-64: the token has no value.
+#[cfg(not(target_arch = "x86_64"))]
+#[derive(Clone, Copy, Debug)]
+pub(super) enum Avx {}
+
+/// The token for the AVX kernels where the CPU has AVX (checked once,
+/// cached), else `None` (the portable kernels run, with the same bits).
 #[inline]
-pub(super) fn avx_available() -> bool {
+pub(super) fn avx_available() -> Option<Avx> {
     #[cfg(target_arch = "x86_64")]
     {
-        std::arch::is_x86_feature_detected!("avx")
+        Avx::detect()
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
-        false
+        None
     }
 }
 

@@ -1,6 +1,8 @@
 //! Pass 1 over the rows of one chunk: each pair's force and torque on *i*
 //! added to particle *i*, its history updated, its reaction on *j* stored.
 
+#[cfg(target_arch = "x86_64")]
+use super::Avx;
 use super::{rolling_inertia, stored_after, UniformPair};
 use crate::contact::PairCoeffs;
 use crate::contact::{self, ContactGeometry, ContactHistory, Features, NormalLaw, RollingLaw};
@@ -208,10 +210,11 @@ pub(in crate::world) unsafe fn pair_rows<F: Features, const U: bool>(
 /// portable copy and results are bitwise the same.
 ///
 /// # Safety
-/// As [`pair_rows`]; the CPU supports AVX.
+/// As [`pair_rows`] (`_avx` proves that the CPU supports AVX).
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx")]
 pub(in crate::world) unsafe fn pair_rows_avx<F: Features, const U: bool>(
+    _avx: Avx,
     ctx: &PairCtx,
     ch: usize,
 ) -> ([f64; 4], f64, u32, f64) {

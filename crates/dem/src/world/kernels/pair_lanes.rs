@@ -27,7 +27,7 @@
 use super::PairCtx;
 use crate::contact::lanes::{resolve_lanes, Coeffs, Geometry};
 use crate::contact::{ConstantDirectionalTorque, Features, HertzMindlin, NoRolling, RollingLaw};
-use crate::simd::{Offsets, F4, M4, V4};
+use crate::simd::{Avx, Offsets, F4, M4, V4};
 use crate::world::raw::Ptr;
 use crate::world::{CHUNK, NO_REACTION, V3};
 use std::any::TypeId;
@@ -69,9 +69,11 @@ struct Acc {
 /// as in `pair_rows`.
 ///
 /// # Safety
-/// As `pair_rows`; the CPU supports AVX; `has_lane_kernel::<F>()`.
+/// As `pair_rows`; `has_lane_kernel::<F>()` (`_avx` proves that the CPU
+/// supports AVX).
 #[target_feature(enable = "avx")]
 pub(in crate::world) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
+    _avx: Avx,
     ctx: &PairCtx,
     ch: usize,
 ) -> ([f64; 4], f64, u32, f64) {
