@@ -26,6 +26,8 @@
 //! long-maintained (it is what `flate2` and `png` use), and it was already
 //! in the build.
 
+#![forbid(unsafe_code)]
+
 /// Bytes of the frame around a body: magic, version and checksum.
 pub const FRAME_BYTES: usize = 8 + 4 + 4;
 
