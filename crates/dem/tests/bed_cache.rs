@@ -4,37 +4,13 @@
 mod common;
 use common::*;
 use cosim_dem::bed::{
-    generate_or_load, BedError, BedFingerprint, BedSpec, SizeDistribution, Snapshot,
-    SnapshotFileError,
+    generate_or_load, BedError, BedFingerprint, BedSpec, Snapshot, SnapshotFileError,
 };
-use cosim_dem::{NormalModel, RollingModel};
 use std::path::{Path, PathBuf};
 
 /// 40 spheres in a 6 cm box: a bed in a fraction of a second.
 fn tiny_bed() -> BedSpec {
-    BedSpec {
-        container_min: [0.0, 0.0, 0.0],
-        container_max: [0.06, 0.06, 0.12],
-        fill_min: [0.0, 0.0, 0.0],
-        fill_max: [0.06, 0.06, 0.1],
-        count: 40,
-        sizes: SizeDistribution::Monodisperse { radius: 0.006 },
-        material: soil(),
-        pair: props(0.66, 0.6, 0.25),
-        wall_material: soil(),
-        wall_pair: props(0.5, 0.4, 0.0),
-        normal: NormalModel::HertzMindlin,
-        rolling: RollingModel::Cdt,
-        gravity: 9.81,
-        dt: 5e-5,
-        seed: 5,
-        settle_restitution: 0.2,
-        settle_friction: None,
-        settle_wall_friction: None,
-        target_packing_fraction: None,
-        ke_per_particle_threshold: 2e-8,
-        max_settle_steps: 100_000,
-    }
+    soil_bed()
 }
 
 fn cache(tag: &str) -> PathBuf {

@@ -12,7 +12,6 @@
 mod common;
 use common::*;
 use cosim_dem::bed::{settle, BedFingerprint, BedSpec, SizeDistribution};
-use cosim_dem::{NormalModel, RollingModel};
 use sha2::{Digest, Sha256};
 
 /// (generator version, DEM numerics version, SHA-256 of the small bed's
@@ -26,30 +25,15 @@ const RECORDED: &[(u32, u32, &str)] = &[(
 /// 300 spheres of radii 7.5–9.5 mm in a 0.12 m box: settles in a second.
 fn small_bed() -> BedSpec {
     BedSpec {
-        container_min: [0.0, 0.0, 0.0],
         container_max: [0.12, 0.12, 0.3],
-        fill_min: [0.0, 0.0, 0.0],
         fill_max: [0.12, 0.12, 0.25],
         count: 300,
         sizes: SizeDistribution::Uniform {
             min: 0.0075,
             max: 0.0095,
         },
-        material: soil(),
-        pair: props(0.66, 0.6, 0.25),
-        wall_material: soil(),
-        wall_pair: props(0.5, 0.4, 0.0),
-        normal: NormalModel::HertzMindlin,
-        rolling: RollingModel::Cdt,
-        gravity: 9.81,
-        dt: 5e-5,
         seed: 11,
-        settle_restitution: 0.2,
-        settle_friction: None,
-        settle_wall_friction: None,
-        target_packing_fraction: None,
-        ke_per_particle_threshold: 2e-8,
-        max_settle_steps: 100_000,
+        ..soil_bed()
     }
 }
 

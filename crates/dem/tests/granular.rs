@@ -383,30 +383,16 @@ fn assert_bitwise_equal(
 
 fn column_spec() -> BedSpec {
     BedSpec {
-        container_min: [0.0, 0.0, 0.0],
         container_max: [0.12, 0.12, 0.7],
-        fill_min: [0.0, 0.0, 0.0],
         fill_max: [0.12, 0.12, 0.6],
         count: 300,
         sizes: SizeDistribution::Uniform {
             min: 0.009,
             max: 0.011,
         },
-        material: soil(),
-        pair: props(0.66, 0.6, 0.25),
-        wall_material: soil(),
         wall_pair: props(0.5, 0.0, 0.0),
-        normal: NormalModel::HertzMindlin,
-        rolling: RollingModel::Cdt,
-        gravity: 9.81,
-        dt: 5e-5,
         seed: 3,
-        settle_restitution: 0.2,
-        settle_friction: None,
-        settle_wall_friction: None,
-        target_packing_fraction: None,
-        ke_per_particle_threshold: 2e-8,
-        max_settle_steps: 100_000,
+        ..soil_bed()
     }
 }
 

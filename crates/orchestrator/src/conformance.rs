@@ -407,32 +407,15 @@ fn recv_data(
 /// Checks the `Ready` answer to a valid `Hello`.
 fn check_ready(report: &mut Report, answer: &ControlMessage, role: Role, digest: &str) -> bool {
     let expected = format!("Ready v{PROTOCOL_VERSION} {role} {digest}");
-    match answer {
-        ControlMessage::Ready {
-            protocol_version,
-            role: r,
-            scene_digest,
-            solver,
-        } => {
-            let ok = expect_ready(answer, role, digest).is_ok();
-            report.add(
-                "handshake",
-                ok,
-                format!("Ready v{protocol_version} {r} {scene_digest} ({solver})"),
-                expected,
-                "exact",
-            );
-            ok
-        }
-        other => {
-            let got = match other {
-                ControlMessage::Error { reason } => format!("Error {reason:?}"),
-                m => m.kind().to_string(),
-            };
-            report.add("handshake", false, got, expected, "exact");
-            false
-        }
-    }
+    let verdict = expect_ready(answer, role, digest);
+    let measured = match (&verdict, answer) {
+        (Ok(solver), _) => format!("{expected} ({solver})"),
+        (Err(_), ControlMessage::Error { reason }) => format!("Error {reason:?}"),
+        (Err(why), _) => why.clone(),
+    };
+    let ok = verdict.is_ok();
+    report.add("handshake", ok, measured, expected, "exact");
+    ok
 }
 
 /// Sends `Shutdown` and checks for exit status 0 within [`EXIT_S`].

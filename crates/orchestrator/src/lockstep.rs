@@ -213,24 +213,23 @@ impl<'a> Lockstep<'a> {
 
     /// Waits until every server has attached to the run.
     fn attach(&mut self, within: Duration) -> Result<(), RunError> {
-        let mut alive = RunPeers {
-            processes: &mut self.processes,
-            interrupted: &self.interrupted,
-        };
-        let r = self.ctl.attach(within, &mut alive);
-        r.map_err(|e| match e {
-            ControlError::Timeout { role, seconds, .. } => {
-                let p = self.process(role);
+        self.control(|ctl, alive| ctl.attach(within, alive))
+            .map_err(|e| match e {
                 RunError::ServerHung {
                     role,
-                    program: p.program.clone(),
-                    pid: p.pid(),
+                    program,
+                    pid,
+                    seconds,
+                    ..
+                } => RunError::ServerHung {
+                    role,
+                    program,
+                    pid,
                     seconds,
                     at: "while attaching to the run".into(),
-                }
-            }
-            e => self.run_error(e),
-        })
+                },
+                e => e,
+            })
     }
 
     fn handshake(&mut self, digest: &str, within: Duration) -> Result<(), RunError> {

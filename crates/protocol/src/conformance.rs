@@ -25,13 +25,25 @@ const fn check(name: &'static str, passes_when: &'static str, in_session: bool) 
     }
 }
 
+const HANDSHAKE: CheckSpec = check(
+    "handshake",
+    "Hello is answered by Ready with our version, role and digest",
+    true,
+);
+const CLEAN_SHUTDOWN: CheckSpec = check(
+    "clean_shutdown",
+    "after Shutdown the process exits 0 within 2 s",
+    true,
+);
+const NO_LEFTOVER_FILES: CheckSpec = check(
+    "no_leftover_files",
+    "no iceoryx2 file of the kit's runs remains",
+    false,
+);
+
 /// The checks of a multibody solver.
 pub const MULTIBODY: [CheckSpec; 11] = [
-    check(
-        "handshake",
-        "Hello is answered by Ready with our version, role and digest",
-        true,
-    ),
+    HANDSHAKE,
     check(
         "free_flight",
         "a body under zero wrench follows x0 + v0 t within 1e-9 m",
@@ -62,11 +74,7 @@ pub const MULTIBODY: [CheckSpec; 11] = [
         "every Done and every pose sample names the step advanced",
         true,
     ),
-    check(
-        "clean_shutdown",
-        "after Shutdown the process exits 0 within 2 s",
-        true,
-    ),
+    CLEAN_SHUTDOWN,
     check(
         "checkpoint_restart",
         "a restored instance continues bitwise, or checkpoints are declared unsupported",
@@ -77,20 +85,12 @@ pub const MULTIBODY: [CheckSpec; 11] = [
         "a Hello of another version is refused naming both, exit non-zero within 2 s",
         false,
     ),
-    check(
-        "no_leftover_files",
-        "no iceoryx2 file of the kit's runs remains",
-        false,
-    ),
+    NO_LEFTOVER_FILES,
 ];
 
 /// The checks of a DEM solver.
 pub const DEM: [CheckSpec; 6] = [
-    check(
-        "handshake",
-        "Hello is answered by Ready with our version, role and digest",
-        true,
-    ),
+    HANDSHAKE,
     check(
         "zero_wrench_clear",
         "a body far from every particle gets exactly zero wrench",
@@ -106,16 +106,8 @@ pub const DEM: [CheckSpec; 6] = [
         "every Done and every wrench sample names the step advanced",
         true,
     ),
-    check(
-        "clean_shutdown",
-        "after Shutdown the process exits 0 within 2 s",
-        true,
-    ),
-    check(
-        "no_leftover_files",
-        "no iceoryx2 file of the kit's runs remains",
-        false,
-    ),
+    CLEAN_SHUTDOWN,
+    NO_LEFTOVER_FILES,
 ];
 
 /// The checks of a solver of `role`, in report order.

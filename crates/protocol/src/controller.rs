@@ -366,6 +366,25 @@ impl Controller {
         expect_done(role, reply, k)
     }
 
+    /// `make(step, path)` to every server (`path` gives each its file) and
+    /// their answers, in role order; `what` names the answer awaited.
+    fn request_all(
+        &mut self,
+        step: u64,
+        path: impl Fn(Role) -> String,
+        make: fn(u64, String) -> ControlMessage,
+        what: &str,
+        within: Duration,
+        peers: &mut impl Peers,
+    ) -> Result<Vec<(Role, ControlMessage)>, ControlError> {
+        let roles = self.roles();
+        for role in &roles {
+            self.send(*role, &make(step, path(*role)))?;
+        }
+        let answers = self.replies(&roles, within, what, peers)?;
+        Ok(roles.into_iter().zip(answers).collect())
+    }
+
     /// `Checkpoint{step}` to every server (`path` gives each its file) and
     /// their answers, in role order.
     pub fn checkpoint(
@@ -375,20 +394,11 @@ impl Controller {
         within: Duration,
         peers: &mut impl Peers,
     ) -> Result<Vec<CheckpointAnswer>, ControlError> {
-        let roles = self.roles();
-        for role in &roles {
-            let msg = ControlMessage::Checkpoint {
-                step,
-                path: path(*role),
-            };
-            self.send(*role, &msg)?;
-        }
+        let make = |step, path| ControlMessage::Checkpoint { step, path };
         let what = format!("the answer to Checkpoint {step}");
-        let answers = self.replies(&roles, within, &what, peers)?;
-        roles
-            .iter()
-            .zip(answers)
-            .map(|(role, m)| expect_checkpoint(*role, m, step))
+        self.request_all(step, path, make, &what, within, peers)?
+            .into_iter()
+            .map(|(role, m)| expect_checkpoint(role, m, step))
             .collect()
     }
 
@@ -401,20 +411,10 @@ impl Controller {
         within: Duration,
         peers: &mut impl Peers,
     ) -> Result<(), ControlError> {
-        let roles = self.roles();
-        for role in &roles {
-            let msg = ControlMessage::Restore {
-                step,
-                path: path(*role),
-            };
-            self.send(*role, &msg)?;
-        }
+        let make = |step, path| ControlMessage::Restore { step, path };
         let what = format!("the answer to Restore {step}");
-        for (role, m) in roles
-            .iter()
-            .zip(self.replies(&roles, within, &what, peers)?)
-        {
-            expect_restored(*role, m, step)?;
+        for (role, m) in self.request_all(step, path, make, &what, within, peers)? {
+            expect_restored(role, m, step)?;
         }
         Ok(())
     }

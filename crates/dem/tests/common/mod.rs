@@ -1,7 +1,11 @@
 #![allow(dead_code)]
+use cosim_dem::bed::{BedSpec, SizeDistribution};
 use cosim_dem::geometry::Plane;
 use cosim_dem::rng::Rng;
-use cosim_dem::{Body, BodyMotion, BodyState, Material, PairProperties, Pose, World, WorldConfig};
+use cosim_dem::{
+    Body, BodyMotion, BodyState, Material, NormalModel, PairProperties, Pose, RollingModel, World,
+    WorldConfig,
+};
 use nalgebra::Vector3;
 
 pub type V3 = Vector3<f64>;
@@ -73,5 +77,34 @@ pub fn place_apart(
             placed.push(p);
             add(rng, p);
         }
+    }
+}
+
+/// The test beds' common settings: 40 spheres of 6 mm of the soil material
+/// in a 6 cm box, Hertz–Mindlin with CDT rolling, Δt 5e-5 s, settled to
+/// 2e-8 J per particle. Tests change the fields they are about.
+pub fn soil_bed() -> BedSpec {
+    BedSpec {
+        container_min: [0.0, 0.0, 0.0],
+        container_max: [0.06, 0.06, 0.12],
+        fill_min: [0.0, 0.0, 0.0],
+        fill_max: [0.06, 0.06, 0.1],
+        count: 40,
+        sizes: SizeDistribution::Monodisperse { radius: 0.006 },
+        material: soil(),
+        pair: props(0.66, 0.6, 0.25),
+        wall_material: soil(),
+        wall_pair: props(0.5, 0.4, 0.0),
+        normal: NormalModel::HertzMindlin,
+        rolling: RollingModel::Cdt,
+        gravity: 9.81,
+        dt: 5e-5,
+        seed: 5,
+        settle_restitution: 0.2,
+        settle_friction: None,
+        settle_wall_friction: None,
+        target_packing_fraction: None,
+        ke_per_particle_threshold: 2e-8,
+        max_settle_steps: 100_000,
     }
 }
