@@ -107,6 +107,8 @@ struct Lockstep<'a> {
     step: Option<u64>,
     /// The last diagnostics of each server, in the controller's role order.
     last_diagnostics: Vec<Diagnostics>,
+    /// The scheme's order of the servers within a step ([`scheme::stages`]).
+    stages: Vec<Vec<Role>>,
 }
 
 /// Everything a finished or failed run reports.
@@ -246,20 +248,31 @@ impl<'a> Lockstep<'a> {
     /// multibody server, before the DEM server is asked to use it.
     fn advance(&mut self, k: u64, dt: f64) -> Result<(), RunError> {
         self.step = Some(k);
+        let stages = std::mem::take(&mut self.stages);
+        let result = self.advance_stages(&stages, k, dt);
+        self.stages = stages;
+        result
+    }
+
+    fn advance_stages(&mut self, stages: &[Vec<Role>], k: u64, dt: f64) -> Result<(), RunError> {
         let deadline = Duration::from_secs_f64(self.scene.coupling.step_deadline_s);
-        let roles = self.roles();
-        for stage in scheme::stages(self.scene.coupling.scheme, &roles) {
-            for role in &stage {
+        for stage in stages {
+            for role in stage {
                 self.send(*role, &advance_message(k, dt))?;
             }
-            let what = format!("Done for step {k}");
-            let replies = self.control(|ctl, alive| ctl.replies(&stage, deadline, &what, alive))?;
+            // A timeout is reported as ServerHung, which names the step.
+            let replies = self.control(|ctl, alive| ctl.replies(stage, deadline, "Done", alive))?;
             for (role, reply) in stage.iter().zip(replies) {
                 let d = expect_done(*role, reply, k).map_err(|e| self.run_error(e))?;
-                let i = roles.iter().position(|r| r == role).expect("role");
+                let i = self
+                    .ctl
+                    .roles_linked()
+                    .iter()
+                    .position(|r| r == role)
+                    .expect("role");
                 self.last_diagnostics[i] = d;
             }
-            for role in &stage {
+            for role in stage {
                 self.receive_sample(*role, k)?;
             }
         }
@@ -501,6 +514,7 @@ fn execute_with(
         interrupted,
         step: None,
         last_diagnostics: vec![Diagnostics::default(); n_links],
+        stages: scheme::stages(scene.coupling.scheme, &roles),
     };
     let mut outcome = RunOutcome {
         steps_completed: 0,
