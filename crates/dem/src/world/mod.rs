@@ -57,32 +57,36 @@ use nalgebra::Vector3;
 /// Calls `$self.$method::<F>(args)` with the feature set `F` of the
 /// world's normal law, rolling law and energy tracking (one monomorphised
 /// kernel per combination).
+///
+/// A normal law is registered here by one arm of the first `match`: its
+/// [`NormalModel`] variant and its type. The rolling laws and the energy
+/// flag are expanded for every normal law by the `@rolling` and `@energy`
+/// rules.
 macro_rules! dispatch {
     ($self:ident, $method:ident ( $($arg:expr),* )) => {{
-        use $crate::contact::{
-            ConstantDirectionalTorque, Epsd, HertzMindlin, HertzMindlinJkr, LinearSpringDashpot,
-            Model, NoRolling,
-        };
-        use $crate::world::{NormalModel as N, RollingModel as R};
-        match ($self.config.normal, $self.config.rolling, $self.config.track_energy) {
-            (N::HertzMindlin, R::None, false) => $self.$method::<Model<HertzMindlin, NoRolling, false>>($($arg),*),
-            (N::HertzMindlin, R::None, true) => $self.$method::<Model<HertzMindlin, NoRolling, true>>($($arg),*),
-            (N::HertzMindlin, R::Cdt, false) => $self.$method::<Model<HertzMindlin, ConstantDirectionalTorque, false>>($($arg),*),
-            (N::HertzMindlin, R::Cdt, true) => $self.$method::<Model<HertzMindlin, ConstantDirectionalTorque, true>>($($arg),*),
-            (N::HertzMindlin, R::Epsd, false) => $self.$method::<Model<HertzMindlin, Epsd, false>>($($arg),*),
-            (N::HertzMindlin, R::Epsd, true) => $self.$method::<Model<HertzMindlin, Epsd, true>>($($arg),*),
-            (N::HertzMindlinJkr, R::None, false) => $self.$method::<Model<HertzMindlinJkr, NoRolling, false>>($($arg),*),
-            (N::HertzMindlinJkr, R::None, true) => $self.$method::<Model<HertzMindlinJkr, NoRolling, true>>($($arg),*),
-            (N::HertzMindlinJkr, R::Cdt, false) => $self.$method::<Model<HertzMindlinJkr, ConstantDirectionalTorque, false>>($($arg),*),
-            (N::HertzMindlinJkr, R::Cdt, true) => $self.$method::<Model<HertzMindlinJkr, ConstantDirectionalTorque, true>>($($arg),*),
-            (N::HertzMindlinJkr, R::Epsd, false) => $self.$method::<Model<HertzMindlinJkr, Epsd, false>>($($arg),*),
-            (N::HertzMindlinJkr, R::Epsd, true) => $self.$method::<Model<HertzMindlinJkr, Epsd, true>>($($arg),*),
-            (N::Linear, R::None, false) => $self.$method::<Model<LinearSpringDashpot, NoRolling, false>>($($arg),*),
-            (N::Linear, R::None, true) => $self.$method::<Model<LinearSpringDashpot, NoRolling, true>>($($arg),*),
-            (N::Linear, R::Cdt, false) => $self.$method::<Model<LinearSpringDashpot, ConstantDirectionalTorque, false>>($($arg),*),
-            (N::Linear, R::Cdt, true) => $self.$method::<Model<LinearSpringDashpot, ConstantDirectionalTorque, true>>($($arg),*),
-            (N::Linear, R::Epsd, false) => $self.$method::<Model<LinearSpringDashpot, Epsd, false>>($($arg),*),
-            (N::Linear, R::Epsd, true) => $self.$method::<Model<LinearSpringDashpot, Epsd, true>>($($arg),*),
+        use $crate::contact::{HertzMindlin, HertzMindlinJkr, LinearSpringDashpot};
+        use $crate::world::NormalModel as N;
+        match $self.config.normal {
+            N::HertzMindlin => dispatch!(@rolling $self, HertzMindlin, $method($($arg),*)),
+            N::HertzMindlinJkr => dispatch!(@rolling $self, HertzMindlinJkr, $method($($arg),*)),
+            N::Linear => dispatch!(@rolling $self, LinearSpringDashpot, $method($($arg),*)),
+        }
+    }};
+    (@rolling $self:ident, $normal:ty, $method:ident ( $($arg:expr),* )) => {{
+        use $crate::contact::{ConstantDirectionalTorque, Epsd, NoRolling};
+        use $crate::world::RollingModel as R;
+        match $self.config.rolling {
+            R::None => dispatch!(@energy $self, $normal, NoRolling, $method($($arg),*)),
+            R::Cdt => dispatch!(@energy $self, $normal, ConstantDirectionalTorque, $method($($arg),*)),
+            R::Epsd => dispatch!(@energy $self, $normal, Epsd, $method($($arg),*)),
+        }
+    }};
+    (@energy $self:ident, $normal:ty, $rolling:ty, $method:ident ( $($arg:expr),* )) => {{
+        use $crate::contact::Model;
+        if $self.config.track_energy {
+            $self.$method::<Model<$normal, $rolling, true>>($($arg),*)
+        } else {
+            $self.$method::<Model<$normal, $rolling, false>>($($arg),*)
         }
     }};
 }
