@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""A multibody solver process for the cosim co-simulation protocol, version 2.
+"""A multibody solver process for the cosim co-simulation protocol, version 3.
 
 Written from docs/PROTOCOL.md alone, to show that the multibody side of a run
 can be swapped for a process in another language. It integrates free rigid
@@ -31,7 +31,7 @@ import time
 # as it died notices at once.
 PARENT_PID = int(os.environ.get("COSIM_ORCHESTRATOR_PID", os.getppid()))
 
-PROTOCOL_VERSION = 2
+PROTOCOL_VERSION = 3
 ROLE_DEM = 0
 ROLE_MULTIBODY = 1
 ROLE_NAMES = {ROLE_DEM: "dem", ROLE_MULTIBODY: "multibody"}
@@ -219,6 +219,7 @@ def encode_ready(scene_digest, solver):
         struct.pack("<III", READY, PROTOCOL_VERSION, ROLE_MULTIBODY)
         + _enc_string(scene_digest)
         + _enc_string(solver)
+        + b"\x00"  # bed: None (a multibody solver has no bed)
     )
 
 
@@ -890,7 +891,7 @@ def scene_digest(data):
 def parse_args(argv):
     p = argparse.ArgumentParser(
         description="Multibody solver process (free rigid bodies, RK4) for the "
-        "cosim protocol, version 2."
+        "cosim protocol, version 3."
     )
     p.add_argument("--verbose", action="store_true", help="log iceoryx2 warnings too")
     p.add_argument("--run-id", required=True, help="run id (1-40 ASCII letters and digits)")

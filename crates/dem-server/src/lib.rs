@@ -22,7 +22,7 @@ use cosim_dem::{
 use cosim_protocol::checkpoint::{decode_payload, encode_payload};
 use cosim_protocol::scheme::{self, DemTarget};
 use cosim_protocol::server::{load_scene, serve, ServerArgs, ServerSetup, Solver, SolverError};
-use cosim_protocol::{BodyPose, BodyWrench, Diagnostics, Role};
+use cosim_protocol::{BedReport, BodyPose, BodyWrench, Diagnostics, Role};
 use cosim_scene::prescribed::PrescribedMotion;
 use cosim_scene::{Motion, Scene, Scheme};
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
@@ -268,16 +268,8 @@ pub struct DemSolver {
     snapshots: Vec<(f64, String)>,
     out: PathBuf,
     particles: usize,
-    bed_height: f64,
-    /// Median height of the free surface above the floor [m].
-    bed_surface_height: f64,
-    bed_packing: f64,
-    bed_interior_packing: f64,
-    /// Solid fraction of the bed column under the first body (NaN: none).
-    bed_zone_packing: f64,
-    bed_residual_ke: f64,
-    /// Friction the bed was settled with (calibrated for a target packing).
-    bed_settle_friction: f64,
+    /// The bed this model was built on, announced in `Ready`.
+    bed: BedReport,
 }
 
 /// Half-width [m] of the impact zone under a body: the column
@@ -411,13 +403,16 @@ impl DemSolver {
             snapshots: Vec::new(),
             out: out.to_owned(),
             particles: run_particles,
-            bed_height: s.bed_height,
-            bed_surface_height: s.surface_height,
-            bed_packing: s.packing_fraction,
-            bed_interior_packing: s.interior_packing_fraction,
-            bed_zone_packing,
-            bed_residual_ke: s.ke_per_particle,
-            bed_settle_friction: spec.settle_friction.unwrap_or(spec.pair.friction),
+            bed: BedReport {
+                particles: run_particles as u64,
+                height: s.bed_height,
+                surface_height: s.surface_height,
+                packing_fraction: s.packing_fraction,
+                interior_packing_fraction: s.interior_packing_fraction,
+                impact_zone_packing_fraction: bed_zone_packing,
+                residual_ke_per_particle_j: s.ke_per_particle,
+                settle_friction: spec.settle_friction.unwrap_or(spec.pair.friction),
+            },
         })
     }
 
@@ -459,6 +454,10 @@ impl Solver for DemSolver {
             env!("CARGO_PKG_VERSION"),
             self.particles
         )
+    }
+
+    fn bed_report(&self) -> Option<BedReport> {
+        Some(self.bed)
     }
 
     fn input_step(&self, step: u64) -> Option<u64> {
@@ -552,22 +551,6 @@ impl Solver for DemSolver {
             step_wall_s: 0.0,
             values: vec![
                 ("particles".into(), self.particles as f64),
-                ("bed_height".into(), self.bed_height),
-                ("bed_surface_height".into(), self.bed_surface_height),
-                ("bed_packing_fraction".into(), self.bed_packing),
-                (
-                    "bed_interior_packing_fraction".into(),
-                    self.bed_interior_packing,
-                ),
-                (
-                    "bed_impact_zone_packing_fraction".into(),
-                    self.bed_zone_packing,
-                ),
-                (
-                    "bed_residual_ke_per_particle_j".into(),
-                    self.bed_residual_ke,
-                ),
-                ("bed_settle_friction".into(), self.bed_settle_friction),
                 ("stored_elastic_energy".into(), e.stored_elastic),
                 ("work_bodies".into(), e.work_bodies),
                 ("rebuilds".into(), d.rebuilds as f64),
@@ -588,8 +571,6 @@ impl Solver for DemSolver {
             world: self.world.save_state(),
             snapshots: self.snapshots.clone(),
             particles: self.particles as u64,
-            bed_height: self.bed_height,
-            bed_packing: self.bed_packing,
         }))
     }
 
@@ -599,22 +580,18 @@ impl Solver for DemSolver {
         self.world.restore_state(&s.world).map_err(state_error)?;
         self.snapshots = s.snapshots;
         self.particles = s.particles as usize;
-        self.bed_height = s.bed_height;
-        self.bed_packing = s.bed_packing;
         Ok(())
     }
 }
 
 /// A DEM server's checkpoint: the world's exact state, the snapshot index
-/// written so far, and the bed figures reported every step (so a bed
-/// regenerated since, e.g. by another generator version, changes nothing).
+/// written so far, and the particle count reported every step. (The bed
+/// report of the run is kept by the orchestrator's checkpoint.)
 #[derive(Serialize, Deserialize)]
 struct DemServerState {
     world: WorldState,
     snapshots: Vec<(f64, String)>,
     particles: u64,
-    bed_height: f64,
-    bed_packing: f64,
 }
 
 /// Entry point of `cosim dem-server`.

@@ -19,7 +19,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use cosim_protocol::checkpoint::{read_file, write_file, CheckpointError, CheckpointHeader};
-use cosim_protocol::{BodyPose, BodyWrench, Role};
+use cosim_protocol::{BedReport, BodyPose, BodyWrench, Role};
 use serde::{Deserialize, Serialize};
 
 use crate::metrics::Sample;
@@ -69,8 +69,8 @@ pub struct OrchestratorState {
     /// The impact body's samples (t, height, velocity, force, torque x y z),
     /// one per step.
     pub samples: Vec<[f64; 7]>,
-    /// Particle count the DEM server reported.
-    pub particles: Option<f64>,
+    /// The bed the DEM server announced when the run started.
+    pub bed: Option<BedReport>,
     /// Wall time of the run up to the checkpoint, earlier sessions included \[s\].
     pub wall_time_s: f64,
 }
@@ -257,7 +257,16 @@ mod tests {
                 values: 0,
             }],
             samples: vec![[0.1, 0.2, -1.0, 3.5, 0.0, 0.5, -0.25]],
-            particles: Some(600.0),
+            bed: Some(BedReport {
+                particles: 600,
+                height: 0.1,
+                surface_height: 0.11,
+                packing_fraction: 0.6,
+                interior_packing_fraction: 0.62,
+                impact_zone_packing_fraction: 0.63,
+                residual_ke_per_particle_j: 1e-9,
+                settle_friction: 0.5,
+            }),
             wall_time_s: 1.5,
         }
     }

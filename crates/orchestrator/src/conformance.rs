@@ -409,7 +409,7 @@ fn check_ready(report: &mut Report, answer: &ControlMessage, role: Role, digest:
     let expected = format!("Ready v{PROTOCOL_VERSION} {role} {digest}");
     let verdict = expect_ready(answer, role, digest);
     let measured = match (&verdict, answer) {
-        (Ok(solver), _) => format!("{expected} ({solver})"),
+        (Ok(ready), _) => format!("{expected} ({})", ready.solver),
         (Err(_), ControlMessage::Error { reason }) => format!("Error {reason:?}"),
         (Err(why), _) => why.clone(),
     };

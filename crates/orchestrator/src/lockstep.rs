@@ -115,10 +115,9 @@ struct Lockstep<'a> {
 pub struct RunOutcome {
     pub steps_completed: u64,
     pub samples: Vec<Sample>,
-    pub particles: Option<f64>,
-    /// The DEM server's bed figures (its values named `bed_*`), as sent
-    /// with the first step.
-    pub bed: Vec<(String, f64)>,
+    /// The bed the DEM server announced in its `Ready` (kept by the
+    /// checkpoint, so a resumed run reports the bed it started on).
+    pub bed: Option<BedReport>,
     pub error: Option<RunError>,
 }
 
@@ -234,12 +233,17 @@ impl<'a> Lockstep<'a> {
             })
     }
 
-    fn handshake(&mut self, digest: &str, within: Duration) -> Result<(), RunError> {
-        let solvers = self.control(|ctl, alive| ctl.handshake(digest, within, alive))?;
-        for (role, solver) in self.roles().iter().zip(solvers) {
-            info!(%role, %solver, "server ready");
+    /// Greets the servers; returns the bed the DEM server announced.
+    fn handshake(&mut self, digest: &str, within: Duration) -> Result<Option<BedReport>, RunError> {
+        let answers = self.control(|ctl, alive| ctl.handshake(digest, within, alive))?;
+        let mut bed = None;
+        for (role, ready) in self.roles().iter().zip(answers) {
+            info!(%role, solver = %ready.solver, "server ready");
+            if *role == Role::Dem {
+                bed = ready.bed;
+            }
         }
-        Ok(())
+        Ok(bed)
     }
 
     /// Step `k` on every server, in the order of the scene's coupling
@@ -519,14 +523,13 @@ fn execute_with(
     let mut outcome = RunOutcome {
         steps_completed: 0,
         samples: Vec::new(),
-        particles: None,
-        bed: Vec::new(),
+        bed: None,
         error: None,
     };
     if let Some(r) = resume {
         outcome.steps_completed = r.state.steps_completed;
         outcome.samples = r.state.samples();
-        outcome.particles = r.state.particles;
+        outcome.bed = r.state.bed;
     }
     let result = drive(&mut run, digest, dir, &mut outcome, resume);
     // Stop the servers: a voluntary exit after Shutdown (or after the error the
@@ -577,7 +580,10 @@ fn drive(
     let scene = run.scene;
     let startup = Duration::from_secs_f64(scene.coupling.startup_deadline_s);
     run.attach(startup)?;
-    run.handshake(digest, startup)?;
+    let bed = run.handshake(digest, startup)?;
+    if resume.is_none() {
+        outcome.bed = bed;
+    }
     if let Some(r) = resume {
         run.restore_servers(r, startup)?;
     }
@@ -604,7 +610,7 @@ fn drive(
                 wrenches: wrenches.clone(),
                 csv: record.marks()?,
                 samples: OrchestratorState::samples_from(&outcome.samples),
-                particles: outcome.particles,
+                bed: outcome.bed,
                 wall_time_s: earlier_wall + session.elapsed().as_secs_f64(),
             };
             if !write_checkpoint(run, dir, digest, &state)? {
@@ -865,17 +871,17 @@ fn summary_json(
     });
     let Some(o) = outcome else { return v };
     let obj = v.as_object_mut().expect("object");
-    if let Some(p) = o.particles {
-        obj.insert("particles".into(), serde_json::json!(p as u64));
-    }
-    for (name, value) in &o.bed {
-        // JSON has no NaN: a figure that does not apply is null.
-        let v = if value.is_finite() {
-            serde_json::json!(value)
-        } else {
-            serde_json::Value::Null
-        };
-        obj.insert(name.clone(), v);
+    if let Some(bed) = &o.bed {
+        obj.insert("particles".into(), serde_json::json!(bed.particles));
+        for (name, value) in bed.named() {
+            // JSON has no NaN: a figure that does not apply is null.
+            let v = if value.is_finite() {
+                serde_json::json!(value)
+            } else {
+                serde_json::Value::Null
+            };
+            obj.insert(name.into(), v);
+        }
     }
     if let Some(b) = scene.bodies.iter().find(|b| b.shape.is_some()) {
         let g = dot(&scene.gravity, &scene.gravity).sqrt();

@@ -159,8 +159,7 @@ impl Recorder {
 
     /// Records step `k`, which ended at `t_end` \[s\] with `poses` and
     /// `wrenches`; `diagnostics` are each server's, in role order. The
-    /// impact sample goes to `outcome`, as do the particle count and bed
-    /// figures of the first row.
+    /// impact sample goes to `outcome`.
     pub fn step(
         &mut self,
         k: u64,
@@ -214,21 +213,6 @@ impl Recorder {
             mb.kinetic_energy,
             mb.constraint_violation,
         ])?;
-        if outcome.particles.is_none() {
-            outcome.particles = dem
-                .values
-                .iter()
-                .find(|(k, _)| k == "particles")
-                .map(|(_, v)| *v);
-        }
-        if outcome.bed.is_empty() {
-            outcome.bed = dem
-                .values
-                .iter()
-                .filter(|(k, _)| k.starts_with("bed_"))
-                .cloned()
-                .collect();
-        }
         for (i, &role) in self.roles.iter().enumerate() {
             let values = &diagnostics[i].values;
             if self.values[i].is_none() && !values.is_empty() {

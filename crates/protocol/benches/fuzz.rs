@@ -50,6 +50,7 @@ fn seeds() -> Vec<Vec<u8>> {
             role: Role::Multibody,
             scene_digest: "00ff".into(),
             solver: "x".into(),
+            bed: None,
         },
         ControlMessage::Advance {
             step: 5,

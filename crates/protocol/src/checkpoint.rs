@@ -36,8 +36,9 @@ pub const CHECKPOINT_MAGIC: [u8; 8] = *b"COSIMCKP";
 
 /// Layout version of the checkpoint files (header and every payload: the
 /// orchestrator's, the DEM and the multibody server's). Bump it whenever any
-/// of them changes. Version 2 added the CRC-32 trailer.
-pub const CHECKPOINT_FORMAT_VERSION: u32 = 2;
+/// of them changes. Version 2 added the CRC-32 trailer; version 3 keeps the
+/// run's bed report in the orchestrator's state (not in the DEM server's).
+pub const CHECKPOINT_FORMAT_VERSION: u32 = 3;
 
 /// Most bytes the strings and byte buffers of one decoded header or payload
 /// may hold in all \[bytes\]: bincode allocates each of them whole from its

@@ -6,6 +6,7 @@
 //! variant index as `u32`, a `String` or `Vec` a `u64` length then the items,
 //! an `f64` 8 bytes IEEE-754, an `Option` one byte 0/1 then the value.
 
+use crate::bed_report::BedReport;
 use serde::{Deserialize, Serialize};
 
 /// Encoding of every control message.
@@ -79,6 +80,8 @@ pub enum ControlMessage {
         scene_digest: String,
         /// Free text naming the implementation, e.g. "cosim-multibody 0.1.0".
         solver: String,
+        /// The bed a DEM server runs on; `None` from a multibody server.
+        bed: Option<BedReport>,
     },
     /// Orchestrator → server: advance the coupling interval `step`, from time
     /// `t` \[s\] by `dt` \[s\].

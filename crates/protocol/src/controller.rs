@@ -9,6 +9,7 @@
 
 use std::time::{Duration, Instant};
 
+use crate::bed_report::BedReport;
 use crate::cleanup;
 use crate::control::{ControlMessage, Diagnostics, Role};
 use crate::names::{Party, RunNames};
@@ -324,14 +325,14 @@ impl Controller {
         }
     }
 
-    /// Greets every server and checks each `Ready`; returns the solvers'
-    /// names in role order.
+    /// Greets every server and checks each `Ready`; returns what each
+    /// announced, in role order.
     pub fn handshake(
         &mut self,
         digest: &str,
         within: Duration,
         peers: &mut impl Peers,
-    ) -> Result<Vec<String>, ControlError> {
+    ) -> Result<Vec<PeerReady>, ControlError> {
         let roles = self.roles();
         for role in &roles {
             let hello = self.hello_message(*role, PROTOCOL_VERSION, digest);
@@ -429,15 +430,29 @@ pub fn advance_message(k: u64, dt: f64) -> ControlMessage {
     }
 }
 
+/// What a server announced in its `Ready`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PeerReady {
+    /// Free text naming the implementation.
+    pub solver: String,
+    /// The bed a DEM server runs on.
+    pub bed: Option<BedReport>,
+}
+
 /// Checks a `Ready` answer: our version, the role addressed, our digest.
-/// Returns the solver's name, or what is wrong.
-pub fn expect_ready(answer: &ControlMessage, role: Role, digest: &str) -> Result<String, String> {
+/// Returns what the server announced, or what is wrong.
+pub fn expect_ready(
+    answer: &ControlMessage,
+    role: Role,
+    digest: &str,
+) -> Result<PeerReady, String> {
     match answer {
         ControlMessage::Ready {
             protocol_version,
             role: r,
             scene_digest,
             solver,
+            bed,
         } => {
             if *protocol_version != PROTOCOL_VERSION {
                 Err(format!(
@@ -450,7 +465,10 @@ pub fn expect_ready(answer: &ControlMessage, role: Role, digest: &str) -> Result
             } else if *r != role {
                 Err(format!("answered as {r}"))
             } else {
-                Ok(solver.clone())
+                Ok(PeerReady {
+                    solver: solver.clone(),
+                    bed: *bed,
+                })
             }
         }
         other => Err(format!("expected Ready, got {}", other.kind())),

@@ -3,6 +3,7 @@
 //!
 //! * [`control`]: the control plane (handshake, advance/done, shutdown, error),
 //!   serde + bincode 2 with a fixed, documented encoding.
+//! * [`bed_report`]: the settled bed a DEM server reports in its `Ready`.
 //! * [`wire`]: the data plane, fixed-layout `#[repr(C)]` payloads sent zero-copy
 //!   every coupling step between the servers.
 //! * [`names`]: per-run service names and the iceoryx2 resource prefix.
@@ -21,6 +22,7 @@
 
 #![forbid(unsafe_code)]
 
+pub mod bed_report;
 pub mod checkpoint;
 pub mod cleanup;
 pub mod conformance;
@@ -34,9 +36,11 @@ pub mod transport;
 pub mod wire;
 
 /// Version of the protocol. A peer announcing another version is refused.
-/// Version 2 added the checkpoint messages (`Checkpoint` … `Restored`).
-pub const PROTOCOL_VERSION: u32 = 2;
+/// Version 2 added the checkpoint messages (`Checkpoint` … `Restored`);
+/// version 3 the bed report in `Ready` (it was named figures in every `Done`).
+pub const PROTOCOL_VERSION: u32 = 3;
 
+pub use bed_report::BedReport;
 pub use control::{ControlMessage, DecodeError, Diagnostics, Role};
 pub use names::RunNames;
 pub use wire::{BodyPose, BodyWrench, StepHeader};

@@ -224,6 +224,7 @@ pub fn serve<S: Solver>(
             role: setup.role,
             scene_digest: setup.scene_digest.clone(),
             solver: solver.name(),
+            bed: solver.bed_report(),
         })?;
         let mut expected = 0u64;
         // Steps before this one were run by an earlier process (restore).

@@ -5,6 +5,7 @@ use iceoryx2::prelude::ZeroCopySend;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
+use crate::bed_report::BedReport;
 use crate::control::Diagnostics;
 use crate::wire::CheckedElement;
 
@@ -58,6 +59,10 @@ pub trait Solver {
     fn n_bodies(&self) -> usize;
     /// Free text naming the implementation.
     fn name(&self) -> String;
+    /// The bed the model runs on, sent once in `Ready` (a DEM solver's).
+    fn bed_report(&self) -> Option<BedReport> {
+        None
+    }
     /// Which step's peer data interval `step` needs, or `None` when it needs
     /// none (the peer is absent, or this is the first step of a lagging scheme).
     fn input_step(&self, step: u64) -> Option<u64>;

@@ -58,6 +58,50 @@ fn hello_has_documented_bytes() {
 }
 
 #[test]
+fn ready_with_a_bed_report_has_documented_bytes() {
+    let bed = BedReport {
+        particles: 7,
+        height: 0.5,
+        surface_height: 0.52,
+        packing_fraction: 0.6,
+        interior_packing_fraction: 0.61,
+        impact_zone_packing_fraction: f64::NAN,
+        residual_ke_per_particle_j: 1e-9,
+        settle_friction: 0.3,
+    };
+    let msg = ControlMessage::Ready {
+        protocol_version: PROTOCOL_VERSION,
+        role: Role::Dem,
+        scene_digest: "ab".into(),
+        solver: "s".into(),
+        bed: Some(bed),
+    };
+    let mut expected = le(&[
+        &1u32.to_le_bytes(),
+        &PROTOCOL_VERSION.to_le_bytes(),
+        &0u32.to_le_bytes(),
+        &2u64.to_le_bytes(),
+        b"ab",
+        &1u64.to_le_bytes(),
+        b"s",
+        &[1u8],
+        &7u64.to_le_bytes(),
+    ]);
+    for (_, v) in bed.named() {
+        expected.extend(v.to_le_bytes());
+    }
+    assert_eq!(msg.encode(), expected);
+    let without = ControlMessage::Ready {
+        protocol_version: PROTOCOL_VERSION,
+        role: Role::Multibody,
+        scene_digest: "ab".into(),
+        solver: "s".into(),
+        bed: None,
+    };
+    assert_eq!(without.encode().last(), Some(&0u8));
+}
+
+#[test]
 fn checkpoint_messages_have_documented_bytes() {
     let path = le(&[&5u64.to_le_bytes(), b"c/x.s"]);
     let cases = [
@@ -296,6 +340,19 @@ fn data_samples_are_checked_for_step_length_order_and_finiteness() {
     ));
 }
 
+fn bed_report() -> impl Strategy<Value = BedReport> {
+    (any::<u64>(), proptest::array::uniform7(any::<f64>())).prop_map(|(particles, f)| BedReport {
+        particles,
+        height: f[0],
+        surface_height: f[1],
+        packing_fraction: f[2],
+        interior_packing_fraction: f[3],
+        impact_zone_packing_fraction: f[4],
+        residual_ke_per_particle_j: f[5],
+        settle_friction: f[6],
+    })
+}
+
 fn role() -> impl Strategy<Value = Role> {
     prop_oneof![Just(Role::Dem), Just(Role::Multibody)]
 }
@@ -321,14 +378,22 @@ fn message() -> impl Strategy<Value = ControlMessage> {
                 scene_digest: d,
             }
         }),
-        (any::<u32>(), role(), ".{0,16}", ".{0,16}").prop_map(|(v, r, d, s)| {
-            ControlMessage::Ready {
-                protocol_version: v,
-                role: r,
-                scene_digest: d,
-                solver: s,
-            }
-        }),
+        (
+            any::<u32>(),
+            role(),
+            ".{0,16}",
+            ".{0,16}",
+            proptest::option::of(bed_report())
+        )
+            .prop_map(|(v, r, d, s, bed)| {
+                ControlMessage::Ready {
+                    protocol_version: v,
+                    role: r,
+                    scene_digest: d,
+                    solver: s,
+                    bed,
+                }
+            }),
         (any::<u64>(), -1e6..1e6f64, 1e-9..1.0f64)
             .prop_map(|(step, t, dt)| ControlMessage::Advance { step, t, dt }),
         (any::<u64>(), diag)
