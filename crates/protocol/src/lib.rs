@@ -16,11 +16,13 @@
 //! * [`scheme`]: the coupling schemes: who steps when, on which step's data.
 //! * [`conformance`]: the conformance kit's checks, as data.
 //! * [`cleanup`]: removal of a run's stale shared-memory resources.
+//! * [`node_counter`]: the run's node-counter segment, created owner-only.
 //! * [`checkpoint`]: the versioned, atomically written checkpoint files.
 //!
 //! `docs/PROTOCOL.md` at the repository root is the normative description.
 
-#![forbid(unsafe_code)]
+// One unsafe call, in `node_counter` (naming a storage type as iceoryx2 does).
+#![deny(unsafe_code)]
 
 pub mod bed_report;
 pub mod checkpoint;
@@ -29,6 +31,7 @@ pub mod conformance;
 pub mod control;
 pub mod controller;
 pub mod names;
+pub mod node_counter;
 pub mod scheme;
 pub mod server;
 pub mod solver;

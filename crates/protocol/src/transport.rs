@@ -87,6 +87,8 @@ impl Endpoint {
         let config = names.config();
         let node_name = NodeName::new(&format!("cosim-{}", party.as_str()))
             .map_err(|e| open_err(names, "node name", e))?;
+        crate::node_counter::create_owner_only(&config)
+            .map_err(|e| open_err(names, "node counter", e))?;
         let node = NodeBuilder::new()
             .name(&node_name)
             .config(&config)
