@@ -10,7 +10,7 @@
 
 use std::path::{Path, PathBuf};
 
-use cosim_dem::bed::{generate_or_load, Bed, BedSpec, SizeDistribution};
+use cosim_dem::bed::{generate_or_load_with, Bed, BedProgress, BedSpec, Silent, SizeDistribution};
 use cosim_dem::geometry::{Cylinder, HemisphericalShell, SphereShape, Surface, TriMesh};
 use cosim_dem::output::vtp::{write_bodies_vtp, write_pvd, write_vtp};
 use cosim_dem::stability::{TimeStepLimits, TimeStepReport};
@@ -171,10 +171,10 @@ pub fn time_step_report(scene: &Scene) -> Result<(TimeStepReport, Result<(), Str
 /// Generates (or loads from the cache) the settled bed of a scene and
 /// describes it. The orchestrator calls this before starting the servers, so
 /// a long first settling does not count against the start-up deadline.
-pub fn prepare_bed(scene: &Scene) -> Result<(Bed, String), String> {
+pub fn prepare_bed(scene: &Scene, progress: &mut dyn BedProgress) -> Result<(Bed, String), String> {
     let spec = bed_spec(scene)?;
     let cache = PathBuf::from(&scene.bed.as_ref().ok_or("no [bed]")?.cache_dir);
-    let bed = generate_or_load(&spec, &cache).map_err(|e| format!("bed: {e}"))?;
+    let bed = generate_or_load_with(&spec, &cache, progress).map_err(|e| format!("bed: {e}"))?;
     let s = bed.stats;
     let mut text = format!(
         "bed: {} particles, height {:.4} m (free surface {:.4} m), packing fraction {:.4} (interior {:.4}), residual KE {:.3e} J/particle, {} ({})",
@@ -291,7 +291,7 @@ impl DemSolver {
         let (report, check) = time_step_report(scene)?;
         println!("{}", describe_report(&report));
         check?;
-        let (bed, text) = prepare_bed(scene)?;
+        let (bed, text) = prepare_bed(scene, &mut Silent)?;
         println!("{text}");
         let spec = bed.spec.clone();
         let s = bed.stats;

@@ -59,9 +59,11 @@ use thiserror::Error;
 pub mod calibrate;
 pub mod file;
 pub mod fingerprint;
+pub mod progress;
 pub use calibrate::{calibrate_settle_friction, calibration_column, Calibration};
 pub use file::SnapshotFileError;
 pub use fingerprint::{BedFingerprint, BED_GENERATOR_VERSION, DEM_NUMERICS_VERSION};
+pub use progress::{BedProgress, Preparing, Settling, Silent};
 
 type V3 = Vector3<f64>;
 
@@ -814,15 +816,27 @@ fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, from_cache: bool) ->
 /// [`calibrate`] module); the returned bed's spec carries that friction in
 /// place of the target.
 pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
+    generate_or_load_with(spec, cache_dir, &mut Silent)
+}
+
+/// [`generate_or_load`], reporting to `progress` as it goes.
+pub fn generate_or_load_with(
+    spec: &BedSpec,
+    cache_dir: &Path,
+    progress: &mut dyn BedProgress,
+) -> Result<Bed, BedError> {
     let Some(target) = spec.target_packing_fraction else {
-        return load_or_settle(spec, cache_dir);
+        let what = Preparing::Bed {
+            settle_friction: spec.settling_particle_friction(),
+        };
+        return load_or_settle(spec, cache_dir, what, progress);
     };
     let base = BedSpec {
         settle_friction: None,
         target_packing_fraction: None,
         ..spec.clone()
     };
-    let settled_with = |mu: f64| {
+    let settled_with = |mu: f64, progress: &mut dyn BedProgress| {
         let s = if mu == spec.pair.friction {
             base.clone()
         } else {
@@ -831,10 +845,15 @@ pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedErro
                 ..base.clone()
             }
         };
-        load_or_settle(&s, cache_dir)
+        let what = Preparing::Bed {
+            settle_friction: mu,
+        };
+        load_or_settle(&s, cache_dir, what, progress)
     };
-    let mut calibration = calibrate_settle_friction(spec, target, 0.0, cache_dir)?;
-    let mut bed = settled_with(calibration.settle_friction)?;
+    let mut columns = 0;
+    let mut calibration =
+        calibrate_settle_friction(spec, target, 0.0, cache_dir, &mut columns, progress)?;
+    let mut bed = settled_with(calibration.settle_friction, progress)?;
     let mut beds = vec![(
         calibration.settle_friction,
         bed.stats.interior_packing_fraction,
@@ -842,9 +861,10 @@ pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedErro
     let first = bed.stats.interior_packing_fraction;
     if (first - target).abs() > calibrate::BED_TOLERANCE {
         let offset = first - calibration.column_packing_fraction;
-        let corrected = calibrate_settle_friction(spec, target, offset, cache_dir)?;
+        let corrected =
+            calibrate_settle_friction(spec, target, offset, cache_dir, &mut columns, progress)?;
         if corrected.settle_friction != calibration.settle_friction {
-            bed = settled_with(corrected.settle_friction)?;
+            bed = settled_with(corrected.settle_friction, progress)?;
             beds.push((
                 corrected.settle_friction,
                 bed.stats.interior_packing_fraction,
@@ -857,13 +877,19 @@ pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedErro
     Ok(bed)
 }
 
-fn load_or_settle(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
+fn load_or_settle(
+    spec: &BedSpec,
+    cache_dir: &Path,
+    what: Preparing,
+    progress: &mut dyn BedProgress,
+) -> Result<Bed, BedError> {
     std::fs::create_dir_all(cache_dir)?;
     let path = cache_dir.join(format!("bed-{}.bin", spec.key()));
     let mut regenerated_because = None;
     if path.exists() {
         match Snapshot::read(&path) {
             Ok(snapshot) => {
+                progress.begin(what, snapshot.particles.len(), true);
                 let st = stats(spec, &snapshot, 0, true);
                 return Ok(Bed {
                     spec: spec.clone(),
@@ -880,7 +906,8 @@ fn load_or_settle(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
             }
         }
     }
-    let (snapshot, steps, _) = settle(spec)?;
+    progress.begin(what, spec.count, false);
+    let (snapshot, steps, _) = settle_observed(spec, progress)?;
     snapshot.write(&path)?;
     let st = stats(spec, &snapshot, steps, false);
     Ok(Bed {
@@ -898,12 +925,22 @@ fn load_or_settle(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
 /// Runs on the caller's rayon pool; the result does not depend on the number
 /// of threads.
 pub fn settle(spec: &BedSpec) -> Result<(Snapshot, usize, f64), BedError> {
+    settle_observed(spec, &mut Silent)
+}
+
+fn settle_observed(
+    spec: &BedSpec,
+    progress: &mut dyn BedProgress,
+) -> Result<(Snapshot, usize, f64), BedError> {
     let placed = insert_particles(spec)?;
+    progress.inserted(placed.len());
     let r_min = placed.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
     let rayleigh = crate::stability::rayleigh_time(r_min, &spec.material);
     let fast_dt = (2.0 * spec.dt).min(0.2 * rayleigh).max(spec.dt);
-    match settle_with(spec, &placed, fast_dt) {
-        Err(BedError::Stability(_)) if fast_dt > spec.dt => settle_with(spec, &placed, spec.dt),
+    match settle_with(spec, &placed, fast_dt, progress) {
+        Err(BedError::Stability(_)) if fast_dt > spec.dt => {
+            settle_with(spec, &placed, spec.dt, progress)
+        }
         r => r,
     }
 }
@@ -912,6 +949,7 @@ fn settle_with(
     spec: &BedSpec,
     placed: &[(V3, f64)],
     dt: f64,
+    progress: &mut dyn BedProgress,
 ) -> Result<(Snapshot, usize, f64), BedError> {
     let settle_pair = PairProperties {
         restitution: spec.settle_restitution,
@@ -945,6 +983,13 @@ fn settle_with(
         since_rest += peak_every;
         let total = w.kinetic_energy();
         ke = total / n;
+        progress.settling(&Settling {
+            particles: placed.len(),
+            steps,
+            max_steps: spec.max_settle_steps,
+            ke_per_particle: ke,
+            threshold: spec.ke_per_particle_threshold,
+        });
         if since_rest >= window && ke < spec.ke_per_particle_threshold {
             // Started from rest a window ago and gained almost nothing: the
             // unbalanced forces are small.

@@ -735,7 +735,10 @@ pub(crate) fn prepare(scene: &Scene, label: &Path) -> Result<(), ExitCode> {
     }
     if scene.needs_dem() {
         eprintln!("preparing the particle bed (generated once, then cached) ...");
-        match cosim_dem_server::prepare_bed(scene) {
+        let mut bar = crate::bed_progress::BedBar::new();
+        let prepared = cosim_dem_server::prepare_bed(scene, &mut bar);
+        bar.finish();
+        match prepared {
             Ok((bed, text)) => {
                 eprintln!("{text}");
                 if let Err(e) =

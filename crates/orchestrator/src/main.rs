@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod bed_progress;
 mod checkpoint;
 mod children;
 mod conformance;
@@ -247,8 +248,12 @@ fn main() -> ExitCode {
         Command::Conformance { role, command } => conformance::run(role, &command),
         Command::Bed { scene } => match cosim_scene::load(&scene)
             .map_err(|e| e.to_string())
-            .and_then(|s| cosim_dem_server::prepare_bed(&s))
-        {
+            .and_then(|s| {
+                let mut bar = bed_progress::BedBar::new();
+                let prepared = cosim_dem_server::prepare_bed(&s, &mut bar);
+                bar.finish();
+                prepared
+            }) {
             Ok((_, text)) => {
                 println!("{text}");
                 ExitCode::SUCCESS

@@ -26,6 +26,7 @@
 //! second time. Columns are ordinary beds: cached under their own keys, so
 //! the second search and a second run repeat none of them.
 
+use super::progress::{BedProgress, Preparing};
 use super::{load_or_settle, BedError, BedSpec};
 use std::path::Path;
 
@@ -91,24 +92,33 @@ pub fn calibration_column(spec: &BedSpec, settle_friction: f64) -> BedSpec {
 /// `target − column_offset` (see the module documentation); `beds` of the
 /// result is left empty for the caller. Fails when the target lies outside
 /// what settling with friction 0 to [`MAX_SETTLE_FRICTION`] gives.
+/// `columns` counts the columns of the whole preparation (for `progress`).
 pub fn calibrate_settle_friction(
     spec: &BedSpec,
     target: f64,
     column_offset: f64,
     cache_dir: &Path,
+    columns: &mut usize,
+    progress: &mut dyn BedProgress,
 ) -> Result<Calibration, BedError> {
     let mut trials: Vec<(f64, f64)> = Vec::new();
+    let mut column = |mu: f64, progress: &mut dyn BedProgress| {
+        *columns += 1;
+        let what = Preparing::Column {
+            index: *columns,
+            settle_friction: mu,
+        };
+        load_or_settle(&calibration_column(spec, mu), cache_dir, what, progress)
+    };
     let mu0 = spec.pair.friction.clamp(0.0, MAX_SETTLE_FRICTION);
-    let column0 = load_or_settle(&calibration_column(spec, mu0), cache_dir)?
-        .stats
-        .interior_packing_fraction;
+    let column0 = column(mu0, progress)?.stats.interior_packing_fraction;
     trials.push((mu0, column0));
     // The column's aim, and the bed packing a column packing stands for.
     let aim = target - column_offset;
     let bed_of = |column: f64| column + column_offset;
     // Residual φ_col(μ) − aim of one column.
-    let residual = |mu: f64, trials: &mut Vec<(f64, f64)>| -> Result<f64, BedError> {
-        let bed = load_or_settle(&calibration_column(spec, mu), cache_dir)?;
+    let mut residual = |mu: f64, trials: &mut Vec<(f64, f64)>| -> Result<f64, BedError> {
+        let bed = column(mu, progress)?;
         let phi = bed.stats.interior_packing_fraction;
         trials.push((mu, phi));
         Ok(phi - aim)
