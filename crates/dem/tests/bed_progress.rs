@@ -54,7 +54,7 @@ fn preparation_reports_the_bed_its_settling_and_the_cache() {
     let mut again = Recorded::default();
     let cached = generate_or_load_with(&spec, &dir, &mut again).unwrap();
     assert!(cached.stats.from_cache);
-    assert_eq!(again.begun[0].2, true);
+    assert!(again.begun[0].2);
     assert!(again.inserted.is_empty() && again.settling.is_empty());
 
     let _ = std::fs::remove_dir_all(&dir);
