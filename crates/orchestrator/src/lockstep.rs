@@ -25,9 +25,11 @@ use cosim_scene::prescribed::PrescribedMotion;
 use cosim_scene::{Motion, Scene};
 use tracing::{info, warn};
 
+use crate::atomic_file;
 use crate::checkpoint::{OrchestratorState, Resume};
 use crate::children::{describe, ServerProcess};
 use crate::metrics::{self, Sample};
+use crate::output_folder::{self, Contents};
 use crate::progress::Progress;
 use crate::record::{dot, up_axis, Recorder};
 
@@ -82,6 +84,8 @@ pub enum RunError {
     Transport(String),
     #[error("cannot write output: {0}")]
     Output(#[from] std::io::Error),
+    #[error("{0}")]
+    Write(#[from] crate::output::WriteError),
     #[error("checkpoint: {0}")]
     Checkpoint(String),
 }
@@ -682,10 +686,13 @@ fn write_checkpoint(
 
 /// `cosim run`: load (with `--set` overrides), validate, run, write the
 /// summary and the deceleration plot. Exit 0 only when the whole run completed.
+/// The output folder is locked for the run's life and must be empty, or an
+/// earlier output folder with `overwrite` (cleared once locked).
 pub fn run_command(
     scene_path: &Path,
     overrides: &[(String, String)],
     output: Option<PathBuf>,
+    overwrite: bool,
     verbose: u8,
 ) -> ExitCode {
     let mut scene = match cosim_scene::load_with_overrides(scene_path, overrides) {
@@ -700,21 +707,46 @@ pub fn run_command(
         .map(Path::to_path_buf)
         .unwrap_or_else(|| PathBuf::from("."));
     scene.absolutize_paths(&scene_dir);
+    let contents = if overwrite {
+        Contents::Overwrite
+    } else {
+        Contents::Empty
+    };
+    if let Some(dir) = &output {
+        if let Err(e) = output_folder::check(dir, contents) {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    }
     if let Err(code) = prepare(&scene, scene_path) {
         return code;
     }
-    let dir = output.unwrap_or_else(|| crate::output::default_dir(&scene.name));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        eprintln!("error: cannot create output folder {}: {e}", dir.display());
-        return ExitCode::from(2);
-    }
+    let dir = match crate::output::chosen_or_new(output, &scene.name) {
+        Ok(dir) => dir,
+        Err(e) => {
+            eprintln!("error: cannot create an output folder under runs/: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    let _lock = match output_folder::take(&dir, contents) {
+        Ok(lock) => lock,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     init_logging(&dir, verbose, false);
     let resolved = scene.to_resolved_json();
     let digest = cosim_scene::scene_digest(&resolved);
-    let wrote = std::fs::write(dir.join("scene.resolved.json"), &resolved)
-        .and_then(|_| std::fs::copy(scene_path, dir.join("scene.toml")).map(|_| ()));
+    let wrote = atomic_file::write(&dir.join("scene.resolved.json"), &resolved)
+        .map_err(|e| e.to_string())
+        .and_then(|()| {
+            let text = std::fs::read(scene_path)
+                .map_err(|e| format!("cannot read {}: {e}", scene_path.display()))?;
+            atomic_file::write(&dir.join("scene.toml"), &text).map_err(|e| e.to_string())
+        });
     if let Err(e) = wrote {
-        eprintln!("error: cannot write into {}: {e}", dir.display());
+        eprintln!("error: {e}");
         return ExitCode::from(2);
     }
     run_and_report(&scene, &scene_dir, &digest, &dir, None)
@@ -781,20 +813,34 @@ pub(crate) fn run_and_report(
         summary["resumed_from_step"] = serde_json::json!(r.state.steps_completed);
     }
     let summary_text = serde_json::to_string_pretty(&summary).expect("json");
-    if let Err(e) = std::fs::write(dir.join("summary.json"), format!("{summary_text}\n")) {
-        eprintln!("error: cannot write summary.json: {e}");
+    // A result file that cannot be written (a full disk) is absent or its
+    // earlier whole self, and makes the exit non-zero.
+    let mut unwritten = Vec::new();
+    if let Err(e) = atomic_file::write(
+        &dir.join("summary.json"),
+        format!("{summary_text}\n").as_bytes(),
+    ) {
+        unwritten.push(e.to_string());
     }
     if let (Some(o), Some(b)) = (&outcome, scene.bodies.iter().find(|b| b.shape.is_some())) {
         if !o.samples.is_empty() {
             if let Err(e) = metrics::write_history(&dir.join("impact.csv"), b.mass, &o.samples) {
-                warn!("cannot write impact.csv: {e}");
+                unwritten.push(e.to_string());
             }
         }
     }
     if error.is_none() {
         if let Err(e) = crate::plot::run_deceleration_png(scene, dir) {
-            warn!("cannot plot deceleration.png: {e}");
+            unwritten.push(e);
         }
+    }
+    for e in &unwritten {
+        tracing::error!("{e}");
+        eprintln!("error: {e}");
+    }
+    if error.is_none() && !unwritten.is_empty() {
+        eprintln!("results so far in {}", dir.display());
+        return ExitCode::FAILURE;
     }
     match error {
         None => {

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod atomic_file;
 mod checkpoint;
 mod children;
 mod conformance;
@@ -14,6 +15,7 @@ mod huge_pages;
 mod lockstep;
 mod metrics;
 mod output;
+mod output_folder;
 mod plot;
 mod progress;
 mod record;
@@ -62,9 +64,13 @@ enum Command {
     /// Run a scene: spawn the servers, step them in lock-step, write results.
     Run {
         scene: PathBuf,
-        /// Output folder (default runs/`<scene>`-`<timestamp>`/).
+        /// Output folder (default a new runs/`<scene>`-`<timestamp>`/); must
+        /// be empty or new, and is locked while the run lives.
         #[arg(short, long)]
         output: Option<PathBuf>,
+        /// Clear the output folder of an earlier run first (after locking it).
+        #[arg(long)]
+        overwrite: bool,
         /// Override a scene key before loading: `--set coupling.interval=2e-4`,
         /// `--set restitution=0.9` (repeatable; aliases in the README).
         #[arg(long = "set", value_name = "KEY=VALUE")]
@@ -75,7 +81,8 @@ enum Command {
         preset: Option<String>,
     },
     /// Continue a killed run from its last checkpoint (its scene needs a
-    /// `[checkpoint]` section); outputs are as if never interrupted.
+    /// `[checkpoint]` section); outputs are as if never interrupted. Refused
+    /// while the run's process still holds the folder's lock.
     Resume {
         /// The run's output folder.
         output: PathBuf,
@@ -167,6 +174,7 @@ fn main() -> ExitCode {
         Command::Run {
             scene,
             output,
+            overwrite,
             set,
             preset,
         } => {
@@ -176,7 +184,9 @@ fn main() -> ExitCode {
                 .collect::<Result<Vec<_>, _>>()
             {
                 Ok(set) => match command_overrides(&scene, preset.as_deref(), &set) {
-                    Ok(overrides) => lockstep::run_command(&scene, &overrides, output, cli.verbose),
+                    Ok(overrides) => {
+                        lockstep::run_command(&scene, &overrides, output, overwrite, cli.verbose)
+                    }
                     Err(e) => {
                         eprintln!("error: {e}");
                         ExitCode::from(2)

@@ -138,8 +138,12 @@ fn contact_height(samples: &[Sample], start: usize) -> f64 {
 /// (depth of the reference point below its height when the pulse began,
 /// negative before) \[m\], upward velocity [m/s], deceleration (upward
 /// contact force / (m g₀)) \[g\], upward contact force \[N\] and contact torque
-/// [N·m], the interval means of each coupling step.
-pub fn write_history(path: &std::path::Path, mass: f64, samples: &[Sample]) -> std::io::Result<()> {
+/// [N·m], the interval means of each coupling step. The file is replaced whole ([`crate::atomic_file`]).
+pub fn write_history(
+    path: &std::path::Path,
+    mass: f64,
+    samples: &[Sample],
+) -> Result<(), crate::output::WriteError> {
     use std::io::Write;
     let peak = samples.iter().map(|s| s.force).fold(0.0, f64::max);
     let start = samples
@@ -151,26 +155,28 @@ pub fn write_history(path: &std::path::Path, mass: f64, samples: &[Sample]) -> s
     } else {
         contact_height(samples, start)
     };
-    let mut out = std::io::BufWriter::new(std::fs::File::create(path)?);
-    writeln!(
-        out,
-        "t_s,penetration_m,velocity_m_s,deceleration_g,contact_force_n,torque_x_n_m,torque_y_n_m,torque_z_n_m"
-    )?;
-    for s in samples {
+    crate::atomic_file::write_with(path, |tmp| {
+        let mut out = std::io::BufWriter::new(std::fs::File::create(tmp)?);
         writeln!(
             out,
-            "{},{},{},{},{},{},{},{}",
-            s.t,
-            h0 - s.height,
-            s.velocity,
-            s.force / (mass * G0),
-            s.force,
-            s.torque[0],
-            s.torque[1],
-            s.torque[2]
+            "t_s,penetration_m,velocity_m_s,deceleration_g,contact_force_n,torque_x_n_m,torque_y_n_m,torque_z_n_m"
         )?;
-    }
-    out.flush()
+        for s in samples {
+            writeln!(
+                out,
+                "{},{},{},{},{},{},{},{}",
+                s.t,
+                h0 - s.height,
+                s.velocity,
+                s.force / (mass * G0),
+                s.force,
+                s.torque[0],
+                s.torque[1],
+                s.torque[2]
+            )?;
+        }
+        out.into_inner().map_err(|e| e.into_error()).map(drop)
+    })
 }
 
 #[cfg(test)]

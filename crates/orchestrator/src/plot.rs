@@ -10,6 +10,7 @@ use cosim_scene::Scene;
 use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
+use crate::atomic_file;
 use crate::metrics::G0;
 
 /// Plot size in pixels.
@@ -171,7 +172,19 @@ pub fn run_deceleration_png(scene: &Scene, dir: &Path) -> Result<bool, String> {
 /// Overlaid deceleration curves (t \[s\], a \[g\]), each with its legend label
 /// (an empty label draws no legend entry), and a horizontal line at the
 /// measured peak when given.
+/// The file is replaced whole ([`atomic_file`]).
 pub fn curves_png(
+    path: &Path,
+    title: &str,
+    curves: &[(String, Vec<(f64, f64)>)],
+    reference_g: Option<f64>,
+) -> Result<(), String> {
+    atomic_file::write_with(path, |tmp| draw_curves_png(tmp, title, curves, reference_g))
+        .map_err(err)
+}
+
+/// Draws [`curves_png`] into the file at `path`.
+fn draw_curves_png(
     path: &Path,
     title: &str,
     curves: &[(String, Vec<(f64, f64)>)],
@@ -263,7 +276,23 @@ pub fn curves_png(
 /// One metric against a swept parameter: points (x, y) joined by a line.
 /// With `ticks`, x is the index into `ticks` and the axis shows those labels
 /// (parameters that are not numbers).
+/// The file is replaced whole ([`atomic_file`]).
 pub fn metric_png(
+    path: &Path,
+    title: &str,
+    x_desc: &str,
+    y_desc: &str,
+    points: &[(f64, f64)],
+    ticks: Option<&[String]>,
+) -> Result<(), String> {
+    atomic_file::write_with(path, |tmp| {
+        draw_metric_png(tmp, title, x_desc, y_desc, points, ticks)
+    })
+    .map_err(err)
+}
+
+/// Draws [`metric_png`] into the file at `path`.
+fn draw_metric_png(
     path: &Path,
     title: &str,
     x_desc: &str,
@@ -322,7 +351,17 @@ pub fn metric_png(
 /// Wall time against error on log–log axes, one labelled point per setting.
 /// Errors of zero (below 1e-12: the reference itself) are drawn at the
 /// bottom of the axis.
+/// The file is replaced whole ([`atomic_file`]).
 pub fn wall_vs_error_png(
+    path: &Path,
+    title: &str,
+    points: &[(String, f64, f64)],
+) -> Result<(), String> {
+    atomic_file::write_with(path, |tmp| draw_wall_vs_error_png(tmp, title, points)).map_err(err)
+}
+
+/// Draws [`wall_vs_error_png`] into the file at `path`.
+fn draw_wall_vs_error_png(
     path: &Path,
     title: &str,
     points: &[(String, f64, f64)],

@@ -7,7 +7,8 @@
 //! and summary.json and the plot are written as for a whole run. Refused,
 //! with the reason, when the folder holds no run, no complete checkpoint, a
 //! checkpoint of another format or protocol version or of another scene, or
-//! a run that already completed.
+//! a run that already completed, and refused at once, touching nothing,
+//! while the folder's lock is held (the run is still alive).
 
 use std::path::Path;
 use std::process::ExitCode;
@@ -31,6 +32,10 @@ pub fn resume_command(dir: &Path, verbose: u8) -> ExitCode {
             "it holds no {RESOLVED_SCENE}, so it is not a cosim run folder"
         ));
     }
+    let _lock = match crate::output_folder::take(dir, crate::output_folder::Contents::Keep) {
+        Ok(lock) => lock,
+        Err(e) => return refuse(e.to_string()),
+    };
     let (scene, bytes) = match cosim_scene::load_resolved_json(&scene_path) {
         Ok(s) => s,
         Err(e) => return refuse(e.to_string()),

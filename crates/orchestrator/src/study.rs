@@ -415,12 +415,21 @@ pub fn study_command(
             return ExitCode::from(2);
         }
     };
-    let dir =
-        output.unwrap_or_else(|| crate::output::default_dir(&format!("{}-study", scene.name)));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        eprintln!("error: cannot create output folder {}: {e}", dir.display());
-        return ExitCode::from(2);
-    }
+    let dir = match crate::output::chosen_or_new(output, &format!("{}-study", scene.name)) {
+        Ok(dir) => dir,
+        Err(e) => {
+            eprintln!("error: cannot create an output folder under runs/: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    // Locked for the study's life; its variants' folders are its own to replace.
+    let _lock = match crate::output_folder::take(&dir, crate::output_folder::Contents::Keep) {
+        Ok(lock) => lock,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let v0 = scene
         .bodies
         .iter()
@@ -531,7 +540,7 @@ pub fn study_command(
         });
     }
     if let Err(e) = write_tables(&dir, &rows) {
-        eprintln!("error: cannot write the study table: {e}");
+        eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }
     let points: Vec<(String, f64, f64)> = rows
@@ -557,7 +566,7 @@ pub fn study_command(
     ExitCode::SUCCESS
 }
 
-fn write_tables(dir: &Path, rows: &[Row]) -> std::io::Result<()> {
+fn write_tables(dir: &Path, rows: &[Row]) -> Result<(), crate::output::WriteError> {
     let mut csv = String::from(
         "setting,knob,overrides,status,wall_time_s,err_peak_deceleration,err_waveform,\
          err_rebound_velocity,err_impact_duration,max_error,peak_deceleration_g,\
@@ -583,9 +592,9 @@ fn write_tables(dir: &Path, rows: &[Row]) -> std::io::Result<()> {
         csv.push_str(&cells.join(","));
         csv.push('\n');
     }
-    std::fs::write(dir.join("study.csv"), csv)?;
+    crate::atomic_file::write(&dir.join("study.csv"), csv.as_bytes())?;
     let json = serde_json::to_string_pretty(rows).expect("json");
-    std::fs::write(dir.join("study.json"), format!("{json}\n"))
+    crate::atomic_file::write(&dir.join("study.json"), format!("{json}\n").as_bytes())
 }
 
 #[cfg(test)]

@@ -121,8 +121,10 @@ impl VariantResult {
     }
 }
 
-/// Runs `cosim run SCENE -o DIR --set k=v ...` as a child process (the
-/// current executable), its console output in `DIR/console.log`.
+/// Runs `cosim run SCENE -o DIR --overwrite --set k=v ...` as a child
+/// process (the current executable), its console output in
+/// `DIR/console.log`: a variant's folder left by an earlier sweep or study
+/// into the same folder is cleared.
 pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> VariantResult {
     let refused = |e: String| VariantResult {
         dir: dir.to_path_buf(),
@@ -144,7 +146,8 @@ pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> Va
         .arg("run")
         .arg(scene)
         .arg("-o")
-        .arg(dir);
+        .arg(dir)
+        .arg("--overwrite");
     for (k, v) in overrides {
         cmd.arg("--set").arg(format!("{k}={v}"));
     }
@@ -287,12 +290,21 @@ pub fn sweep_command(
             variants.push((p.key.clone(), v.clone(), s));
         }
     }
-    let dir =
-        output.unwrap_or_else(|| crate::output::default_dir(&format!("{}-sweep", base_scene.name)));
-    if let Err(e) = std::fs::create_dir_all(&dir) {
-        eprintln!("error: cannot create output folder {}: {e}", dir.display());
-        return ExitCode::from(2);
-    }
+    let dir = match crate::output::chosen_or_new(output, &format!("{}-sweep", base_scene.name)) {
+        Ok(dir) => dir,
+        Err(e) => {
+            eprintln!("error: cannot create an output folder under runs/: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    // Locked for the sweep's life; its variants' folders are its own to replace.
+    let _lock = match crate::output_folder::take(&dir, crate::output_folder::Contents::Keep) {
+        Ok(lock) => lock,
+        Err(e) => {
+            eprintln!("error: {e}");
+            return ExitCode::from(2);
+        }
+    };
     let total = variants.len();
     let mut rows = Vec::new();
     let mut curves: Vec<Curve> = Vec::new();
@@ -344,7 +356,7 @@ pub fn sweep_command(
         });
     }
     if let Err(e) = write_tables(&dir, &rows) {
-        eprintln!("error: cannot write the sweep table: {e}");
+        eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }
     for p in &params {
@@ -366,7 +378,7 @@ pub fn sweep_command(
     ExitCode::SUCCESS
 }
 
-fn write_tables(dir: &Path, rows: &[Row]) -> std::io::Result<()> {
+fn write_tables(dir: &Path, rows: &[Row]) -> Result<(), crate::output::WriteError> {
     let mut csv = String::from("parameter,value");
     for (m, _) in METRICS {
         csv.push(',');
@@ -397,9 +409,9 @@ fn write_tables(dir: &Path, rows: &[Row]) -> std::io::Result<()> {
         csv.push_str(&cells.join(","));
         csv.push('\n');
     }
-    std::fs::write(dir.join("sweep.csv"), csv)?;
+    crate::atomic_file::write(&dir.join("sweep.csv"), csv.as_bytes())?;
     let json = serde_json::to_string_pretty(rows).expect("json");
-    std::fs::write(dir.join("sweep.json"), format!("{json}\n"))
+    crate::atomic_file::write(&dir.join("sweep.json"), format!("{json}\n").as_bytes())
 }
 
 /// One variant's deceleration curve: its key, its value and the (t \[s\], g) points.

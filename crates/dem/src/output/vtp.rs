@@ -12,6 +12,24 @@ use crate::world::World;
 use std::fmt::Write as _;
 use std::path::Path;
 
+/// Writes `bytes` as the whole of `path`: into a hidden temporary file in the
+/// same folder, renamed over `path` once complete, so a full disk leaves the
+/// file (and the `.pvd` index rewritten at every snapshot) whole or absent,
+/// never cut. Not fsynced: frames are large and this guards against a
+/// failed write, not a power cut.
+fn replace_whole(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let tmp = path.with_file_name(format!(".{name}.partial"));
+    let written = std::fs::write(&tmp, bytes).and_then(|()| std::fs::rename(&tmp, path));
+    if written.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    written
+}
+
 /// Writes the particles of `w` to `path` as an ASCII `.vtp` file.
 pub fn write_vtp(w: &World, path: &Path) -> std::io::Result<()> {
     let ps = &w.particles;
@@ -55,7 +73,7 @@ pub fn write_vtp(w: &World, path: &Path) -> std::io::Result<()> {
         s.push_str("</DataArray>\n");
     }
     s.push_str("</PointData>\n</Piece>\n</PolyData>\n</VTKFile>\n");
-    std::fs::write(path, s)
+    replace_whole(path, s.as_bytes())
 }
 
 /// Writes a `.pvd` index of `(time [s], file name relative to the index)`.
@@ -67,7 +85,7 @@ pub fn write_pvd(path: &Path, entries: &[(f64, String)]) -> std::io::Result<()> 
         let _ = writeln!(s, "<DataSet timestep=\"{t:e}\" part=\"0\" file=\"{f}\"/>");
     }
     s.push_str("</Collection>\n</VTKFile>\n");
-    std::fs::write(path, s)
+    replace_whole(path, s.as_bytes())
 }
 
 /// Writes the surfaces of the bodies of `w` (those with display triangles:
@@ -128,5 +146,32 @@ pub fn write_bodies_vtp(w: &World, path: &Path) -> std::io::Result<()> {
         s.push_str("</DataArray>\n");
     }
     s.push_str("</CellData>\n</Piece>\n</PolyData>\n</VTKFile>\n");
-    std::fs::write(path, s)
+    replace_whole(path, s.as_bytes())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::replace_whole;
+
+    #[test]
+    fn a_file_is_replaced_whole_or_left_as_it_was() {
+        let dir = std::env::temp_dir().join(format!("cosim-dem-replace-{}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&dir);
+        std::fs::create_dir_all(dir.join("frame.vtp")).unwrap();
+        let pvd = dir.join("run.pvd");
+        replace_whole(&pvd, b"old").unwrap();
+        replace_whole(&pvd, b"new").unwrap();
+        assert_eq!(std::fs::read(&pvd).unwrap(), b"new");
+        // A rename that fails (here: onto a folder) leaves the target and
+        // no temporary file behind.
+        assert!(replace_whole(&dir.join("frame.vtp"), b"frame").is_err());
+        assert!(dir.join("frame.vtp").is_dir());
+        let mut names: Vec<String> = std::fs::read_dir(&dir)
+            .unwrap()
+            .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+            .collect();
+        names.sort();
+        assert_eq!(names, ["frame.vtp", "run.pvd"]);
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
 }
