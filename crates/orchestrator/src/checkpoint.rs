@@ -14,11 +14,18 @@
 //! file is written only once every server has confirmed its own, so a
 //! folder without it (a run killed while checkpointing) is incomplete and
 //! ignored. The two newest complete checkpoints are kept.
+//!
+//! A resume takes the newest complete checkpoint whose files are all
+//! intact (frame, checksum and header of the orchestrator's file and of
+//! every server's file it names): a damaged one (a flipped bit, a truncated,
+//! foreign or missing file) is passed over for the one before, and reported.
 
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use cosim_protocol::checkpoint::{read_file, write_file, CheckpointError, CheckpointHeader};
+use cosim_protocol::checkpoint::{
+    read_file, verify_file, write_file, CheckpointError, CheckpointHeader,
+};
 use cosim_protocol::{BodyPose, BodyWrench, Role};
 use serde::{Deserialize, Serialize};
 
@@ -109,6 +116,39 @@ pub struct Resume {
     /// Its folder.
     pub folder: PathBuf,
     pub state: OrchestratorState,
+    /// Newer complete checkpoints passed over because a file of theirs is
+    /// damaged, newest first.
+    pub skipped: Vec<Damaged>,
+}
+
+/// A complete checkpoint that cannot be resumed from because one of its
+/// files is damaged.
+#[derive(Debug)]
+pub struct Damaged {
+    /// Its folder.
+    pub folder: PathBuf,
+    /// What is wrong with the first damaged file (the error names it).
+    pub reason: CheckpointError,
+}
+
+impl std::fmt::Display for Damaged {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.folder.display(), self.reason)
+    }
+}
+
+/// Whether `e` says a file's bytes are damaged or missing, so that an
+/// older checkpoint may serve instead. A file of another version or scene,
+/// or one that cannot be read, is no such case: an older checkpoint would
+/// be refused alike, or the cause is the user's to fix.
+fn is_damage(e: &CheckpointError) -> bool {
+    match e {
+        CheckpointError::Checksum { .. }
+        | CheckpointError::Malformed { .. }
+        | CheckpointError::NotACheckpoint { .. } => true,
+        CheckpointError::Read { source, .. } => source.kind() == std::io::ErrorKind::NotFound,
+        _ => false,
+    }
 }
 
 /// When the scene asks for checkpoints.
@@ -203,19 +243,57 @@ pub enum ResumeError {
     NoCheckpoint(PathBuf),
     #[error("cannot list the checkpoints of {0}: {1}")]
     List(PathBuf, std::io::Error),
+    #[error("{} has no intact checkpoint:{}", .out.display(), list(.damaged))]
+    AllDamaged {
+        out: PathBuf,
+        /// Every complete checkpoint, newest first, with what is wrong.
+        damaged: Vec<Damaged>,
+    },
     #[error(transparent)]
     File(#[from] CheckpointError),
 }
 
-/// The newest complete checkpoint of the run in `out`, checked against the
-/// run's scene digest. A newest file of another format or protocol version
-/// is refused, naming both versions (an older checkpoint is no better).
+/// One indented line per damaged checkpoint.
+fn list(damaged: &[Damaged]) -> String {
+    damaged.iter().map(|d| format!("\n  {d}")).collect()
+}
+
+/// The newest complete checkpoint of the run in `out` whose files are all
+/// intact, checked against the run's scene digest; the newer ones passed
+/// over for damage are in [`Resume::skipped`]. A file of another format or
+/// protocol version or of another scene is refused, naming it (an older
+/// checkpoint is no better); so is a run whose every checkpoint is damaged,
+/// naming each.
 pub fn latest(out: &Path, digest: &str) -> Result<Resume, ResumeError> {
     let folders = step_folders(out).map_err(|e| ResumeError::List(out.to_path_buf(), e))?;
-    let (step, folder, _) = folders
-        .into_iter()
-        .find(|f| f.2)
-        .ok_or_else(|| ResumeError::NoCheckpoint(out.to_path_buf()))?;
+    let mut skipped = Vec::new();
+    for (step, folder, _) in folders.into_iter().filter(|f| f.2) {
+        match intact(&folder, step, digest) {
+            Ok(state) => {
+                return Ok(Resume {
+                    folder,
+                    state,
+                    skipped,
+                })
+            }
+            Err(reason) if is_damage(&reason) => skipped.push(Damaged { folder, reason }),
+            Err(e) => return Err(e.into()),
+        }
+    }
+    Err(if skipped.is_empty() {
+        ResumeError::NoCheckpoint(out.to_path_buf())
+    } else {
+        ResumeError::AllDamaged {
+            out: out.to_path_buf(),
+            damaged: skipped,
+        }
+    })
+}
+
+/// The orchestrator's state of the complete checkpoint after `step` steps
+/// in `folder`, once its file and every server's file it names pass their
+/// checks (frame, checksum, owner, step, scene).
+fn intact(folder: &Path, step: u64, digest: &str) -> Result<OrchestratorState, CheckpointError> {
     let path = folder.join(ORCHESTRATOR_FILE);
     let (header, state): (CheckpointHeader, OrchestratorState) = read_file(&path)?;
     header.expect(&path, OWNER, Some(step), digest)?;
@@ -226,10 +304,13 @@ pub fn latest(out: &Path, digest: &str) -> Result<Resume, ResumeError> {
                 "it records {} completed steps, its folder {step}",
                 state.steps_completed
             ),
-        }
-        .into());
+        });
     }
-    Ok(Resume { folder, state })
+    for &role in &state.servers {
+        let path = server_file(folder, role);
+        verify_file(&path)?.expect(&path, role.as_str(), Some(step), digest)?;
+    }
+    Ok(state)
 }
 
 #[cfg(test)]
@@ -262,10 +343,89 @@ mod tests {
         }
     }
 
+    /// A complete checkpoint: the servers' files (a stand-in payload), then
+    /// the orchestrator's.
     fn write(out: &Path, step: u64) {
         let folder = step_folder(out, step);
         std::fs::create_dir_all(&folder).unwrap();
+        for role in state(step).servers {
+            let header = CheckpointHeader {
+                owner: role.as_str().into(),
+                step,
+                scene_digest: "d1".into(),
+            };
+            write_file(&server_file(&folder, role), &header, &vec![1.5f64; 8]).unwrap();
+        }
         complete(&folder, "d1", &state(step)).unwrap();
+    }
+
+    fn flip_a_bit(path: &Path) {
+        let mut bytes = std::fs::read(path).unwrap();
+        let mid = bytes.len() / 2;
+        bytes[mid] ^= 0x04;
+        std::fs::write(path, &bytes).unwrap();
+    }
+
+    #[test]
+    fn a_damaged_checkpoint_is_passed_over_for_the_one_before() {
+        let out = out("damaged");
+        for step in [100, 200, 300] {
+            write(&out, step);
+        }
+        let dem = server_file(&step_folder(&out, 300), Role::Dem);
+        flip_a_bit(&dem);
+        let missing = server_file(&step_folder(&out, 200), Role::Multibody);
+        std::fs::remove_file(&missing).unwrap();
+        let r = latest(&out, "d1").unwrap();
+        assert_eq!(r.folder, step_folder(&out, 100));
+        assert_eq!(r.state, state(100));
+        let skipped: Vec<(PathBuf, String)> = r
+            .skipped
+            .iter()
+            .map(|d| (d.folder.clone(), d.to_string()))
+            .collect();
+        assert_eq!(skipped.len(), 2, "{skipped:?}");
+        assert_eq!(skipped[0].0, step_folder(&out, 300));
+        assert!(
+            skipped[0].1.contains(&dem.display().to_string()) && skipped[0].1.contains("corrupt"),
+            "{}",
+            skipped[0].1
+        );
+        assert_eq!(skipped[1].0, step_folder(&out, 200));
+        assert!(
+            skipped[1].1.contains(&missing.display().to_string()),
+            "{}",
+            skipped[1].1
+        );
+        // The last intact one damaged too: refused, naming all three.
+        flip_a_bit(&step_folder(&out, 100).join(ORCHESTRATOR_FILE));
+        let err = latest(&out, "d1").err().unwrap();
+        assert!(matches!(err, ResumeError::AllDamaged { .. }), "{err}");
+        let text = err.to_string();
+        for step in [300, 200, 100] {
+            let folder = step_folder(&out, step).display().to_string();
+            assert!(text.contains(&format!("\n  {folder}: ")), "{text}");
+        }
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+
+    #[test]
+    fn a_server_file_of_another_scene_is_refused_not_passed_over() {
+        let out = out("server-digest");
+        write(&out, 100);
+        write(&out, 200);
+        let folder = step_folder(&out, 200);
+        let header = CheckpointHeader {
+            owner: "dem".into(),
+            step: 200,
+            scene_digest: "another".into(),
+        };
+        write_file(&server_file(&folder, Role::Dem), &header, &0u8).unwrap();
+        assert!(matches!(
+            latest(&out, "d1"),
+            Err(ResumeError::File(CheckpointError::Digest { .. }))
+        ));
+        std::fs::remove_dir_all(&out).unwrap();
     }
 
     #[test]

@@ -2,17 +2,20 @@
 //!
 //! The run's own resolved scene (`DIR/scene.resolved.json`, with every
 //! `--set` override applied) is run again from the newest complete
-//! checkpoint of `DIR/checkpoints`: the servers restore their states, the
-//! CSV files are cut back to their length at the checkpoint and continued,
-//! and summary.json and the plot are written as for a whole run. Refused,
-//! with the reason, when the folder holds no run, no complete checkpoint, a
-//! checkpoint of another format or protocol version or of another scene, or
-//! a run that already completed.
+//! checkpoint of `DIR/checkpoints` whose files are intact: the servers
+//! restore their states, the CSV files are cut back to their length at the
+//! checkpoint and continued, and summary.json and the plot are written as
+//! for a whole run. A newer checkpoint with a damaged file is passed over
+//! with a warning naming the file (console and run.log) and removed (the
+//! resumed run writes that step again). Refused, with the reason, when the
+//! folder holds no run, no complete checkpoint, only damaged ones (each
+//! named), a checkpoint of another format or protocol version or of another
+//! scene, or a run that already completed.
 
 use std::path::Path;
 use std::process::ExitCode;
 
-use tracing::info;
+use tracing::{info, warn};
 
 use crate::checkpoint::latest;
 use crate::lockstep::{init_logging, prepare, run_and_report};
@@ -47,6 +50,14 @@ pub fn resume_command(dir: &Path, verbose: u8) -> ExitCode {
         Ok(r) => r,
         Err(e) => return refuse(e.to_string()),
     };
+    for damaged in &resume.skipped {
+        if let Err(e) = std::fs::remove_dir_all(&damaged.folder) {
+            return refuse(format!(
+                "cannot remove the damaged checkpoint {}: {e}",
+                damaged.folder.display()
+            ));
+        }
+    }
     if let Err(e) = crate::checkpoint::prune(dir) {
         return refuse(format!("cannot remove incomplete checkpoints: {e}"));
     }
@@ -54,6 +65,13 @@ pub fn resume_command(dir: &Path, verbose: u8) -> ExitCode {
         return code;
     }
     init_logging(dir, verbose, true);
+    for damaged in &resume.skipped {
+        warn!(
+            folder = %damaged.folder.display(),
+            reason = %damaged.reason,
+            "passed over (and removed) a damaged checkpoint for the one before"
+        );
+    }
     let step = resume.state.steps_completed;
     info!(step, folder = %resume.folder.display(), "resuming");
     eprintln!(
