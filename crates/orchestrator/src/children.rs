@@ -1,14 +1,16 @@
 //! The server processes of a run: spawned with an argument vector (never a
 //! shell), in their own process group (Ctrl-C reaches only the orchestrator),
-//! with stdout and stderr captured in the output folder.
+//! with stdout and stderr captured in a capped log in the output folder
+//! (see [`crate::capped_log`]).
 
-use std::fs::{File, OpenOptions};
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::Path;
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
 use cosim_protocol::Role;
+
+use crate::capped_log::{LogPump, PUMP_GRACE};
 
 /// A running server process.
 pub struct ServerProcess {
@@ -17,6 +19,8 @@ pub struct ServerProcess {
     pub program: String,
     child: Child,
     exited: Option<ExitStatus>,
+    /// The pump of its log.
+    log: LogPump,
 }
 
 /// Describes an exit status the way a user reads it.
@@ -51,7 +55,8 @@ pub fn self_name() -> String {
 
 impl ServerProcess {
     /// Starts `argv` plus the standard server arguments, its output going
-    /// to `log` (appended to when `append`, e.g. a resumed run; else replaced).
+    /// to the capped log `log` (appended to when `append`, e.g. a resumed
+    /// run; else replaced).
     pub fn spawn(
         role: Role,
         argv: &[String],
@@ -59,12 +64,7 @@ impl ServerProcess {
         log: &Path,
         append: bool,
     ) -> std::io::Result<Self> {
-        let out = if append {
-            OpenOptions::new().create(true).append(true).open(log)?
-        } else {
-            File::create(log)?
-        };
-        let err = out.try_clone()?;
+        let (log, out, err) = LogPump::start(log, append)?;
         let program = if argv[0] == SELF_EXE {
             self_name()
         } else {
@@ -88,11 +88,17 @@ impl ServerProcess {
             program,
             child,
             exited: None,
+            log,
         })
     }
 
     pub fn pid(&self) -> u32 {
         self.child.id()
+    }
+
+    /// The pid of the process that writes its log.
+    pub fn log_pump_pid(&self) -> u32 {
+        self.log.pid()
     }
 
     /// The exit status, if the process has ended.
@@ -106,12 +112,14 @@ impl ServerProcess {
     }
 
     /// Waits up to `grace` for a voluntary exit, then kills; either way
-    /// nothing of its process group is left. Returns the status.
+    /// nothing of its process group is left, and its log is complete.
+    /// Returns the status.
     pub fn stop(&mut self, grace: Duration) -> Option<ExitStatus> {
         let until = Instant::now() + grace;
         while Instant::now() < until {
             if let Some(s) = self.poll() {
                 self.kill_group();
+                self.log.finish(PUMP_GRACE);
                 return Some(s);
             }
             std::thread::sleep(Duration::from_millis(5));
@@ -120,6 +128,7 @@ impl ServerProcess {
         let s = self.child.wait().ok();
         self.exited = s;
         self.kill_group();
+        self.log.finish(PUMP_GRACE);
         s
     }
 

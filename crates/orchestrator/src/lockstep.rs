@@ -498,7 +498,7 @@ fn execute_with(
                 source,
             },
         )?;
-        info!(%role, pid = p.pid(), program = %argv[0], "spawned server");
+        info!(%role, pid = p.pid(), program = %argv[0], log_pump = p.log_pump_pid(), "spawned server");
         processes.push(p);
     }
     let n_links = roles.len();

@@ -7,6 +7,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+mod capped_log;
 mod checkpoint;
 mod children;
 mod conformance;
@@ -136,6 +137,13 @@ enum Command {
     /// The multibody server (started by `cosim run`).
     #[command(hide = true)]
     MultibodyServer(cosim_protocol::server::ServerArgs),
+    /// Writes stdin, capped, to stdout: a child's log (started by `cosim
+    /// run` for each server).
+    #[command(hide = true, name = capped_log::SUBCOMMAND)]
+    LogPump {
+        /// The log file (stdout), named in warnings.
+        log: PathBuf,
+    },
 }
 
 use cosim_scene::presets::command_overrides;
@@ -292,6 +300,7 @@ fn main() -> ExitCode {
         },
         Command::DemServer(args) => server_exit(cosim_dem_server::main(args)),
         Command::MultibodyServer(args) => server_exit(cosim_multibody_server::main(args)),
+        Command::LogPump { log } => capped_log::pump_command(&log),
     }
 }
 

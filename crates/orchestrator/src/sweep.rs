@@ -122,7 +122,8 @@ impl VariantResult {
 }
 
 /// Runs `cosim run SCENE -o DIR --set k=v ...` as a child process (the
-/// current executable), its console output in `DIR/console.log`.
+/// current executable), its console output in the capped log
+/// `DIR/console.log`.
 pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> VariantResult {
     let refused = |e: String| VariantResult {
         dir: dir.to_path_buf(),
@@ -135,8 +136,8 @@ pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> Va
         return refused(format!("cannot create {}: {e}", dir.display()));
     }
     let log = dir.join("console.log");
-    let (out, err) = match std::fs::File::create(&log).and_then(|f| Ok((f.try_clone()?, f))) {
-        Ok(f) => f,
+    let (mut pump, out, err) = match crate::capped_log::LogPump::start(&log, false) {
+        Ok(p) => p,
         Err(e) => return refused(format!("cannot create {}: {e}", log.display())),
     };
     let mut cmd = Command::new(crate::children::SELF_EXE);
@@ -149,12 +150,12 @@ pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> Va
         cmd.arg("--set").arg(format!("{k}={v}"));
     }
     let clock = Instant::now();
-    let status = cmd
-        .stdin(Stdio::null())
-        .stdout(Stdio::from(out))
-        .stderr(Stdio::from(err))
-        .status();
+    let status = cmd.stdin(Stdio::null()).stdout(out).stderr(err).status();
     let elapsed = clock.elapsed().as_secs_f64();
+    // The command holds the pipe's write ends until dropped; the pump ends
+    // once they are all closed.
+    drop(cmd);
+    pump.finish(crate::capped_log::PUMP_GRACE);
     let status = match status {
         Ok(s) => s,
         Err(e) => return refused(format!("cannot start cosim run: {e}")),
