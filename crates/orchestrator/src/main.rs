@@ -9,6 +9,7 @@ use clap::{Parser, Subcommand};
 
 mod atomic_file;
 mod bed_progress;
+mod capped_log;
 mod checkpoint;
 mod children;
 mod conformance;
@@ -144,6 +145,13 @@ enum Command {
     /// The multibody server (started by `cosim run`).
     #[command(hide = true)]
     MultibodyServer(cosim_protocol::server::ServerArgs),
+    /// Writes stdin, capped, to stdout: a child's log (started by `cosim
+    /// run` for each server).
+    #[command(hide = true, name = capped_log::SUBCOMMAND)]
+    LogPump {
+        /// The log file (stdout), named in warnings.
+        log: PathBuf,
+    },
 }
 
 use cosim_scene::presets::command_overrides;
@@ -307,6 +315,7 @@ fn main() -> ExitCode {
         },
         Command::DemServer(args) => server_exit(cosim_dem_server::main(args)),
         Command::MultibodyServer(args) => server_exit(cosim_multibody_server::main(args)),
+        Command::LogPump { log } => capped_log::pump_command(&log),
     }
 }
 

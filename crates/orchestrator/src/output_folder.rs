@@ -205,19 +205,33 @@ fn same_file(file: &File, path: &Path) -> std::io::Result<bool> {
     }
 }
 
-/// Device and inode of this process's stdout and stderr where they are
-/// files: a run's console redirected into its own folder (`cosim run ... -o
-/// out 2> out/console.log`, as `cosim sweep` does) is neither counted as
-/// content nor cleared.
+/// The variable that names the file a run's console goes to when it is
+/// not its stdout or stderr (a sweep pipes each variant's console through
+/// a capped log, `DIR/console.log`).
+pub const CONSOLE_LOG_ENV: &str = "COSIM_CONSOLE_LOG";
+
+/// Device and inode of this process's console files: its stdout and stderr
+/// where they are files, and the file [`CONSOLE_LOG_ENV`] names. A run's
+/// console written into its own folder (`cosim run ... -o out 2>
+/// out/console.log`, or a sweep's capped `console.log`) is neither counted
+/// as content nor cleared.
 fn console_files() -> HashSet<(u64, u64)> {
     let id = |fd: std::os::fd::BorrowedFd<'_>| {
         let m = File::from(fd.try_clone_to_owned().ok()?).metadata().ok()?;
         m.is_file().then(|| (m.dev(), m.ino()))
     };
-    [id(std::io::stdout().as_fd()), id(std::io::stderr().as_fd())]
-        .into_iter()
-        .flatten()
-        .collect()
+    let named = std::env::var_os(CONSOLE_LOG_ENV)
+        .and_then(|p| std::fs::metadata(p).ok())
+        .filter(|m| m.is_file())
+        .map(|m| (m.dev(), m.ino()));
+    [
+        id(std::io::stdout().as_fd()),
+        id(std::io::stderr().as_fd()),
+        named,
+    ]
+    .into_iter()
+    .flatten()
+    .collect()
 }
 
 /// The folder's entries other than the lock file and the console files.

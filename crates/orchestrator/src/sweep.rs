@@ -122,7 +122,7 @@ impl VariantResult {
 }
 
 /// Runs `cosim run SCENE -o DIR --overwrite --set k=v ...` as a child
-/// process (the current executable), its console output in
+/// process (the current executable), its console output in the capped log
 /// `DIR/console.log`: a variant's folder left by an earlier sweep or study
 /// into the same folder is cleared.
 pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> VariantResult {
@@ -137,8 +137,8 @@ pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> Va
         return refused(format!("cannot create {}: {e}", dir.display()));
     }
     let log = dir.join("console.log");
-    let (out, err) = match std::fs::File::create(&log).and_then(|f| Ok((f.try_clone()?, f))) {
-        Ok(f) => f,
+    let (mut pump, out, err) = match crate::capped_log::LogPump::start(&log, false) {
+        Ok(p) => p,
         Err(e) => return refused(format!("cannot create {}: {e}", log.display())),
     };
     let mut cmd = Command::new(crate::children::SELF_EXE);
@@ -147,17 +147,18 @@ pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> Va
         .arg(scene)
         .arg("-o")
         .arg(dir)
-        .arg("--overwrite");
+        .arg("--overwrite")
+        .env(crate::output_folder::CONSOLE_LOG_ENV, &log);
     for (k, v) in overrides {
         cmd.arg("--set").arg(format!("{k}={v}"));
     }
     let clock = Instant::now();
-    let status = cmd
-        .stdin(Stdio::null())
-        .stdout(Stdio::from(out))
-        .stderr(Stdio::from(err))
-        .status();
+    let status = cmd.stdin(Stdio::null()).stdout(out).stderr(err).status();
     let elapsed = clock.elapsed().as_secs_f64();
+    // The command holds the pipe's write ends until dropped; the pump ends
+    // once they are all closed.
+    drop(cmd);
+    pump.finish(crate::capped_log::PUMP_GRACE);
     let status = match status {
         Ok(s) => s,
         Err(e) => return refused(format!("cannot start cosim run: {e}")),
