@@ -39,9 +39,11 @@ impl World {
             return EnergyReport::new(kt, kr, stored, self.ledger, self.energy_reference);
         }
         // Stored energy per chunk of particles (their rows' pairs, then
-        // their body contacts), in parallel, summed in chunk order.
+        // their body contacts), in parallel, summed in chunk order; the
+        // chunks of the force passes (one without particles, so the sum is
+        // +0 J as theirs, not the −0 of an empty sum).
         let n = self.particles.len();
-        let stored = (0..n.div_ceil(CHUNK))
+        let stored = (0..n.div_ceil(CHUNK).max(1))
             .into_par_iter()
             .map(|c| self.stored_energy_of::<F>(c * CHUNK..((c + 1) * CHUNK).min(n)))
             .collect::<Vec<f64>>()

@@ -30,7 +30,8 @@ unsafe impl<T: Send> Send for Ptr<T> {}
 unsafe impl<T: Send> Sync for Ptr<T> {}
 impl<T> Ptr<T> {
     /// # Safety
-    /// Callers write disjoint indices from different threads.
+    /// `i` is in bounds; callers write disjoint indices from different
+    /// threads.
     #[inline(always)]
     #[allow(clippy::mut_from_ref)]
     pub(super) unsafe fn at(&self, i: usize) -> &mut T {

@@ -95,6 +95,12 @@ pub(in crate::world) unsafe fn pair_rows_lanes<F: Features, const U: bool>(
     } = *ctx;
     let c = Coeffs::new(&ctx.c, ctx.dt);
     let (r0, r1) = (ch * CHUNK, ((ch + 1) * CHUNK).min(n));
+    // The row sums always stand on a row of the chunk (they are flushed to
+    // it): a chunk without rows, the one chunk of a world without
+    // particles, has nothing to add or store, as in `pair_rows`.
+    if r0 >= r1 {
+        return ([0.0; 4], 0.0, 0, 0.0);
+    }
     // SAFETY (whole function): rows r0..r1 < n are this chunk's; row_ptr
     // has n + 1 entries; partners < n; pair slots kb..ke are this chunk's.
     for i in r0..r1 {
@@ -375,6 +381,9 @@ struct RowSums {
 
 impl RowSums {
     /// Sums for row `i` with no pair added yet.
+    ///
+    /// # Safety
+    /// `i` is a row of the chunk (< n): [`Self::flush`] stores to it.
     #[inline(always)]
     unsafe fn new<const U: bool>(i: usize, ctx: &PairCtx) -> Self {
         RowSums {
