@@ -341,7 +341,15 @@ impl DemSolver {
         world.add_body(walls.container_body(spec.wall_pair));
         bed.snapshot.restore_into(&mut world);
         if let Some([lo, hi]) = footprint {
+            let bed_particles = world.particles.len();
             world.retain_particles(|p, r| (0..2).all(|k| p[k] - r >= lo[k] && p[k] + r <= hi[k]));
+            if world.particles.is_empty() {
+                return Err(format!(
+                    "bed.run_footprint = [[{}, {}], [{}, {}]] keeps 0 of the bed's {bed_particles} particles \
+                     (a particle is kept when it lies wholly inside): widen it, or remove it to run on the whole bed",
+                    lo[0], lo[1], hi[0], hi[1]
+                ));
+            }
             println!(
                 "bed: the run keeps the {} particles wholly inside x [{}, {}] m, y [{}, {}] m (side walls moved there)",
                 world.particles.len(),
