@@ -80,7 +80,9 @@ pub fn bench_spec(particles: usize) -> BedSpec {
 
 /// Settles (or loads) a bed of `particles`, then times `steps` steps on a
 /// pool of `threads` rayon threads, in wavefront groups of `group_steps`
-/// (`None`: the world's default, see `World::set_wavefront_steps`).
+/// (`None`: the world's default, see `World::set_wavefront_steps`). With
+/// no particle or no step the per-particle figures are NaN (`cosim bench
+/// dem` refuses both).
 pub fn run(
     particles: usize,
     threads: usize,

@@ -41,11 +41,11 @@ enum BenchTarget {
     /// (Hertz–Mindlin + tangential history + constant-torque rolling, dt 5e-5 s).
     /// The last line printed is one JSON object.
     Dem {
-        #[arg(long, default_value_t = 10_000)]
+        #[arg(long, default_value_t = 10_000, value_parser = at_least_one)]
         particles: usize,
         #[arg(long, default_value_t = 1)]
         threads: usize,
-        #[arg(long, default_value_t = 200)]
+        #[arg(long, default_value_t = 200, value_parser = at_least_one)]
         steps: usize,
         /// Steps per wavefront group on one thread (1: none; default: 8
         /// where the DEM state is 32 MiB or more, else none).
@@ -55,6 +55,16 @@ enum BenchTarget {
         #[arg(long, default_value = ".beds")]
         cache: PathBuf,
     },
+}
+
+/// A count of one or more: a benchmark of no particles or no steps
+/// measures nothing (and its time per particle-step would be 0/0).
+fn at_least_one(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(0) => Err("must be at least 1: a benchmark of none measures nothing".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 #[derive(Subcommand)]
