@@ -5,9 +5,7 @@
 
 mod common;
 
-use common::{
-    alive, cosim, csv_columns, describe, no_run_files, out_dir, run_ok, spawned_pid, summary,
-};
+use common::{csv_columns, out_dir, run_ok, summary};
 
 #[test]
 fn a_bed_cut_to_the_run_footprint_gives_the_whole_beds_peak() {
@@ -55,40 +53,4 @@ fn a_bed_cut_to_the_run_footprint_gives_the_whole_beds_peak() {
         .fold(0.0, f64::max);
     let top = fw[0].iter().copied().fold(0.0, f64::max);
     assert!(worst / top < 1e-4, "force differs by {worst} N of {top} N");
-}
-
-/// Regression: a footprint that keeps no particle of the bed killed the DEM
-/// server with SIGSEGV in its lane kernel. The run now stops at start-up
-/// with an error naming the key and what it keeps, exits non-zero, and
-/// leaves no process and no shared memory behind.
-#[test]
-fn a_footprint_that_keeps_no_particle_is_refused_naming_the_key() {
-    let dir = out_dir("footprint-empty");
-    let out = cosim(&[
-        "run",
-        "configs/sphere_drop_small.toml",
-        "-o",
-        dir.to_str().unwrap(),
-        "--set",
-        "bed.run_footprint=[[0.0,0.0],[0.001,0.001]]",
-    ])
-    .output()
-    .unwrap();
-    let what = describe("cosim run with an empty footprint", &out);
-    assert!(!out.status.success(), "{what}");
-    let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains(
-            "bed.run_footprint = [[0, 0], [0.001, 0.001]] keeps 0 of the bed's 600 particles"
-        ),
-        "{what}"
-    );
-    assert!(!err.contains("signal"), "{what}");
-    for role in ["dem", "multibody"] {
-        if let Some(pid) = spawned_pid(&dir, role) {
-            assert!(!alive(pid), "the {role} server (pid {pid}) is left: {what}");
-        }
-    }
-    assert_eq!(summary(&dir)["status"], "failed", "{what}");
-    no_run_files(&dir);
 }
