@@ -38,6 +38,11 @@ pub struct Scene {
     /// Checkpoints for `cosim resume`; none when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checkpoint: Option<Checkpoint>,
+    /// Bed realisations `cosim run` runs the scene on, one child run per
+    /// seed (see [`Ensemble`]); one run with `bed.seed` when absent. Left out
+    /// of the resolved copy: each of those runs is a single-seed scene.
+    #[serde(default, skip_serializing)]
+    pub ensemble: Option<Ensemble>,
     /// Named sets of overrides (`[presets.fast]`, `"dem.dt" = 4e-5`), applied
     /// by `--preset NAME` before the file is read (see [`crate::presets`]);
     /// left out of the resolved copy servers get.
@@ -469,6 +474,29 @@ pub struct Bed {
 
 fn default_seed() -> u64 {
     1
+}
+
+/// The largest `bed.seed` a scene file can hold: TOML integers are signed
+/// 64-bit, so a seed is a whole number from 0 to `i64::MAX`.
+pub const MAX_BED_SEED: u64 = i64::MAX as u64;
+
+/// An ensemble over bed realisations (`[ensemble] seeds = [1, 2, 3]`): a
+/// granular impact is chaotic, so one run's peak is one draw from the
+/// scatter over beds; `cosim run` runs the scene once per seed and reports
+/// each metric's mean with its confidence interval.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Ensemble {
+    /// Values of `bed.seed`, one run each: at least one, all distinct.
+    pub seeds: Vec<u64>,
+}
+
+/// The first seed listed twice, as (its first index, the repeat's index).
+pub fn repeated_seed(seeds: &[u64]) -> Option<(usize, usize)> {
+    seeds
+        .iter()
+        .enumerate()
+        .find_map(|(j, s)| seeds[..j].iter().position(|x| x == s).map(|i| (i, j)))
 }
 fn default_settle_ke() -> f64 {
     1e-7

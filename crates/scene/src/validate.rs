@@ -150,7 +150,39 @@ pub fn validate(scene: &Scene, base: &Path) -> Vec<Issue> {
     if let Some(k) = &scene.checkpoint {
         check_checkpoint(&mut c, k);
     }
+    if let Some(e) = &scene.ensemble {
+        check_ensemble(&mut c, scene, e);
+    }
     c.issues
+}
+
+fn check_ensemble(c: &mut Checker, scene: &Scene, e: &Ensemble) {
+    if scene.bed.is_none() {
+        c.push(
+            "ensemble",
+            "needs a [bed] section (an ensemble runs the scene once per bed.seed)",
+        );
+    }
+    if e.seeds.is_empty() {
+        c.push("ensemble.seeds", "must list at least one bed seed, got []");
+    }
+    for (i, &s) in e.seeds.iter().enumerate() {
+        if s > MAX_BED_SEED {
+            c.push(
+                format!("ensemble.seeds[{i}]"),
+                format!("must be a bed seed from 0 to {MAX_BED_SEED}, got {s}"),
+            );
+        }
+    }
+    if let Some((i, j)) = repeated_seed(&e.seeds) {
+        c.push(
+            format!("ensemble.seeds[{j}]"),
+            format!(
+                "seed {} is listed twice (also ensemble.seeds[{i}]); each seed is one bed realisation",
+                e.seeds[j]
+            ),
+        );
+    }
 }
 
 fn check_checkpoint(c: &mut Checker, k: &Checkpoint) {

@@ -1,5 +1,5 @@
 //! A generator of mutated scenes: every key of the shipped small scene (plus
-//! a `[checkpoint]` section, `bed.settle_friction`, `bed.wall_friction` and
+//! a `[checkpoint]` section, an `[ensemble]` section, `bed.settle_friction`, `bed.wall_friction` and
 //! `bed.run_footprint`) is deleted, retyped, set to NaN/∞/huge/negative/
 //! zero values, and unknown keys are added. Every mutation must either load or be refused with an error that
 //! names the mutated key path; none may panic. The table of outcomes is
@@ -20,6 +20,11 @@ fn base() -> (String, Value) {
         .as_table_mut()
         .unwrap()
         .insert("checkpoint".into(), checkpoint);
+    let ensemble: Value = toml::from_str("seeds = [1, 2, 3]").unwrap();
+    value
+        .as_table_mut()
+        .unwrap()
+        .insert("ensemble".into(), ensemble);
     set_bed_key(&mut value, "settle_friction", "0.3");
     set_bed_key(&mut value, "wall_friction", "0.0");
     set_bed_key(
@@ -316,4 +321,40 @@ fn a_run_footprint_must_lie_inside_the_container() {
     }
     println!("{}", table.join("\n"));
     assert_eq!((tally.loaded, tally.refused), (1, 4), "{table:?}");
+}
+
+#[test]
+fn ensemble_seeds_are_distinct_bed_seeds() {
+    let (_, scene) = base();
+    let mut tally = Tally::default();
+    let mut table = Vec::new();
+    let key = "ensemble.seeds";
+    let with = |seeds: &str| {
+        let mut v = scene.clone();
+        v["ensemble"] = toml::from_str(&format!("seeds = {seeds}")).unwrap();
+        v
+    };
+    check(
+        "three",
+        key,
+        &with("[1, 2, 3]"),
+        false,
+        &mut tally,
+        &mut table,
+    );
+    check("one", key, &with("[0]"), false, &mut tally, &mut table);
+    for (name, seeds) in [
+        ("empty", "[]"),
+        ("repeated", "[1, 4, 1]"),
+        ("negative", "[1, -2]"),
+        ("fraction", "[1.5]"),
+        ("text", "[\"one\"]"),
+    ] {
+        check(name, key, &with(seeds), true, &mut tally, &mut table);
+    }
+    let mut no_bed = with("[1, 2]");
+    no_bed.as_table_mut().unwrap().remove("bed");
+    check("no_bed", "ensemble", &no_bed, true, &mut tally, &mut table);
+    println!("{}", table.join("\n"));
+    assert_eq!((tally.loaded, tally.refused), (2, 6), "{table:?}");
 }
