@@ -12,6 +12,7 @@ mod bed_progress;
 mod checkpoint;
 mod children;
 mod conformance;
+mod ensemble;
 mod huge_pages;
 mod lockstep;
 mod metrics;
@@ -21,6 +22,8 @@ mod plot;
 mod progress;
 mod record;
 mod resume;
+mod seeds;
+mod stats;
 mod study;
 mod sweep;
 
@@ -62,7 +65,8 @@ enum BenchTarget {
 
 #[derive(Subcommand)]
 enum Command {
-    /// Run a scene: spawn the servers, step them in lock-step, write results.
+    /// Run a scene: spawn the servers, step them in lock-step, write results
+    /// (once per bed seed with `--seeds` or a scene's `[ensemble]` table).
     Run {
         scene: PathBuf,
         /// Output folder (default a new runs/`<scene>`-`<timestamp>`/); must
@@ -80,6 +84,21 @@ enum Command {
         /// `balanced`, `accurate`); `--set` keys win over them.
         #[arg(long)]
         preset: Option<String>,
+        /// An ensemble over bed realisations: one run per `bed.seed`, given
+        /// as a range (`1..5`, both ends included) or a list (`1,4,7`);
+        /// replaces the scene's `[ensemble] seeds`. Writes per-seed folders,
+        /// `ensemble.csv`, `summary.json` (mean, sd, 95 % interval) and a plot.
+        #[arg(
+            long,
+            value_name = "SEEDS",
+            conflicts_with = "single",
+            allow_hyphen_values = true
+        )]
+        seeds: Option<String>,
+        /// One run with the scene's `bed.seed`, even when the scene has an
+        /// `[ensemble]` table.
+        #[arg(long)]
+        single: bool,
     },
     /// Continue a killed run from its last checkpoint (its scene needs a
     /// `[checkpoint]` section); outputs are as if never interrupted. Refused
@@ -178,6 +197,8 @@ fn main() -> ExitCode {
             overwrite,
             set,
             preset,
+            seeds,
+            single,
         } => {
             match set
                 .iter()
@@ -186,7 +207,28 @@ fn main() -> ExitCode {
             {
                 Ok(set) => match command_overrides(&scene, preset.as_deref(), &set) {
                     Ok(overrides) => {
-                        lockstep::run_command(&scene, &overrides, output, overwrite, cli.verbose)
+                        match seeds::seeds_to_run(
+                            &scene,
+                            seeds.as_deref(),
+                            single,
+                            &set,
+                            &overrides,
+                        ) {
+                            Ok(None) => lockstep::run_command(
+                                &scene,
+                                &overrides,
+                                output,
+                                overwrite,
+                                cli.verbose,
+                            ),
+                            Ok(Some(seeds)) => {
+                                ensemble::ensemble_command(&scene, &overrides, &seeds, output)
+                            }
+                            Err(e) => {
+                                eprintln!("error: {e}");
+                                ExitCode::from(2)
+                            }
+                        }
                     }
                     Err(e) => {
                         eprintln!("error: {e}");

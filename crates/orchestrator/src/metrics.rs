@@ -55,6 +55,22 @@ pub struct ImpactMetrics {
     pub velocity_change_from_force_m_s: f64,
 }
 
+/// The numbers of [`ImpactMetrics`] as `summary.json` names them, with their
+/// descriptions and units (every field but `body` and `pulse_complete`).
+pub const IMPACT_METRICS: [(&str, &str); 8] = [
+    ("peak_deceleration_g", "peak deceleration [g]"),
+    ("time_of_peak_s", "time of peak [s]"),
+    ("rebound_velocity_m_s", "rebound velocity [m/s]"),
+    ("impact_duration_s", "impact duration [s]"),
+    ("max_penetration_m", "max penetration [m]"),
+    ("impulse_n_s", "impulse [N s]"),
+    ("velocity_change_m_s", "velocity change [m/s]"),
+    (
+        "velocity_change_from_force_m_s",
+        "velocity change from the force [m/s]",
+    ),
+];
+
 /// Metrics of a body of mass `mass` \[kg\] under gravity `g` [m/s²] (magnitude),
 /// `None` when it never touched anything.
 pub fn impact(
@@ -237,6 +253,34 @@ mod tests {
         assert!((r.velocity_change_m_s - r.velocity_change_from_force_m_s).abs() < 1e-3 * v0.abs());
         // Depth: ∫v dt over the pulse = v0 T (1/2 + 1/π²·...) computed numerically here.
         assert!(r.max_penetration_m > 0.0 && r.max_penetration_m < v0.abs() * big_t);
+    }
+
+    #[test]
+    fn impact_metrics_lists_every_number_of_the_summary() {
+        let m = ImpactMetrics {
+            body: "b".into(),
+            peak_deceleration_g: 1.0,
+            time_of_peak_s: 1.0,
+            rebound_velocity_m_s: 1.0,
+            impact_duration_s: 1.0,
+            pulse_complete: true,
+            max_penetration_m: 1.0,
+            impulse_n_s: 1.0,
+            velocity_change_m_s: 1.0,
+            velocity_change_from_force_m_s: 1.0,
+        };
+        let json = serde_json::to_value(&m).unwrap();
+        let mut numbers: Vec<&str> = json
+            .as_object()
+            .unwrap()
+            .iter()
+            .filter(|(_, v)| v.is_number())
+            .map(|(k, _)| k.as_str())
+            .collect();
+        let mut listed: Vec<&str> = IMPACT_METRICS.iter().map(|m| m.0).collect();
+        numbers.sort_unstable();
+        listed.sort_unstable();
+        assert_eq!(numbers, listed);
     }
 
     #[test]

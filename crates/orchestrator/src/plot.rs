@@ -179,23 +179,58 @@ pub fn curves_png(
     curves: &[(String, Vec<(f64, f64)>)],
     reference_g: Option<f64>,
 ) -> Result<(), String> {
-    atomic_file::write_with(path, |tmp| draw_curves_png(tmp, title, curves, reference_g))
-        .map_err(err)
+    atomic_file::write_with(path, |tmp| {
+        draw_decelerations_png(tmp, title, curves, None, reference_g)
+    })
+    .map_err(err)
 }
 
-/// Draws [`curves_png`] into the file at `path`.
-fn draw_curves_png(
+/// A mean deceleration curve with its confidence band, drawn over the
+/// curves it is the mean of.
+pub struct MeanCurve {
+    /// Legend label of the mean line.
+    pub label: String,
+    /// Legend label of the band.
+    pub band_label: String,
+    /// (t \[s\], mean \[g\], band half-width \[g\]); a half-width that is
+    /// not finite draws no band at that time.
+    pub points: Vec<(f64, f64, f64)>,
+}
+
+/// The deceleration curves of an ensemble's runs (thin lines), their mean
+/// (thick black) with its band (shaded), and the measured peak when given.
+/// The file is replaced whole ([`atomic_file`]).
+pub fn ensemble_png(
     path: &Path,
     title: &str,
     curves: &[(String, Vec<(f64, f64)>)],
+    mean: &MeanCurve,
+    reference_g: Option<f64>,
+) -> Result<(), String> {
+    atomic_file::write_with(path, |tmp| {
+        draw_decelerations_png(tmp, title, curves, Some(mean), reference_g)
+    })
+    .map_err(err)
+}
+
+/// Draws [`curves_png`] (no mean) or [`ensemble_png`] into the file at `path`.
+fn draw_decelerations_png(
+    path: &Path,
+    title: &str,
+    curves: &[(String, Vec<(f64, f64)>)],
+    mean: Option<&MeanCurve>,
     reference_g: Option<f64>,
 ) -> Result<(), String> {
     ensure_font();
     let (t0, t1) = span(curves.iter().flat_map(|(_, c)| c.iter().map(|p| p.0)), 0.0);
+    let band_edges = mean
+        .iter()
+        .flat_map(|m| m.points.iter().flat_map(|p| [p.1 - p.2, p.1 + p.2]));
     let (a0, a1) = span(
         curves
             .iter()
             .flat_map(|(_, c)| c.iter().map(|p| p.1))
+            .chain(band_edges)
             .chain(reference_g),
         0.08,
     );
@@ -219,8 +254,31 @@ fn draw_curves_png(
         .draw()
         .map_err(err)?;
     let mut legend = false;
+    if let Some(m) = mean {
+        let band: Vec<(f64, f64, f64)> = m
+            .points
+            .iter()
+            .filter(|p| p.1.is_finite() && p.2.is_finite())
+            .map(|&(t, a, h)| (t * 1e3, a - h, a + h))
+            .collect();
+        if !band.is_empty() {
+            let outline: Vec<(f64, f64)> = band
+                .iter()
+                .map(|p| (p.0, p.2))
+                .chain(band.iter().rev().map(|p| (p.0, p.1)))
+                .collect();
+            let fill = RGBColor(120, 120, 120).mix(0.35);
+            chart
+                .draw_series(std::iter::once(Polygon::new(outline, fill.filled())))
+                .map_err(err)?
+                .label(m.band_label.as_str())
+                .legend(move |(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], fill.filled()));
+            legend = true;
+        }
+    }
+    let width = if mean.is_some() { 1 } else { 2 };
     for (i, (label, c)) in curves.iter().enumerate() {
-        let style = colour(i).stroke_width(2);
+        let style = colour(i).stroke_width(width);
         let series = chart
             .draw_series(LineSeries::new(
                 c.iter()
@@ -235,6 +293,21 @@ fn draw_curves_png(
                 .label(label.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
         }
+    }
+    if let Some(m) = mean {
+        let style = BLACK.stroke_width(3);
+        chart
+            .draw_series(LineSeries::new(
+                m.points
+                    .iter()
+                    .filter(|p| p.1.is_finite())
+                    .map(|p| (p.0 * 1e3, p.1)),
+                style,
+            ))
+            .map_err(err)?
+            .label(m.label.as_str())
+            .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], style));
+        legend = true;
     }
     if let Some(r) = reference_g {
         let style = BLACK.stroke_width(2);
@@ -456,8 +529,22 @@ mod tests {
             })
             .collect();
         let a = tmp("curves.png");
-        curves_png(&a, "pulse", &[("e = 0.5".into(), curve)], Some(1195.0)).unwrap();
+        curves_png(
+            &a,
+            "pulse",
+            &[("e = 0.5".into(), curve.clone())],
+            Some(1195.0),
+        )
+        .unwrap();
         assert!(is_png(&a));
+        let e = tmp("ensemble.png");
+        let mean = MeanCurve {
+            label: "mean".into(),
+            band_label: "95 % interval".into(),
+            points: curve.iter().map(|&(t, a)| (t, a, 0.05 * a)).collect(),
+        };
+        ensemble_png(&e, "ensemble", &[("seed 1".into(), curve)], &mean, None).unwrap();
+        assert!(is_png(&e));
         let b = tmp("metric.png");
         metric_png(&b, "m", "x", "y", &[(1.0, 2.0), (2.0, 3.0)], None).unwrap();
         assert!(is_png(&b));

@@ -121,10 +121,10 @@ impl VariantResult {
     }
 }
 
-/// Runs `cosim run SCENE -o DIR --overwrite --set k=v ...` as a child
-/// process (the current executable), its console output in
-/// `DIR/console.log`: a variant's folder left by an earlier sweep or study
-/// into the same folder is cleared.
+/// Runs `cosim run SCENE -o DIR --overwrite --single --set k=v ...` as a
+/// child process (the current executable; one run even when the scene has
+/// an `[ensemble]`), its console output in `DIR/console.log`: a variant's
+/// folder left by an earlier sweep or study into the same folder is cleared.
 pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> VariantResult {
     let refused = |e: String| VariantResult {
         dir: dir.to_path_buf(),
@@ -147,7 +147,8 @@ pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> Va
         .arg(scene)
         .arg("-o")
         .arg(dir)
-        .arg("--overwrite");
+        .arg("--overwrite")
+        .arg("--single");
     for (k, v) in overrides {
         cmd.arg("--set").arg(format!("{k}={v}"));
     }
