@@ -48,17 +48,24 @@ pub fn read_table(path: &Path) -> Result<toml::Table, LoadError> {
         })
 }
 
-/// Parses scene TOML text without validating it.
+/// Parses scene TOML text without validating it. The text is read as a TOML
+/// table first: deserialising from the table (unlike from the text) refuses
+/// an array longer than its fixed-size field, e.g. a 4-element `gravity`.
 pub fn parse_toml(path: &Path, text: &str) -> Result<Scene, LoadError> {
-    let de = toml::Deserializer::new(text);
-    serde_path_to_error::deserialize(de).map_err(|e| {
+    let table: toml::Table = text
+        .parse()
+        .map_err(|e: toml::de::Error| LoadError::Syntax {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+    serde_path_to_error::deserialize(toml::Value::Table(table)).map_err(|e| {
         let key = e.path().to_string();
         let inner = e.into_inner();
-        let message = inner.message().to_string();
+        let message = explain_length(inner.message());
         if key.is_empty() || key == "." {
             LoadError::Syntax {
                 path: path.to_owned(),
-                message: inner.to_string(),
+                message,
             }
         } else {
             LoadError::Schema {
@@ -68,6 +75,14 @@ pub fn parse_toml(path: &Path, text: &str) -> Result<Scene, LoadError> {
             }
         }
     })
+}
+
+/// serde's words for an array longer than its fixed-size field, said plainly.
+pub(crate) fn explain_length(message: &str) -> String {
+    match message.strip_suffix(", expected fewer elements in array") {
+        Some(got) => format!("{got}: too many elements for a fixed-size array"),
+        None => message.to_string(),
+    }
 }
 
 /// Loads the resolved JSON copy a server is handed; returns it with its raw bytes

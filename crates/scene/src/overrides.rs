@@ -70,7 +70,7 @@ pub fn load_with_overrides<K: AsRef<str>, V: AsRef<str>>(
     }
     let scene: Scene = serde_path_to_error::deserialize(Value::Table(table)).map_err(|e| {
         let key = e.path().to_string();
-        let message = e.into_inner().message().to_string();
+        let message = crate::load::explain_length(e.into_inner().message());
         LoadError::Schema {
             path: path.to_owned(),
             key: if key.is_empty() { ".".into() } else { key },
