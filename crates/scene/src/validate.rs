@@ -5,6 +5,11 @@ use std::path::Path;
 
 use crate::schema::*;
 
+pub mod bed_capacity;
+pub mod mass_properties;
+pub mod names;
+pub mod step_count;
+
 /// One broken rule: `key: rule, got value`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Issue {
@@ -239,6 +244,7 @@ fn check_materials(c: &mut Checker, scene: &Scene) {
 
 fn check_dem(c: &mut Checker, scene: &Scene, dem: &Dem) {
     c.positive("dem.dt", dem.dt);
+    step_count::check_step_count(c, scene, dem);
     if dem.threads == 0 || dem.threads > 1024 {
         c.push(
             "dem.threads",
@@ -339,6 +345,8 @@ fn check_dem(c: &mut Checker, scene: &Scene, dem: &Dem) {
                     "bed.count",
                     format!("must be in 1..={MAX_PARTICLES}, got {}", b.count),
                 );
+            } else if let Some(p) = &scene.particles {
+                bed_capacity::check_bed_capacity(c, b, &p.size);
             }
             c.positive("bed.settle_ke_per_particle", b.settle_ke_per_particle);
             if c.finite("bed.settle_restitution", b.settle_restitution)
@@ -547,6 +555,7 @@ fn check_multibody(c: &mut Checker, scene: &Scene, mb: &Multibody) {
     }
     for (i, r) in mb.rotational_springs.iter().enumerate() {
         let key = |f: &str| format!("multibody.rotational_springs[{i}].{f}");
+        names::check_csv_name(c, &key("name"), &r.name);
         for (f, n) in [("body_a", &r.body_a), ("body_b", &r.body_b)] {
             if !known(n) {
                 c.push(key(f), format!("unknown body {n:?}"));
@@ -562,6 +571,7 @@ fn check_multibody(c: &mut Checker, scene: &Scene, mb: &Multibody) {
     }
     for (i, b) in mb.bushings.iter().enumerate() {
         let key = |f: &str| format!("multibody.bushings[{i}].{f}");
+        names::check_csv_name(c, &key("name"), &b.name);
         for (f, n) in [("body_a", &b.body_a), ("body_b", &b.body_b)] {
             if !known(n) {
                 c.push(key(f), format!("unknown body {n:?}"));
@@ -581,6 +591,7 @@ fn check_multibody(c: &mut Checker, scene: &Scene, mb: &Multibody) {
     }
     for (i, d) in mb.drivers.iter().enumerate() {
         let key = |f: &str| format!("multibody.drivers[{i}].{f}");
+        names::check_csv_name(c, &key("name"), &d.name);
         match mb.joints.get(d.joint) {
             None => c.push(
                 key("joint"),
@@ -612,6 +623,7 @@ fn check_multibody(c: &mut Checker, scene: &Scene, mb: &Multibody) {
     }
     for (i, s) in mb.springs.iter().enumerate() {
         let key = |f: &str| format!("multibody.springs[{i}].{f}");
+        names::check_csv_name(c, &key("name"), &s.name);
         for (f, n) in [("body_a", &s.body_a), ("body_b", &s.body_b)] {
             if !known(n) {
                 c.push(key(f), format!("unknown body {n:?}"));
@@ -640,6 +652,7 @@ fn check_bodies(c: &mut Checker, scene: &Scene, base: &Path) {
         if scene.bodies[..i].iter().any(|o| o.name == b.name) {
             c.push(key("name"), format!("duplicate body name {:?}", b.name));
         }
+        names::check_csv_name(c, &key("name"), &b.name);
         c.positive(&key("mass"), b.mass);
         c.below(&key("mass"), b.mass, 1e12, "kg");
         for (j, v) in b.inertia.iter().enumerate() {
@@ -655,6 +668,7 @@ fn check_bodies(c: &mut Checker, scene: &Scene, base: &Path) {
         {
             c.push(key("inertia"), format!("violates the triangle inequality (each moment <= sum of the other two), got {:?}", b.inertia));
         }
+        mass_properties::check_mass_properties(c, scene, i, b);
         for (j, v) in b.inertia_products.iter().enumerate() {
             c.finite(&format!("bodies[{i}].inertia_products[{j}]"), *v);
         }
