@@ -7,7 +7,7 @@
 //! steps it ([`integrate`], [`neighbour`]); [`bed`] generates and caches
 //! settled beds; [`stability`] checks time steps and guards runs; [`energy`]
 //! closes the energy balance; [`output`] writes ParaView files; [`bench`](mod@bench)
-//! measures stepping cost.
+//! measures stepping cost; [`memory`] estimates a world's size before it exists.
 //!
 //! Units are SI throughout.
 
@@ -19,6 +19,7 @@ pub mod energy;
 pub mod geometry;
 pub mod integrate;
 pub mod material;
+pub mod memory;
 pub mod neighbour;
 pub mod output;
 pub mod rng;
