@@ -238,6 +238,20 @@ fn surface(shape: &cosim_scene::Shape, base: &Path) -> Result<Box<dyn Surface>, 
     })
 }
 
+/// Loads every contact mesh of a scene with the loader the DEM side builds
+/// its bodies with, so `cosim validate` refuses a mesh the run would fail
+/// on; the error names the key path and the file. `base` is the folder
+/// relative paths are resolved against.
+pub fn check_meshes(scene: &Scene, base: &Path) -> Result<(), String> {
+    for (i, b) in scene.bodies.iter().enumerate() {
+        if let Some(shape @ cosim_scene::Shape::Mesh { path, .. }) = &b.shape {
+            surface(shape, base)
+                .map_err(|e| format!("bodies[{i}].shape.path: mesh {path:?}: {e}"))?;
+        }
+    }
+    Ok(())
+}
+
 fn quat(q: [f64; 4]) -> UnitQuaternion<f64> {
     UnitQuaternion::from_quaternion(Quaternion::new(q[0], q[1], q[2], q[3]))
 }

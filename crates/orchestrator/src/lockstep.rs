@@ -27,6 +27,7 @@ use tracing::{info, warn};
 
 use crate::checkpoint::{OrchestratorState, Resume};
 use crate::children::{describe, ServerProcess};
+use crate::memory_budget::MemoryBudget;
 use crate::metrics::{self, Sample};
 use crate::progress::Progress;
 use crate::record::{dot, up_axis, Recorder};
@@ -723,9 +724,12 @@ pub fn run_command(
 /// The checks and the bed a run needs before any process is spawned;
 /// `label` names the scene in errors. Err holds the exit code.
 pub(crate) fn prepare(scene: &Scene, label: &Path) -> Result<(), ExitCode> {
-    if let Err(e) = preflight(scene) {
+    if let Err(e) = preflight(scene, label.parent().unwrap_or(Path::new("."))) {
         eprintln!("error: {}: {e}", label.display());
         return Err(ExitCode::from(2));
+    }
+    if let Some(budget) = MemoryBudget::of(scene) {
+        eprintln!("{}", budget.describe());
     }
     if scene.needs_dem() {
         eprintln!("preparing the particle bed (generated once, then cached) ...");
@@ -837,9 +841,16 @@ fn check_clear_of_bed(scene: &Scene, bed_top: f64) -> Result<(), String> {
     Ok(())
 }
 
-/// Checks that need the engines (the DEM time-step limit), run before any
-/// process is spawned.
-pub fn preflight(scene: &Scene) -> Result<(), String> {
+/// Checks that need the engines or the machine, run by `cosim validate` and
+/// before any process of a run is spawned: every contact mesh loads with the
+/// DEM side's loader (relative paths against `base`), the particles' memory
+/// estimate fits in the available memory, and the DEM time step is within
+/// its stability limit.
+pub fn preflight(scene: &Scene, base: &Path) -> Result<(), String> {
+    cosim_dem_server::check_meshes(scene, base)?;
+    if let Some(budget) = MemoryBudget::of(scene) {
+        budget.check()?;
+    }
     if scene.needs_dem() {
         let (report, check) = cosim_dem_server::time_step_report(scene)?;
         info!("{}", cosim_dem_server::describe_report(&report));

@@ -12,6 +12,7 @@ mod children;
 mod conformance;
 mod huge_pages;
 mod lockstep;
+mod memory_budget;
 mod metrics;
 mod output;
 mod plot;
@@ -148,7 +149,8 @@ fn check_presets(scene: &std::path::Path) -> Result<(), String> {
         let o = cosim_scene::presets::preset_overrides(scene, &name).map_err(|e| e.to_string())?;
         let s = cosim_scene::load_with_overrides(scene, &o)
             .map_err(|e| format!("preset {name:?}: {e}"))?;
-        lockstep::preflight(&s).map_err(|e| format!("preset {name:?}: {e}"))?;
+        let base = scene.parent().unwrap_or(std::path::Path::new("."));
+        lockstep::preflight(&s, base).map_err(|e| format!("preset {name:?}: {e}"))?;
         println!(
             "preset {name}: valid ({})",
             o.iter()
@@ -220,7 +222,10 @@ fn main() -> ExitCode {
                 if let Ok((report, _)) = cosim_dem_server::time_step_report(&s) {
                     println!("{}", cosim_dem_server::describe_report(&report));
                 }
-                lockstep::preflight(&s)?;
+                if let Some(budget) = memory_budget::MemoryBudget::of(&s) {
+                    println!("{}", budget.describe());
+                }
+                lockstep::preflight(&s, scene.parent().unwrap_or(std::path::Path::new(".")))?;
                 check_presets(&scene)?;
                 Ok(s)
             }) {

@@ -1,0 +1,252 @@
+//! `cosim validate` refuses what `cosim run` would fail on, and `cosim run`
+//! refuses the same scenes before it spawns anything or writes output: each
+//! malformed mesh, a bed the container or the machine cannot hold, a
+//! fixed-size array of the wrong length, a step too small to finish, masses
+//! and inertias below their floors and names that break CSV headers. Both
+//! exit 2 and name the key. Every shipped scene still validates.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::*;
+
+/// A folder of its own for one case's scene and mesh files.
+fn case_dir(tag: &str) -> PathBuf {
+    let d = out_dir(&format!("validate-{tag}"));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
+
+/// The small scene with each `(from, to)` replacement made (each `from`
+/// must occur), written into `dir`.
+fn scene_with(dir: &Path, edits: &[(&str, &str)]) -> PathBuf {
+    let mut text = std::fs::read_to_string(repo().join("configs/sphere_drop_small.toml")).unwrap();
+    for (from, to) in edits {
+        assert!(text.contains(from), "no {from:?} in the small scene");
+        text = text.replacen(from, to, 1);
+    }
+    let path = dir.join("scene.toml");
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Asserts `cosim validate` and `cosim run` both refuse `scene` with exit
+/// code 2 and an error holding every one of `words`, and that the run wrote
+/// no output folder.
+fn assert_both_refuse(tag: &str, scene: &Path, words: &[&str]) {
+    let scene = scene.to_str().unwrap();
+    let out = cosim(&["validate", scene]).output().unwrap();
+    let what = describe(&format!("{tag}: cosim validate"), &out);
+    assert_eq!(out.status.code(), Some(2), "{what}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    for w in words {
+        assert!(err.contains(w), "{what}\n(no {w:?})");
+    }
+    let dir = out_dir(&format!("refused-{tag}"));
+    let out = cosim(&["run", scene, "-o", dir.to_str().unwrap()])
+        .output()
+        .unwrap();
+    let what = describe(&format!("{tag}: cosim run"), &out);
+    assert_eq!(out.status.code(), Some(2), "{what}");
+    let err = String::from_utf8_lossy(&out.stderr);
+    for w in words {
+        assert!(err.contains(w), "{what}\n(no {w:?})");
+    }
+    assert!(
+        !dir.exists(),
+        "{tag}: a refused run wrote {}",
+        dir.display()
+    );
+}
+
+/// Binary STL bytes of `triangles` (vertices in file units).
+fn binary_stl(triangles: &[[[f32; 3]; 3]]) -> Vec<u8> {
+    let mut b = vec![0u8; 80];
+    b.extend((triangles.len() as u32).to_le_bytes());
+    for t in triangles {
+        b.extend([0u8; 12]);
+        for v in t {
+            for x in v {
+                b.extend(x.to_le_bytes());
+            }
+        }
+        b.extend([0u8; 2]);
+    }
+    b
+}
+
+/// A tetrahedron with 1-unit legs, faces wound outwards.
+fn tetrahedron() -> Vec<[[f32; 3]; 3]> {
+    let p = [
+        [0.0, 0.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+    ];
+    [[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]
+        .iter()
+        .map(|f| f.map(|i| p[i]))
+        .collect()
+}
+
+const SPHERE_SHAPE: &str = "shape = { kind = \"sphere\", radius = 0.025 }";
+
+/// The small scene with the sphere's shape replaced by the mesh at `path`.
+fn mesh_scene(dir: &Path, path: &str) -> PathBuf {
+    scene_with(
+        dir,
+        &[(
+            SPHERE_SHAPE,
+            &format!("shape = {{ kind = \"mesh\", path = \"{path}\", scale = 0.03 }}"),
+        )],
+    )
+}
+
+#[test]
+fn a_sound_mesh_validates_with_the_memory_estimate_printed() {
+    let dir = case_dir("mesh-ok");
+    std::fs::write(dir.join("tetra.stl"), binary_stl(&tetrahedron())).unwrap();
+    let out = run_ok(&["validate", mesh_scene(&dir, "tetra.stl").to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains(": valid ("), "{text}");
+    assert!(
+        text.contains("memory: an estimated") && text.contains("for 600 particles"),
+        "{text}"
+    );
+}
+
+#[test]
+fn every_malformed_mesh_is_refused_by_validate_and_run_naming_key_and_file() {
+    let dir = case_dir("mesh-bad");
+    let sound = binary_stl(&tetrahedron());
+    let mut nan = tetrahedron();
+    nan[2][1][0] = f32::NAN;
+    let cases: [(&str, Vec<u8>, &str); 7] = [
+        ("truncated.stl", sound[..100].to_vec(), "truncated"),
+        ("nan.stl", binary_stl(&nan), "non-finite vertex"),
+        ("empty.stl", Vec::new(), "truncated"),
+        ("no_triangles.stl", binary_stl(&[]), "no triangles"),
+        ("text.stl", b"hello, not a mesh\n".to_vec(), "truncated"),
+        (
+            "ascii_garbage.stl",
+            b"solid x\nfacet normal 0 0 1\n  outer loop\n    vertex 0 0 zero\n".to_vec(),
+            "malformed ASCII STL",
+        ),
+        (
+            "degenerate.stl",
+            binary_stl(&[[[0.0; 3], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0]]]),
+            "no non-degenerate triangle",
+        ),
+    ];
+    for (name, bytes, why) in cases {
+        let case = dir.join(name.trim_end_matches(".stl"));
+        std::fs::create_dir_all(&case).unwrap();
+        std::fs::write(case.join(name), bytes).unwrap();
+        let scene = mesh_scene(&case, name);
+        assert_both_refuse(name, &scene, &["bodies[0].shape.path", name, why]);
+    }
+    let scene = mesh_scene(&dir, "/proc/self/status");
+    assert_both_refuse(
+        "proc",
+        &scene,
+        &["bodies[0].shape.path", "/proc/self/status"],
+    );
+}
+
+#[test]
+fn a_bed_beyond_the_container_is_refused_with_the_count_that_fits() {
+    let dir = case_dir("count");
+    let scene = scene_with(&dir, &[("count = 600", "count = 100000000")]);
+    assert_both_refuse("count", &scene, &["bed.count", "at most 3666"]);
+}
+
+#[test]
+fn a_bed_beyond_the_machines_memory_is_refused_with_the_estimate() {
+    // 1e8 spheres fit in a 20 m × 20 m × 10 m box but not in any machine
+    // this runs on (about 400 GB by the estimate); the sphere drops beside
+    // the bed.
+    let dir = case_dir("memory");
+    let scene = scene_with(
+        &dir,
+        &[
+            (
+                "container_min = [-0.05, -0.05, 0.0]",
+                "container_min = [-10.0, -10.0, 0.0]",
+            ),
+            (
+                "container_max = [0.05, 0.05, 0.3]",
+                "container_max = [10.0, 10.0, 10.0]",
+            ),
+            ("count = 600", "count = 100000000"),
+            (
+                "position = [0.0, 0.0, 0.13]",
+                "position = [15.0, 0.0, 0.13]",
+            ),
+        ],
+    );
+    assert_both_refuse(
+        "memory",
+        &scene,
+        &["bed.count", "need an estimated", "available (MemAvailable"],
+    );
+}
+
+#[test]
+fn a_gravity_of_four_elements_is_refused() {
+    let dir = case_dir("gravity");
+    let scene = scene_with(
+        &dir,
+        &[(
+            "gravity = [0.0, 0.0, -9.81]",
+            "gravity = [0.0, 0.0, -9.81, 0.0]",
+        )],
+    );
+    assert_both_refuse("gravity", &scene, &["gravity", "too many elements"]);
+}
+
+#[test]
+fn physical_values_the_solvers_cannot_integrate_are_refused_with_the_limit() {
+    let dir = case_dir("dt");
+    let scene = scene_with(&dir, &[("dt = 2e-5", "dt = 1e-300")]);
+    assert_both_refuse("dt", &scene, &["dem.dt", "at least duration / 1e9"]);
+    let dir = case_dir("mass");
+    let scene = scene_with(&dir, &[("mass = 0.5105", "mass = 1e-300")]);
+    assert_both_refuse("mass", &scene, &["bodies[0].mass", "at least 1e-9 kg"]);
+    let dir = case_dir("inertia");
+    let text = std::fs::read_to_string(repo().join("configs/pendulum.toml"))
+        .unwrap()
+        .replace(
+            "inertia = [1e-4, 1e-4, 1e-4]",
+            "inertia = [1e-11, 1e-11, 1e-11]",
+        );
+    let scene = dir.join("pendulum.toml");
+    std::fs::write(&scene, text).unwrap();
+    assert_both_refuse("inertia", &scene, &["bodies[0].inertia", "below 1e-8 m L²"]);
+}
+
+#[test]
+fn a_body_name_that_breaks_the_csv_header_is_refused() {
+    for (tag, name) in [("comma", "a,b"), ("quote", "a\\\"b"), ("newline", "a\\nb")] {
+        let dir = case_dir(tag);
+        let scene = scene_with(
+            &dir,
+            &[("name = \"sphere\"", &format!("name = \"{name}\""))],
+        );
+        assert_both_refuse(tag, &scene, &["bodies[0].name", "letters, digits"]);
+    }
+}
+
+#[test]
+fn every_shipped_scene_validates() {
+    let mut n = 0;
+    for entry in std::fs::read_dir(repo().join("configs")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let out = run_ok(&["validate", path.to_str().unwrap()]);
+            assert!(String::from_utf8_lossy(&out.stdout).contains(": valid ("));
+            n += 1;
+        }
+    }
+    assert!(n >= 6, "only {n} scenes");
+}
