@@ -250,3 +250,80 @@ fn every_shipped_scene_validates() {
     }
     assert!(n >= 6, "only {n} scenes");
 }
+
+/// The pendulum with `edit` applied to its text, written into a folder of
+/// its own.
+fn pendulum_with(tag: &str, edit: impl Fn(String) -> String) -> PathBuf {
+    let text = std::fs::read_to_string(repo().join("configs/pendulum.toml")).unwrap();
+    let path = case_dir(tag).join("pendulum.toml");
+    std::fs::write(&path, edit(text)).unwrap();
+    path
+}
+
+/// A second hinge on the pendulum's axis, 0.5 m along it: a door on two
+/// hinges, 5 of its 10 constraint equations redundant.
+fn second_hinge(text: String) -> String {
+    format!(
+        "{text}\n[[multibody.joints]]\nkind = \"revolute\"\nbody_a = \"ground\"\nbody_b = \"bob\"\n\
+         point = [0.0, 0.5, 0.0]\naxis = [0.0, 1.0, 0.0]\n"
+    )
+}
+
+#[test]
+fn joints_that_over_constrain_a_body_are_refused_unless_the_scene_allows_them() {
+    let scene = pendulum_with("hinges", second_hinge);
+    assert_both_refuse(
+        "hinges",
+        &scene,
+        &[
+            "multibody.joints",
+            "5 of the 10 constraint equations are redundant",
+        ],
+    );
+    let scene = pendulum_with("hinges-allowed", |t| {
+        second_hinge(t.replace(
+            "substeps = 4",
+            "substeps = 4\nallow_redundant_constraints = true",
+        ))
+    });
+    let out = run_ok(&["validate", scene.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("5 of the 10 constraint equations are redundant")
+            && text.contains(": valid ("),
+        "{text}"
+    );
+}
+
+#[test]
+fn an_initial_velocity_the_joints_do_not_admit_is_reported_in_validate_log_and_summary() {
+    // The bob may not move along the hinge axis: the run starts it at rest.
+    let scene = pendulum_with("projected", |t| {
+        t.replace(
+            "position = [1.0, 0.0, 0.0]",
+            "position = [1.0, 0.0, 0.0]\nvelocity = [0.0, 1.0, 0.0]",
+        )
+    });
+    let out = run_ok(&["validate", scene.to_str().unwrap()]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("bodies[0] (bob): the joints and drivers do not admit its initial velocity [0.0, 1.0, 0.0]"),
+        "{text}"
+    );
+    let dir = out_dir("projected-run");
+    run_ok(&[
+        "run",
+        scene.to_str().unwrap(),
+        "-o",
+        dir.to_str().unwrap(),
+        "--set",
+        "duration=0.01",
+    ]);
+    let s = summary(&dir);
+    let p = &s["initial_velocity_projected"][0];
+    assert_eq!(p["body"], "bob", "{s}");
+    assert_eq!(p["velocity_given"][1], 1.0, "{s}");
+    assert!(p["velocity_used"][1].as_f64().unwrap().abs() < 1e-9, "{s}");
+    let log = std::fs::read_to_string(dir.join("run.log")).unwrap();
+    assert!(log.contains("do not admit its initial velocity"), "{log}");
+}

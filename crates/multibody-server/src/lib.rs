@@ -17,6 +17,9 @@ use cosim_protocol::{BodyPose, BodyWrench, Diagnostics, Role};
 use cosim_scene::{Scene, Scheme};
 use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 
+mod audit;
+pub use audit::{audit_model, ModelAudit, ProjectedVelocity};
+
 /// The engine model of a scene's bodies, joints and springs.
 pub fn build_system(scene: &Scene) -> Result<(System, Vec<BodyId>), String> {
     let mut b = SystemBuilder::new(Vector3::from(scene.gravity));

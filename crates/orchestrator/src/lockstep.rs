@@ -780,6 +780,29 @@ pub(crate) fn run_and_report(
         Err(e) => (None, Some(e)),
     };
     let mut summary = summary_json(scene, outcome.as_ref(), error.as_ref(), wall);
+    if let Ok(Some(audit)) = model_audit(scene) {
+        for line in audit.lines() {
+            warn!("{line}");
+        }
+        if audit.redundant > 0 {
+            summary["redundant_constraints"] = serde_json::json!(audit.redundant);
+        }
+        if !audit.projected.is_empty() {
+            summary["initial_velocity_projected"] = audit
+                .projected
+                .iter()
+                .map(|p| {
+                    serde_json::json!({
+                        "body": p.name,
+                        "velocity_given": p.velocity[0],
+                        "velocity_used": p.velocity[1],
+                        "angular_velocity_given": p.angular_velocity[0],
+                        "angular_velocity_used": p.angular_velocity[1],
+                    })
+                })
+                .collect();
+        }
+    }
     summary["run_id"] = serde_json::json!(names.run_id);
     if let Some(r) = resume {
         summary["resumed_from_step"] = serde_json::json!(r.state.steps_completed);
@@ -856,7 +879,31 @@ pub fn preflight(scene: &Scene, base: &Path) -> Result<(), String> {
         info!("{}", cosim_dem_server::describe_report(&report));
         check?;
     }
+    if let Some(audit) = model_audit(scene)? {
+        let allowed = scene
+            .multibody
+            .as_ref()
+            .is_some_and(|m| m.allow_redundant_constraints);
+        if audit.redundant > 0 && !allowed {
+            return Err(format!(
+                "multibody.joints: {} of the {} constraint equations are redundant: the joints \
+                 over-constrain a body, so how its reactions split between them is undetermined; \
+                 remove or loosen a joint (e.g. one of two coaxial hinges spherical), or set \
+                 multibody.allow_redundant_constraints = true if this is intended",
+                audit.redundant, audit.constraints
+            ));
+        }
+    }
     Ok(())
+}
+
+/// What building the scene's multibody model finds (redundant constraints,
+/// projected initial velocities); none without a multibody process.
+pub fn model_audit(scene: &Scene) -> Result<Option<cosim_multibody_server::ModelAudit>, String> {
+    if !scene.needs_multibody() {
+        return Ok(None);
+    }
+    cosim_multibody_server::audit_model(scene).map(Some)
 }
 
 fn summary_json(

@@ -226,6 +226,11 @@ fn main() -> ExitCode {
                     println!("{}", budget.describe());
                 }
                 lockstep::preflight(&s, scene.parent().unwrap_or(std::path::Path::new(".")))?;
+                if let Some(audit) = lockstep::model_audit(&s)? {
+                    for line in audit.lines() {
+                        println!("{line}");
+                    }
+                }
                 check_presets(&scene)?;
                 Ok(s)
             }) {

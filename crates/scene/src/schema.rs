@@ -213,6 +213,11 @@ pub struct Multibody {
     /// Prescribed joint coordinates.
     #[serde(default)]
     pub drivers: Vec<JointDriver>,
+    /// Accept joints that over-constrain a body: redundant constraint
+    /// equations, whose reactions are split between the joints arbitrarily
+    /// (e.g. a door on two coaxial hinges). Refused when false.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub allow_redundant_constraints: bool,
 }
 
 /// Torsional spring–damper about an axis: T = −K (θ − θ0) − C θ̇.
