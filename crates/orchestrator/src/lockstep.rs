@@ -28,6 +28,7 @@ use tracing::{info, warn};
 use crate::atomic_file;
 use crate::checkpoint::{OrchestratorState, Resume};
 use crate::children::{describe, ServerProcess};
+use crate::memory_budget::MemoryBudget;
 use crate::metrics::{self, Sample};
 use crate::output_folder::{self, Contents};
 use crate::progress::Progress;
@@ -761,9 +762,12 @@ pub fn run_command(
 /// The checks and the bed a run needs before any process is spawned;
 /// `label` names the scene in errors. Err holds the exit code.
 pub(crate) fn prepare(scene: &Scene, label: &Path) -> Result<(), ExitCode> {
-    if let Err(e) = preflight(scene) {
+    if let Err(e) = preflight(scene, label.parent().unwrap_or(Path::new("."))) {
         eprintln!("error: {}: {e}", label.display());
         return Err(ExitCode::from(2));
+    }
+    if let Some(budget) = MemoryBudget::of(scene) {
+        eprintln!("{}", budget.describe());
     }
     if scene.needs_dem() {
         eprintln!("preparing the particle bed (generated once, then cached) ...");
@@ -817,6 +821,29 @@ pub(crate) fn run_and_report(
         Err(e) => (None, Some(e)),
     };
     let mut summary = summary_json(scene, outcome.as_ref(), error.as_ref(), wall);
+    if let Ok(Some(audit)) = model_audit(scene) {
+        for line in audit.lines() {
+            warn!("{line}");
+        }
+        if audit.redundant > 0 {
+            summary["redundant_constraints"] = serde_json::json!(audit.redundant);
+        }
+        if !audit.projected.is_empty() {
+            summary["initial_velocity_projected"] = audit
+                .projected
+                .iter()
+                .map(|p| {
+                    serde_json::json!({
+                        "body": p.name,
+                        "velocity_given": p.velocity[0],
+                        "velocity_used": p.velocity[1],
+                        "angular_velocity_given": p.angular_velocity[0],
+                        "angular_velocity_used": p.angular_velocity[1],
+                    })
+                })
+                .collect();
+        }
+    }
     summary["run_id"] = serde_json::json!(names.run_id);
     if let Some(r) = resume {
         summary["resumed_from_step"] = serde_json::json!(r.state.steps_completed);
@@ -892,15 +919,46 @@ fn check_clear_of_bed(scene: &Scene, bed_top: f64) -> Result<(), String> {
     Ok(())
 }
 
-/// Checks that need the engines (the DEM time-step limit), run before any
-/// process is spawned.
-pub fn preflight(scene: &Scene) -> Result<(), String> {
+/// Checks that need the engines or the machine, run by `cosim validate` and
+/// before any process of a run is spawned: every contact mesh loads with the
+/// DEM side's loader (relative paths against `base`), the particles' memory
+/// estimate fits in the available memory, and the DEM time step is within
+/// its stability limit.
+pub fn preflight(scene: &Scene, base: &Path) -> Result<(), String> {
+    cosim_dem_server::check_meshes(scene, base)?;
+    if let Some(budget) = MemoryBudget::of(scene) {
+        budget.check()?;
+    }
     if scene.needs_dem() {
         let (report, check) = cosim_dem_server::time_step_report(scene)?;
         info!("{}", cosim_dem_server::describe_report(&report));
         check?;
     }
+    if let Some(audit) = model_audit(scene)? {
+        let allowed = scene
+            .multibody
+            .as_ref()
+            .is_some_and(|m| m.allow_redundant_constraints);
+        if audit.redundant > 0 && !allowed {
+            return Err(format!(
+                "multibody.joints: {} of the {} constraint equations are redundant: the joints \
+                 over-constrain a body, so how its reactions split between them is undetermined; \
+                 remove or loosen a joint (e.g. one of two coaxial hinges spherical), or set \
+                 multibody.allow_redundant_constraints = true if this is intended",
+                audit.redundant, audit.constraints
+            ));
+        }
+    }
     Ok(())
+}
+
+/// What building the scene's multibody model finds (redundant constraints,
+/// projected initial velocities); none without a multibody process.
+pub fn model_audit(scene: &Scene) -> Result<Option<cosim_multibody_server::ModelAudit>, String> {
+    if !scene.needs_multibody() {
+        return Ok(None);
+    }
+    cosim_multibody_server::audit_model(scene).map(Some)
 }
 
 fn summary_json(
