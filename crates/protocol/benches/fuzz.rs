@@ -52,6 +52,22 @@ fn seeds() -> Vec<Vec<u8>> {
             solver: "x".into(),
             bed: None,
         },
+        ControlMessage::Ready {
+            protocol_version: 3,
+            role: Role::Dem,
+            scene_digest: "00ff".into(),
+            solver: "y".into(),
+            bed: Some(BedReport {
+                particles: 600,
+                height: 0.077,
+                surface_height: 0.072,
+                packing_fraction: 0.4,
+                interior_packing_fraction: 0.51,
+                impact_zone_packing_fraction: f64::NAN,
+                residual_ke_per_particle_j: 1e-9,
+                settle_friction: 0.6,
+            }),
+        },
         ControlMessage::Advance {
             step: 5,
             t: 0.5,

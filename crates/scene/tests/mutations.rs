@@ -1,7 +1,9 @@
 //! A generator of mutated scenes: every key of the shipped small scene (plus
 //! a `[checkpoint]` section, an `[ensemble]` section, `bed.settle_friction`, `bed.wall_friction` and
 //! `bed.run_footprint`) is deleted, retyped, set to NaN/∞/huge/negative/
-//! zero values, and unknown keys are added. Every mutation must either load or be refused with an error that
+//! zero/tiny values, arrays get one item more (refused for fixed-length
+//! vectors), names get a comma and a newline (refused), and unknown keys are
+//! added. Every mutation must either load or be refused with an error that
 //! names the mutated key path; none may panic. The table of outcomes is
 //! printed (`cargo test -p cosim-scene --test mutations -- --nocapture`).
 
@@ -200,6 +202,22 @@ fn every_mutated_scene_loads_or_is_refused_naming_its_key() {
             variants.push(("huge", fill(1e300), true));
             variants.push(("negative", fill(-1.0), false));
             variants.push(("zero", fill(0.0), false));
+            variants.push(("tiny", fill(1e-300), false));
+        }
+        if let Value::Array(a) = value {
+            // One element more: a fixed-length vector (gravity, a position)
+            // must be refused, not cut.
+            let mut longer = a.clone();
+            if let Some(first) = a.first() {
+                longer.push(first.clone());
+                let fixed =
+                    key == "gravity" || key.ends_with("position") || key.ends_with("velocity");
+                variants.push(("extra_item", Value::Array(longer), fixed));
+            }
+        }
+        if value.is_str() && key.ends_with("name") {
+            // A name that would break the CSV header.
+            variants.push(("csv_breaking", Value::String("a,b\nc".into()), true));
         }
         for (name, replacement, must_fail) in variants {
             let mut v = scene.clone();
