@@ -20,9 +20,12 @@ pub struct BedBar {
     started: Instant,
     last_line: Option<Instant>,
     /// (seconds since `started`, ln of the kinetic energy per particle) of
-    /// each report of this bed since its highest energy, for the estimate
-    /// of the time left.
-    decay: Vec<(f64, f64)>,
+    /// each peak of the energy since its highest (settling zeroes the
+    /// velocities at each peak, so the peaks are the envelope that falls),
+    /// for the estimate of the time left.
+    peaks: Vec<(f64, f64)>,
+    /// The last report, and whether the energy was rising into it.
+    last: Option<(f64, f64, bool)>,
 }
 
 impl BedBar {
@@ -42,7 +45,8 @@ impl BedBar {
             label: String::new(),
             started: Instant::now(),
             last_line: None,
-            decay: Vec::new(),
+            peaks: Vec::new(),
+            last: None,
         }
     }
 
@@ -73,10 +77,11 @@ impl Default for BedBar {
     }
 }
 
-/// Seconds left until ln KE reaches ln `threshold`, by a least-squares line
-/// through `decay` (seconds, ln KE); `None` while it does not fall.
-pub fn time_left(decay: &[(f64, f64)], threshold: f64) -> Option<f64> {
-    if decay.len() < 4 {
+/// Seconds left at time `now` until ln KE reaches ln `threshold`, by a
+/// least-squares line through `decay` (seconds, ln KE); `None` while it
+/// does not fall or with fewer than three points.
+pub fn time_left(decay: &[(f64, f64)], threshold: f64, now: f64) -> Option<f64> {
+    if decay.len() < 3 {
         return None;
     }
     let n = decay.len() as f64;
@@ -88,9 +93,8 @@ pub fn time_left(decay: &[(f64, f64)], threshold: f64) -> Option<f64> {
         (a + (t - mt) * (y - my), b + (t - mt) * (t - mt))
     });
     let slope = sxy / sxx;
-    let (t_now, _) = *decay.last()?;
-    let fitted_now = my + slope * (t_now - mt);
-    (slope < 0.0).then(|| ((threshold.ln() - fitted_now) / slope).max(0.0))
+    let crossing = mt + (threshold.ln() - my) / slope;
+    (slope < 0.0).then(|| (crossing - now).max(0.0))
 }
 
 impl BedProgress for BedBar {
@@ -110,7 +114,8 @@ impl BedProgress for BedBar {
             }
         };
         self.started = Instant::now();
-        self.decay.clear();
+        self.peaks.clear();
+        self.last = None;
         let text = format!("{}: inserting particles", self.label);
         self.show(text, true);
     }
@@ -118,15 +123,21 @@ impl BedProgress for BedBar {
     fn settling(&mut self, s: &Settling) {
         let t = self.started.elapsed().as_secs_f64();
         if s.ke_per_particle > 0.0 {
-            // Fit the fall from the highest energy on (the particles first
-            // gain energy as they drop into place).
             let y = s.ke_per_particle.ln();
-            if self.decay.iter().all(|&(_, peak)| y >= peak) {
-                self.decay.clear();
+            if let Some((t0, y0, rising)) = self.last {
+                if y < y0 && rising {
+                    // Fit the fall of the peaks from the highest on (the
+                    // particles first gain energy as they drop into place).
+                    if self.peaks.iter().all(|&(_, p)| y0 >= p) {
+                        self.peaks.clear();
+                    }
+                    self.peaks.push((t0, y0));
+                }
             }
-            self.decay.push((t, y));
+            let rising = self.last.is_none_or(|(_, y0, _)| y >= y0);
+            self.last = Some((t, y, rising));
         }
-        let left = match time_left(&self.decay, s.threshold) {
+        let left = match time_left(&self.peaks, s.threshold, t) {
             Some(left) => format!("about {left:.0} s left"),
             None => "time left not yet known".into(),
         };
@@ -151,7 +162,7 @@ mod tests {
                 (t, (1e-3f64).ln() - t / 2.0)
             })
             .collect();
-        let left = time_left(&decay, 1e-7).unwrap();
+        let left = time_left(&decay, 1e-7, 9.0).unwrap();
         let expected = 2.0 * 1e4f64.ln() - 9.0;
         assert!((left - expected).abs() < 1e-9, "{left} vs {expected}");
     }
@@ -159,7 +170,7 @@ mod tests {
     #[test]
     fn no_estimate_while_the_energy_does_not_fall() {
         let flat: Vec<(f64, f64)> = (0..10).map(|i| (i as f64, -5.0)).collect();
-        assert_eq!(time_left(&flat, 1e-7), None);
-        assert_eq!(time_left(&flat[..3], 1e-7), None);
+        assert_eq!(time_left(&flat, 1e-7, 9.0), None);
+        assert_eq!(time_left(&flat[..2], 1e-7, 9.0), None);
     }
 }
