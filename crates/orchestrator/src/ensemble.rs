@@ -74,21 +74,12 @@ pub fn ensemble_command(
         );
         return ExitCode::from(2);
     }
-    let dir = match crate::output::chosen_or_new(output, &format!("{}-ensemble", scene.name)) {
-        Ok(dir) => dir,
-        Err(e) => {
-            eprintln!("error: cannot create an output folder under runs/: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    // Locked for the ensemble's life; like a sweep's variants, its seeds'
-    // folders are its own to replace (each child runs with --overwrite).
-    let _lock = match crate::output_folder::take(&dir, crate::output_folder::Contents::Keep) {
-        Ok(lock) => lock,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
+    let (dir, _lock) = match crate::output_folder::take_for_children(
+        output,
+        &format!("{}-ensemble", scene.name),
+    ) {
+        Ok(taken) => taken,
+        Err(code) => return code,
     };
     let interrupted = Arc::new(AtomicBool::new(false));
     {

@@ -210,6 +210,25 @@ fn same_file(file: &File, path: &Path) -> std::io::Result<bool> {
 /// a capped log, `DIR/console.log`).
 pub const CONSOLE_LOG_ENV: &str = "COSIM_CONSOLE_LOG";
 
+/// The folder of a command that runs child runs (a sweep, a study, an
+/// ensemble): the one `-o` named, else a new `runs/<name>-…/`, locked for
+/// the command's life; the children's folders in it are the command's to
+/// replace. Err holds the message to print and the exit code.
+pub fn take_for_children(
+    output: Option<PathBuf>,
+    name: &str,
+) -> Result<(PathBuf, FolderLock), std::process::ExitCode> {
+    let dir = crate::output::chosen_or_new(output, name).map_err(|e| {
+        eprintln!("error: cannot create an output folder under runs/: {e}");
+        std::process::ExitCode::from(2)
+    })?;
+    let lock = take(&dir, Contents::Keep).map_err(|e| {
+        eprintln!("error: {e}");
+        std::process::ExitCode::from(2)
+    })?;
+    Ok((dir, lock))
+}
+
 /// Device and inode of this process's console files: its stdout and stderr
 /// where they are files, and the file [`CONSOLE_LOG_ENV`] names. A run's
 /// console written into its own folder (`cosim run ... -o out 2>

@@ -293,20 +293,12 @@ pub fn sweep_command(
             variants.push((p.key.clone(), v.clone(), s));
         }
     }
-    let dir = match crate::output::chosen_or_new(output, &format!("{}-sweep", base_scene.name)) {
-        Ok(dir) => dir,
-        Err(e) => {
-            eprintln!("error: cannot create an output folder under runs/: {e}");
-            return ExitCode::from(2);
-        }
-    };
-    // Locked for the sweep's life; its variants' folders are its own to replace.
-    let _lock = match crate::output_folder::take(&dir, crate::output_folder::Contents::Keep) {
-        Ok(lock) => lock,
-        Err(e) => {
-            eprintln!("error: {e}");
-            return ExitCode::from(2);
-        }
+    let (dir, _lock) = match crate::output_folder::take_for_children(
+        output,
+        &format!("{}-sweep", base_scene.name),
+    ) {
+        Ok(taken) => taken,
+        Err(code) => return code,
     };
     let total = variants.len();
     let mut rows = Vec::new();
