@@ -36,19 +36,16 @@ fn particle_energy_share(dir: &Path, particle_mass: f64) -> f64 {
     let d = csv_columns(&dir.join("diagnostics.csv"), &["dem_kinetic_energy"]);
     let v = csv_columns(
         &dir.join("dem_values.csv"),
-        &[
-            "particles",
-            "bed_height",
-            "stored_elastic_energy",
-            "work_bodies",
-        ],
+        &["particles", "stored_elastic_energy", "work_bodies"],
     );
-    let (n, h, u, w) = (&v[0], &v[1], &v[2], &v[3]);
+    let (n, u, w) = (&v[0], &v[1], &v[2]);
     assert_eq!(d[0].len(), u.len());
-    let gravity = n[0] * particle_mass * 9.81 * h[0];
+    // The bed's height, from the DEM server's bed report.
+    let h = summary(dir)["bed_height"].as_f64().expect("bed_height");
+    let gravity = n[0] * particle_mass * 9.81 * h;
     d[0].iter()
         .zip(u.iter().zip(w))
-        .map(|(k, (u, w))| (k + u - v[2][0]) / (w.max(0.0) + gravity))
+        .map(|(k, (u, w))| (k + u - v[1][0]) / (w.max(0.0) + gravity))
         .fold(0.0, f64::max)
 }
 
