@@ -5,9 +5,7 @@
 
 mod common;
 
-use std::path::Path;
-
-use common::{cosim, describe, no_run_files, out_dir, repo, summary};
+use common::{assert_png, cosim, describe, no_run_files, out_dir, repo, summary};
 
 /// The sphere meets the bed at about 17 ms and its pulse peaks at 34–41 ms
 /// and ends before 60 ms on seeds 1–3 (the scene runs 150 ms).
@@ -18,16 +16,6 @@ fn small_scene() -> String {
         .join("configs/sphere_drop_small.toml")
         .display()
         .to_string()
-}
-
-fn assert_png(p: &Path) {
-    let b = std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-    assert!(
-        b.starts_with(&[0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A]),
-        "{} is not a PNG",
-        p.display()
-    );
-    assert!(b.len() > 5000, "{} is only {} bytes", p.display(), b.len());
 }
 
 /// Three seeds: three folders, each its own run with its own bed; the

@@ -2,6 +2,9 @@
 //! as child processes, the table and plots are written, the paper's
 //! restitution trend holds, and a bad key is refused by name.
 
+mod common;
+
+use common::assert_png;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 use std::sync::atomic::{AtomicU32, Ordering};
@@ -38,17 +41,6 @@ fn cosim(args: &[&str]) -> std::process::Output {
         .current_dir(repo())
         .output()
         .unwrap()
-}
-
-/// A PNG file: the 8-byte signature and more than a blank image's bytes.
-fn assert_png(p: &Path) {
-    let b = std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-    assert!(
-        b.starts_with(&[0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A]),
-        "{} is not a PNG",
-        p.display()
-    );
-    assert!(b.len() > 5000, "{} is only {} bytes", p.display(), b.len());
 }
 
 /// Runs `cosim sweep --param restitution=0.3,0.9` into `dir`, checks its

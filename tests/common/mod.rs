@@ -116,3 +116,14 @@ pub fn spawned_pid(dir: &Path, role: &str) -> Option<u32> {
         .parse()
         .ok()
 }
+
+/// A PNG file: the 8-byte signature and more than a blank image's bytes.
+pub fn assert_png(p: &Path) {
+    let b = std::fs::read(p).unwrap_or_else(|e| panic!("{}: {e}", p.display()));
+    assert!(
+        b.starts_with(&[0x89, b'P', b'N', b'G', 0x0D, 0x0A, 0x1A, 0x0A]),
+        "{} is not a PNG",
+        p.display()
+    );
+    assert!(b.len() > 5000, "{} is only {} bytes", p.display(), b.len());
+}
