@@ -39,8 +39,12 @@ pub fn reexec_with_huge_pages() {
         } else {
             format!("{current}:{TUNABLE}")
         };
+        // The path the kernel reports for this image, not `/proc/self/exe`
+        // itself: under an exec wrapper (valgrind, an emulator) the latter
+        // is the wrapper, which would then be run with cosim's arguments.
+        let me = std::env::current_exe().unwrap_or_else(|_| crate::children::SELF_EXE.into());
         // exec returns only when it fails; the run then goes on as it is.
-        let _ = std::process::Command::new(crate::children::SELF_EXE)
+        let _ = std::process::Command::new(me)
             .arg0(arg0)
             .args(args)
             .env("GLIBC_TUNABLES", value)
