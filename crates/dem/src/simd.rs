@@ -20,7 +20,7 @@
 
 #![cfg(target_arch = "x86_64")]
 
-use crate::contact::Real;
+use crate::contact::{Real, Select, Vector};
 use std::arch::x86_64::*;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
 
@@ -331,6 +331,8 @@ binop!(Div, div, _mm256_div_pd);
 /// methods, so a law written over [`Real`] compiles to the hand-written
 /// lane code.
 impl<const W: usize> Real for F<W> {
+    type Mask = M<W>;
+    type Vec = V<W>;
     #[inline(always)]
     fn splat(x: f64) -> Self {
         F::splat(x)
@@ -340,8 +342,67 @@ impl<const W: usize> Real for F<W> {
         F::sqrt(self)
     }
     #[inline(always)]
+    fn abs(self) -> Self {
+        F::abs(self)
+    }
+    #[inline(always)]
     fn max_zero(self) -> Self {
         F::max_zero(self)
+    }
+    #[inline(always)]
+    fn lt(self, b: Self) -> M<W> {
+        F::lt(self, b)
+    }
+    #[inline(always)]
+    fn le(self, b: Self) -> M<W> {
+        F::le(self, b)
+    }
+    #[inline(always)]
+    fn gt(self, b: Self) -> M<W> {
+        F::gt(self, b)
+    }
+    #[inline(always)]
+    fn eq(self, b: Self) -> M<W> {
+        F::eq(self, b)
+    }
+}
+
+/// Both branches are evaluated, then blended lane by lane.
+impl<const W: usize> Select<M<W>> for F<W> {
+    #[inline(always)]
+    fn select(m: M<W>, a: impl FnOnce() -> Self, b: impl FnOnce() -> Self) -> Self {
+        m.select(a(), b())
+    }
+}
+
+/// Both branches are evaluated, then blended lane by lane.
+impl<const W: usize> Select<M<W>> for V<W> {
+    #[inline(always)]
+    fn select(m: M<W>, a: impl FnOnce() -> Self, b: impl FnOnce() -> Self) -> Self {
+        m.select_v(a(), b())
+    }
+}
+
+impl<const W: usize> Vector<F<W>> for V<W> {
+    #[inline(always)]
+    fn zero() -> Self {
+        V::zero()
+    }
+    #[inline(always)]
+    fn dot(self, b: Self) -> F<W> {
+        V::dot(self, b)
+    }
+    #[inline(always)]
+    fn norm_squared(self) -> F<W> {
+        V::norm_squared(self)
+    }
+    #[inline(always)]
+    fn scale(self, s: F<W>) -> Self {
+        V::scale(self, s)
+    }
+    #[inline(always)]
+    fn div(self, s: F<W>) -> Self {
+        V::div(self, s)
     }
 }
 

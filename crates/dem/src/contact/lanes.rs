@@ -2,24 +2,20 @@
 //! rolling or none, for 4W contacts at once (one per lane of [`F<W>`]),
 //! with or without energy tracking.
 //!
-//! The same equations as [`super::resolve`] with
-//! `Model<HertzMindlin, ConstantDirectionalTorque | NoRolling, E>`, in the
-//! same operation order; branches become per-lane selects of values that
-//! are computed either way, so each lane is bitwise the scalar result (the
-//! unselected values may be NaN or infinite; they are discarded). Lanes
-//! with δ ≤ 0 are inactive and their outputs are not used.
-//!
-//! The normal law is not repeated here: its response, tangential stiffness
-//! and stored energy are the generic functions of [`HertzMindlin`] that the
-//! scalar kernel calls, evaluated on lanes. What this file writes out again
-//! is the frame around the law, with selects for the scalar branches: the
-//! tangential history (projection, loading rescale, Coulomb cap), the
-//! energy terms and the constant directional torque.
+//! Nothing of the law is written here: the normal response
+//! ([`HertzMindlin::response`]), the tangential spring with history and
+//! Coulomb cap ([`pair_force`]), the constant directional torque
+//! ([`constant_directional_torque`]) and the stored energy are the generic
+//! functions the scalar kernel ([`super::resolve`]) calls, evaluated on
+//! lanes, so each lane is bitwise the scalar result. Lanes with δ ≤ 0 are
+//! inactive and their outputs are not used.
 
 #![cfg(target_arch = "x86_64")]
 
 use super::hertz_mindlin::HertzCoeffs;
-use super::PairCoeffs;
+use super::rolling::constant_directional_torque;
+use super::tangential::{pair_force, spring_energy};
+use super::{ContactGeometry, PairCoeffs};
 use super::{Features, HertzMindlin, RollingLaw};
 use crate::simd::{F, M, V};
 
@@ -45,24 +41,8 @@ impl<const W: usize> Coeffs<W> {
     }
 }
 
-/// Kinematics of 4W contacts (as [`super::ContactGeometry`]).
-#[derive(Clone, Copy)]
-pub struct Geometry<const W: usize> {
-    /// Unit normal from *i* to *j*.
-    pub n: V<W>,
-    /// Overlap δ \[m\].
-    pub delta: F<W>,
-    /// R* \[m\].
-    pub r_eff: F<W>,
-    /// m* \[kg\].
-    pub m_eff: F<W>,
-    /// Velocity of *i* relative to *j* at the contact point [m/s].
-    pub v_rel: V<W>,
-    /// ωᵢ − ωⱼ [rad/s].
-    pub w_rel: V<W>,
-    /// Iᵣ [kg·m²] (used with rolling only).
-    pub rolling_inertia: F<W>,
-}
+/// Kinematics of 4W contacts.
+pub type Geometry<const W: usize> = ContactGeometry<F<W>>;
 
 /// Result of 4W contact evaluations.
 #[derive(Clone, Copy)]
@@ -86,17 +66,6 @@ pub struct Output<const W: usize> {
     pub stored: F<W>,
 }
 
-/// [`super::project_keep_length`] per lane.
-#[inline(always)]
-fn project_keep_length<const W: usize>(v: V<W>, n: V<W>) -> V<W> {
-    let len2 = v.norm_squared();
-    let p = v - n.scale(v.dot(n));
-    let p2 = p.norm_squared();
-    let kept = p.scale((len2 / p2).sqrt());
-    len2.eq(F::zero())
-        .select_v(v, p2.eq(F::zero()).select_v(V::zero(), kept))
-}
-
 /// Evaluates 4W contacts with tangential history `xi` (0 for a fresh
 /// contact) under `F` (Hertz–Mindlin, CDT rolling or none; the caller
 /// checks): with rolling the constant directional torque is added, with
@@ -108,69 +77,39 @@ pub fn resolve_lanes<Ft: Features, const W: usize>(
     xi: V<W>,
 ) -> Output<W> {
     let zero = F::zero();
-    let dt = c.dt;
-    let n = g.n;
-    let active = g.delta.gt(zero);
-    let vn = g.v_rel.dot(n);
-    let resp = HertzMindlin::response(&c.hertz, g.r_eff, g.m_eff, g.delta, vn);
-    let (kt, ct) = (resp.kt, resp.ct);
-    let fn_total = resp.elastic + resp.damping;
-    // Tangential spring with history.
-    let vt = g.v_rel - n.scale(vn);
-    let xi_rot = project_keep_length(xi, n);
-    let kt_then = HertzMindlin::stiffness(&c.hertz, g.r_eff, g.delta - vn * dt);
-    // Without energy tracking kₜ,old = kₜ while unloading (as `resolve`).
-    let kt_old = if Ft::ENERGY {
-        kt_then
-    } else {
-        vn.le(zero).select(kt, kt_then)
-    };
-    let xi_proj = kt_old.lt(kt).select_v(xi_rot.scale(kt_old / kt), xi_rot);
-    let xi_new = xi_proj + vt.scale(dt);
-    let ft = xi_new.scale(-kt) + vt.scale(-ct);
-    let limit = c.mu * fn_total.abs();
-    let ft2 = ft.norm_squared();
-    let sliding = ft2.gt(limit * limit);
-    let ft_cap = ft.scale(limit / ft2.sqrt());
-    let xi_cap = kt.gt(zero).select_v((-ft_cap).div(kt), V::zero());
-    let ft = sliding.select_v(ft_cap, ft);
-    let xi_new = sliding.select_v(xi_cap, xi_new);
-    let force = (-n).scale(fn_total) + ft;
-    let mut dissipated = [zero; 3];
+    let p = pair_force(
+        g,
+        xi,
+        #[inline(always)]
+        |delta, vn| HertzMindlin::response(&c.hertz, g.r_eff, g.m_eff, delta, vn),
+        #[inline(always)]
+        |delta| HertzMindlin::stiffness(&c.hertz, g.r_eff, delta),
+        c.mu,
+        c.dt,
+        Ft::ENERGY,
+    );
+    let mut dissipated = [p.dissipated_damping, p.dissipated_friction, zero];
     let mut stored = zero;
     if Ft::ENERGY {
-        // HertzMindlin::stored_energy + ½ kₜ |ξ|², in its operation order.
+        // HertzMindlin::stored_energy + ½ kₜ |ξ|², as `stored_energy` sums it.
         let normal = HertzMindlin::elastic_energy(&c.hertz, g.r_eff, g.delta);
-        stored = normal + F::splat(0.5) * kt * xi_new.norm_squared();
-        let d_damp_n = resp.damping * vn * dt;
-        let d_damp_t = sliding.select(zero, ct * vt.norm_squared() * dt);
-        let w_t = -ft.dot(vt) * dt;
-        let du_t = F::splat(0.5) * (kt * xi_new.norm_squared() - kt_old * xi_rot.norm_squared());
-        dissipated[0] = d_damp_n + d_damp_t;
-        dissipated[1] = w_t - du_t - d_damp_t;
+        stored = normal + spring_energy(p.normal.kt, p.xi);
     }
-    // Constant directional torque (ConstantDirectionalTorque::torque).
     let rolling_torque = if Ft::Rolling::ENABLED {
-        let wr = g.w_rel - n.scale(g.w_rel.dot(n));
-        let w = wr.norm_squared().sqrt();
-        let limit = c.mu_r * g.r_eff * fn_total.abs();
-        let stop = g.rolling_inertia * w;
-        let mag = (limit * dt).le(stop).select(limit, stop / dt);
-        let m = wr.scale(-mag / w);
-        let still = w.le(F::splat(1e-300));
+        let (m, d) = constant_directional_torque(c.mu_r, g, p.normal_force, c.dt);
         if Ft::ENERGY {
-            dissipated[2] = still.select(zero, mag * w * dt);
+            dissipated[2] = d;
         }
-        still.select_v(V::zero(), m)
+        m
     } else {
         V::zero()
     };
     Output {
-        force,
-        tangential: ft,
+        force: p.force,
+        tangential: p.tangential,
         rolling_torque,
-        xi: xi_new,
-        active,
+        xi: p.xi,
+        active: g.delta.gt(zero),
         dissipated,
         stored,
     }

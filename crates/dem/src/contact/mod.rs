@@ -30,6 +30,7 @@ pub(crate) mod lanes;
 pub mod linear;
 mod real;
 pub mod rolling;
+pub mod tangential;
 
 use nalgebra::Vector3;
 use std::marker::PhantomData;
@@ -38,8 +39,9 @@ pub use coeffs::PairCoeffs;
 pub use hertz_mindlin::HertzMindlin;
 pub use jkr::HertzMindlinJkr;
 pub use linear::LinearSpringDashpot;
-pub use real::Real;
+pub use real::{Real, Select, Vector};
 pub use rolling::{ConstantDirectionalTorque, Epsd, NoRolling};
+pub use tangential::project_keep_length;
 
 type V3 = Vector3<f64>;
 
@@ -59,23 +61,25 @@ pub struct ContactHistory {
     pub bonded: bool,
 }
 
-/// Kinematics of one contact.
+/// Kinematics of one contact (in `f64`), or of one per lane (in the lane
+/// type, see [`Real`]).
 #[derive(Clone, Copy, Debug)]
-pub struct ContactGeometry {
+pub struct ContactGeometry<T: Real = f64> {
     /// Unit normal from *i* towards *j*.
-    pub n: V3,
+    pub n: T::Vec,
     /// Overlap δ \[m\] (negative: gap).
-    pub delta: f64,
+    pub delta: T,
     /// Effective radius R* \[m\].
-    pub r_eff: f64,
+    pub r_eff: T,
     /// Effective mass m* \[kg\].
-    pub m_eff: f64,
+    pub m_eff: T,
     /// Velocity of *i* relative to *j* at the contact point [m/s].
-    pub v_rel: V3,
+    pub v_rel: T::Vec,
     /// ωᵢ − ωⱼ [rad/s].
-    pub w_rel: V3,
-    /// Equivalent rolling inertia Iᵣ [kg·m²] (EPSD damping only).
-    pub rolling_inertia: f64,
+    pub w_rel: T::Vec,
+    /// Equivalent rolling inertia Iᵣ [kg·m²] (EPSD damping and the CDT
+    /// cap only).
+    pub rolling_inertia: T,
 }
 
 /// Result of one contact evaluation.
@@ -174,36 +178,10 @@ impl<N: NormalLaw, R: RollingLaw, const E: bool> Features for Model<N, R, E> {
     const ENERGY: bool = E;
 }
 
-/// Projects a history vector onto the tangent plane of `n`, keeping its length.
-#[inline(always)]
-pub fn project_keep_length(v: &V3, n: &V3) -> V3 {
-    let len2 = v.norm_squared();
-    if len2 == 0.0 {
-        return *v;
-    }
-    let p = v - n * v.dot(n);
-    let p2 = p.norm_squared();
-    if p2 == 0.0 {
-        return V3::zeros();
-    }
-    p * (len2 / p2).sqrt()
-}
-
-/// Evaluates one contact with feature set `F`, updating its history.
-///
-/// Tangential law (Mindlin no-slip with incremental history):
-/// ξ ← P(ξ) + **v**ₜ Δt (P: projection onto the current tangent plane keeping
-/// |ξ|), **F**ₜ = −kₜ ξ − cₜ **v**ₜ; if |**F**ₜ| > μ|Fₙ| the force is capped to
-/// μ|Fₙ| along its direction and ξ is rescaled to ξ = −**F**ₜ/kₜ so that the
-/// spring alone carries the capped force.
-///
-/// History under a changing contact radius (so no force and no energy
-/// appear without tangential motion): with kₜ,old = kₜ(δ − vₙΔt), when the
-/// contact is loading (kₜ grows) ξ is first scaled by kₜ,old/kₜ so the
-/// spring force is unchanged (Mindlin–Deresiewicz: new contact annulus
-/// carries no traction); when unloading ξ is kept, so the force falls with
-/// kₜ and is zero at separation. The energy this releases is counted as
-/// friction (micro-slip) dissipation.
+/// Evaluates one contact with feature set `F`, updating its history:
+/// the normal law, the tangential spring with history and Coulomb cap
+/// ([`tangential::pair_force`], where the tangential law is stated), and
+/// the rolling law.
 #[inline(always)]
 pub fn resolve<F: Features>(
     c: &PairCoeffs,
@@ -228,61 +206,26 @@ pub fn resolve<F: Features>(
         out.dissipated_adhesion = -F::Normal::stored_energy(c, g.r_eff, g.delta);
     }
     h.bonded = true;
-    let n = g.n;
-    let vn = g.v_rel.dot(&n);
-    let resp = F::Normal::respond(c, g.r_eff, g.m_eff, g.delta, vn);
-    let fn_total = resp.elastic + resp.damping;
-    out.normal_force = fn_total;
-
-    let vt = g.v_rel - n * vn;
-    let xi_rot = project_keep_length(&h.xi, &n);
-    // kₜ grows with δ, so kₜ,old < kₜ needs δ − vₙΔt < δ (loading); when
-    // unloading, kₜ,old is needed only for the energy balance (a fresh
-    // contact, ξ = 0, scales a zero vector either way).
-    let kt_old = if vn <= 0.0 && !F::ENERGY {
-        resp.kt
-    } else {
-        F::Normal::tangential_stiffness(c, g.r_eff, g.delta - vn * dt)
-    };
-    let xi_proj = if kt_old < resp.kt {
-        xi_rot * (kt_old / resp.kt)
-    } else {
-        xi_rot
-    };
-    let mut xi = xi_proj + vt * dt;
-    let f_spring = -resp.kt * xi;
-    let f_damp = -resp.ct * vt;
-    let mut ft = f_spring + f_damp;
-    let limit = c.mu * fn_total.abs();
-    let ft2 = ft.norm_squared();
-    let sliding = ft2 > limit * limit;
-    if sliding {
-        ft *= limit / ft2.sqrt();
-        xi = if resp.kt > 0.0 {
-            -ft / resp.kt
-        } else {
-            V3::zeros()
-        };
-    }
-    h.xi = xi;
-    out.tangential = ft;
-    out.force = -n * fn_total + ft;
-
-    if F::ENERGY {
-        let d_damp_n = resp.damping * vn * dt;
-        let d_damp_t = if sliding {
-            0.0
-        } else {
-            resp.ct * vt.norm_squared() * dt
-        };
-        let w_t = -ft.dot(&vt) * dt;
-        let du_t = 0.5 * (resp.kt * xi.norm_squared() - kt_old * xi_rot.norm_squared());
-        out.dissipated_damping = d_damp_n + d_damp_t;
-        out.dissipated_friction = w_t - du_t - d_damp_t;
-    }
+    let p = tangential::pair_force(
+        g,
+        h.xi,
+        #[inline(always)]
+        |delta, vn| F::Normal::respond(c, g.r_eff, g.m_eff, delta, vn),
+        #[inline(always)]
+        |delta| F::Normal::tangential_stiffness(c, g.r_eff, delta),
+        c.mu,
+        dt,
+        F::ENERGY,
+    );
+    h.xi = p.xi;
+    out.normal_force = p.normal_force;
+    out.tangential = p.tangential;
+    out.force = p.force;
+    out.dissipated_damping = p.dissipated_damping;
+    out.dissipated_friction = p.dissipated_friction;
 
     if F::Rolling::ENABLED {
-        let (m, d) = F::Rolling::torque(c, g, fn_total, resp.kn, &mut h.roll, dt);
+        let (m, d) = F::Rolling::torque(c, g, p.normal_force, p.normal.kn, &mut h.roll, dt);
         out.rolling_torque = m;
         out.dissipated_rolling = d;
     }
@@ -296,7 +239,8 @@ pub fn stored_energy<F: Features>(c: &PairCoeffs, g: &ContactGeometry, h: &Conta
         return 0.0;
     }
     let resp = F::Normal::respond(c, g.r_eff, g.m_eff, g.delta, 0.0);
-    let mut u = F::Normal::stored_energy(c, g.r_eff, g.delta) + 0.5 * resp.kt * h.xi.norm_squared();
+    let mut u =
+        F::Normal::stored_energy(c, g.r_eff, g.delta) + tangential::spring_energy(resp.kt, h.xi);
     if F::Rolling::HAS_STATE {
         u += F::Rolling::stored_energy(c, resp.kn, g.r_eff, &h.roll);
     }

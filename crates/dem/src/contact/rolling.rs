@@ -11,13 +11,16 @@
 //!   chatter at rest.
 //!   For a sphere of radius R rolling without slip on a plane under gravity,
 //!   I ω̇ = −M − F R and m u̇ = F give u̇ = −(5/7) μᵣ g (tested).
+//!   Written once over [`Real`] ([`constant_directional_torque`]), for the
+//!   scalar and the lane kernel.
 //! * [`Epsd`] (elastic–plastic spring–dashpot, Ai's type C): spring
 //!   **M**ₖ ← P(**M**ₖ) − kᵣ ωᵣ Δt, kᵣ = 2.25 kₙ μᵣ² R*², capped at
 //!   Mₘ = μᵣ R* |Fₙ|; viscous part **M**_d = −Cᵣ ωᵣ with
 //!   Cᵣ = 2ηᵣ √(Iᵣ kᵣ) while the spring is below the cap, zero at the cap.
 
+use super::real::choose;
 use super::PairCoeffs;
-use super::{project_keep_length, ContactGeometry, RollingLaw};
+use super::{project_keep_length, ContactGeometry, Real, RollingLaw, Vector};
 use nalgebra::Vector3;
 
 type V3 = Vector3<f64>;
@@ -45,9 +48,35 @@ impl RollingLaw for NoRolling {
     }
 }
 
+/// ωᵣ: ωᵢ − ωⱼ projected onto the tangent plane [rad/s].
 #[inline(always)]
-fn rolling_velocity(g: &ContactGeometry) -> V3 {
-    g.w_rel - g.n * g.w_rel.dot(&g.n)
+fn rolling_velocity<T: Real>(g: &ContactGeometry<T>) -> T::Vec {
+    g.w_rel - g.n.scale(g.w_rel.dot(g.n))
+}
+
+/// The constant directional torque on *i* [N·m] and the energy it
+/// dissipates this step \[J\], with rolling friction coefficient `mu_r`,
+/// normal force `normal_force` \[N\] and step `dt` \[s\]: zero where
+/// |ωᵣ| ≤ 1e-300 rad/s.
+#[inline(always)]
+pub fn constant_directional_torque<T: Real>(
+    mu_r: T,
+    g: &ContactGeometry<T>,
+    normal_force: T,
+    dt: T,
+) -> (T::Vec, T) {
+    let wr = rolling_velocity(g);
+    let w = wr.norm_squared().sqrt();
+    let still = w.le(T::splat(1e-300));
+    let limit = mu_r * g.r_eff * normal_force.abs();
+    let stop = g.rolling_inertia * w;
+    // min(limit, stop/Δt) without a division when the limit applies.
+    let mag: T = choose!((limit * dt).le(stop), limit, stop / dt);
+    let zero = T::splat(0.0);
+    (
+        choose!(still, <T::Vec>::zero(), wr.scale(-mag / w)),
+        choose!(still, zero, mag * w * dt),
+    )
 }
 
 /// Constant directional torque (Ai's model A).
@@ -66,16 +95,7 @@ impl RollingLaw for ConstantDirectionalTorque {
         _roll: &mut V3,
         dt: f64,
     ) -> (V3, f64) {
-        let wr = rolling_velocity(g);
-        let w = wr.norm();
-        if w <= 1e-300 {
-            return (V3::zeros(), 0.0);
-        }
-        let limit = c.mu_r * g.r_eff * normal_force.abs();
-        let stop = g.rolling_inertia * w;
-        // min(limit, stop/Δt) without a division when the limit applies.
-        let mag = if limit * dt <= stop { limit } else { stop / dt };
-        (wr * (-mag / w), mag * w * dt)
+        constant_directional_torque(c.mu_r, g, normal_force, dt)
     }
     fn stored_energy(_: &PairCoeffs, _: f64, _: f64, _: &V3) -> f64 {
         0.0
@@ -108,7 +128,7 @@ impl RollingLaw for Epsd {
     ) -> (V3, f64) {
         let wr = rolling_velocity(g);
         let kr = Epsd::stiffness(c, kn, g.r_eff);
-        let old = project_keep_length(roll, &g.n);
+        let old = project_keep_length::<f64>(*roll, g.n);
         let mut mk = old - wr * (kr * dt);
         let mm = c.mu_r * g.r_eff * normal_force.abs();
         let mk2 = mk.norm_squared();
@@ -121,7 +141,7 @@ impl RollingLaw for Epsd {
         };
         *roll = mk;
         let m = mk + md;
-        let w_in = -m.dot(&wr) * dt;
+        let w_in = -m.dot(wr) * dt;
         let du = if kr > 0.0 {
             0.5 * (mk.norm_squared() - old.norm_squared()) / kr
         } else {
