@@ -588,8 +588,9 @@ class Model:
 
     * `names`: the scene's body names, in scene order.
     * `description()`: one line for `Ready.solver` (name, version, settings).
-    * `advance(dt, wrenches)`: advance by `dt` [s] under the DEM wrench of the
-      previous step, a list of `BodyWrench` (force [N] and torque [N*m] about
+    * `advance(t, dt, wrenches)`: advance from time `t` by `dt` [s] (both
+      from the orchestrator; never accumulate your own time) under the DEM
+      wrench of the previous step, a list of `BodyWrench` (force [N] and torque [N*m] about
       each body's reference point, world frame, held constant over the
       interval), or None for zero load.
     * `poses()`: a `BodyPose` per body at the end of the interval: reference
@@ -608,7 +609,7 @@ class Model:
     def description(self):
         raise NotImplementedError
 
-    def advance(self, dt, wrenches):
+    def advance(self, t, dt, wrenches):
         raise NotImplementedError
 
     def poses(self):
@@ -787,7 +788,7 @@ def serve(transport, build_model, digest, startup_s, step_s, dem_present):
                     f"peer data for step {step - 1}",
                 )
             held = None
-            model.advance(dt, wrenches)
+            model.advance(t, dt, wrenches)
             poses = model.poses()
             _check_poses(poses, model, step)
             transport.send_poses(step, t + dt, poses)

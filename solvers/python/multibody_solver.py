@@ -232,8 +232,8 @@ class FreeBodySystem(Model):
     def potential_energy(self):
         return sum(b.potential_energy(self.gravity) for b in self.bodies)
 
-    def advance(self, dt, wrenches):
-        """Advances all bodies by dt [s] under the given constant wrenches
+    def advance(self, t, dt, wrenches):
+        """Advances all bodies from t by dt [s] under the given constant wrenches
         (force, torque about the reference point), or none."""
         h = dt / self.substeps
         for i, body in enumerate(self.bodies):
