@@ -79,13 +79,15 @@ def prepare(args):
         import mujoco as mj
     except ImportError as e:
         return (
-            f"cannot import {e.name or 'mujoco'} with {sys.executable}: the MuJoCo "
-            f"adapter needs its environment; create it with `{SETUP_COMMAND}` and run "
-            f"target/venv-mujoco/bin/python (the scene's [multibody] command)"
+            f"the MuJoCo adapter's environment is missing: {sys.executable} cannot import "
+            f"{e.name or 'mujoco'}; create it with `{SETUP_COMMAND}` and name "
+            f"target/venv-mujoco/bin/python in the scene's [multibody] command"
         )
     mujoco, np = mj, numpy
     if mujoco.__version__ != MUJOCO_VERSION:
         log(f"note: MuJoCo {mujoco.__version__}; this adapter is tested with {MUJOCO_VERSION}")
+    if args.model is None:
+        return "the MuJoCo adapter needs --model FILE.xml in the scene's [multibody] command"
     if not os.path.isfile(args.model):
         return f"the MJCF model {args.model} (--model) is not a file"
     return None
@@ -127,7 +129,8 @@ class MujocoSystem(Model):
         try:
             self.m = mujoco.MjModel.from_xml_path(model_path)
         except Exception as e:
-            raise ModelError(f"cannot load the MJCF model {model_path}: {e}".strip()) from None
+            detail = " ".join(str(e).split())
+            raise ModelError(f"cannot load the MJCF model {model_path}: {detail}") from None
         self.path = model_path
         m = self.m
         m.opt.gravity[:] = [float(g) for g in scene.get("gravity", [0.0, 0.0, 0.0])]
@@ -305,8 +308,8 @@ class MujocoSystem(Model):
 
 def add_arguments(parser):
     parser.add_argument(
-        "--model", required=True,
-        help="the MJCF file (relative paths: from the working directory of cosim)",
+        "--model",
+        help="the MJCF file, required (relative paths: from the working directory of cosim)",
     )
 
 

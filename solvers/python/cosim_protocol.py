@@ -873,7 +873,8 @@ def run_multibody(argv, description, build_model, add_arguments=None, prepare=No
 
     `add_arguments(parser)` adds the solver's own flags. `prepare(args)` runs
     before any port is opened (import heavy packages, check inputs); it
-    returns a one-line reason to stop, or None. `build_model(scene, args)`
+    returns None, or a one-line reason to stop, which answers `Hello` as an
+    `Error` (or only goes to the log when iceoryx2 is missing too). `build_model(scene, args)`
     runs after Hello and returns a `Model`.
     """
     args = parse_args(argv, description, add_arguments)
@@ -900,16 +901,19 @@ def run_multibody(argv, description, build_model, add_arguments=None, prepare=No
     dem_present = scene.get("dem") is not None
 
     _check_layout()
-    if prepare is not None:
-        reason = prepare(args)
-        if reason is not None:
-            log(reason)
-            return 1
+    unprepared = prepare(args) if prepare is not None else None
+    if unprepared is not None:
+        log(unprepared)
     try:
         import iceoryx2 as iox2
     except ImportError as e:
         log(f"cannot import the iceoryx2 package (pip install iceoryx2=={ICEORYX2_VERSION}): {e}")
         return 1
+    if unprepared is not None:
+        # The session still runs, to answer Hello with the reason: the
+        # orchestrator then prints it, not just an exit code.
+        def build_model(scene, args, reason=unprepared):
+            raise ModelError(reason)
     iox2.set_log_level(iox2.LogLevel.Warn if args.verbose else iox2.LogLevel.Error)
 
     try:
