@@ -241,11 +241,10 @@ fn an_offset_spinning_body_follows_the_rust_solver() {
     // by the size of the quantity itself.
     free_flight_agrees(&mj_dir, &rs_dir, 1e-9);
     // The contact torque about the centre of mass: a wrong conversion
-    // (torque_ref + r x F) moves the peak by 6 % and the rebound by 34 %,
-    // and leaves the sphere spinning another way entirely. Correct, the gap
-    // is that of two integrators on a chaotic contact: measured 0.05 % and
-    // 0.03 %; our own solver with 2 substeps differs from itself with 1 by
-    // as much.
+    // (torque_ref + r x F) moves the peak by 7 % and the rebound by 27 %.
+    // Correct, the gap is that of two integrators on a chaotic contact:
+    // measured 0.05 % and 0.03 %; our own solver with 2 substeps differs
+    // from itself with 1 by 0.008 % and 0.06 %.
     impact_agrees(
         &mj_dir,
         &rs_dir,
@@ -255,8 +254,8 @@ fn an_offset_spinning_body_follows_the_rust_solver() {
         ],
     );
     // The spin left after the impact: measured within 4 % (the chaotic
-    // contact gives our solver 15 % between 1 and 2 substeps); a wrong
-    // torque conversion gives over 300 %.
+    // contact gives our solver 10 % between 1 and 2 substeps); a wrong
+    // torque conversion leaves it spinning another way (300 % off).
     let w = ["sphere_wx", "sphere_wy", "sphere_wz"];
     let last = |dir: &Path| -> [f64; 3] {
         let c = csv_columns(&dir.join("bodies.csv"), &w);
