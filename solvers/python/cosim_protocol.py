@@ -25,9 +25,6 @@ import sys
 import time
 import zlib
 
-import sys
-import time
-
 # The orchestrator names itself (docs/PROTOCOL.md §1), so a solver started just
 # as it died notices at once.
 PARENT_PID = int(os.environ.get("COSIM_ORCHESTRATOR_PID", os.getppid()))

@@ -19,7 +19,7 @@ Units are SI throughout: m, kg, s, N, N*m, rad.
 import math
 import sys
 
-from cosim_protocol import (  # noqa: F401 (BodyPose and Transport: tests/fixtures)
+from cosim_protocol import (  # noqa: F401 (Transport: for tests/fixtures/)
     ICEORYX2_VERSION,
     BodyPose,
     Model,
