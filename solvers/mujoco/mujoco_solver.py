@@ -251,11 +251,12 @@ class MujocoSystem(Model):
         else:
             loads = [(np.array(w.force[:]), np.array(w.torque[:])) for w in wrenches]
         before = [self._reference_state(bid) for bid in self.ids]
+        moment = np.zeros(3)
         for _ in range(self.substeps):
             for bid, (force, torque_ref) in zip(self.ids, loads):
-                arm = d.xipos[bid] - d.xpos[bid]
+                mujoco.mju_cross(moment, d.xipos[bid] - d.xpos[bid], force)
                 d.xfrc_applied[bid, :3] = force
-                d.xfrc_applied[bid, 3:] = torque_ref - np.cross(arm, force)
+                d.xfrc_applied[bid, 3:] = torque_ref - moment
             mujoco.mj_step(m, d)
             # mj_step leaves positions and velocities of an intermediate stage
             # in xpos, cvel, ...; recompute them from the new state.

@@ -769,6 +769,10 @@ def serve(transport, build_model, digest, startup_s, step_s, dem_present):
     # The wrench of step expected - 1 when it was already received (for a
     # checkpoint) or read from a checkpoint file.
     held = None
+    # CPU time of this process [s]: since Ready, and inside the model.
+    cpu_at_ready = time.process_time()
+    model_cpu = 0.0
+    steps_run = 0
     while True:
         kind, fields = transport.wait_for(transport.try_command, step_s, "command")
         if kind == ADVANCE:
@@ -785,8 +789,11 @@ def serve(transport, build_model, digest, startup_s, step_s, dem_present):
                     f"peer data for step {step - 1}",
                 )
             held = None
+            cpu = time.process_time()
             model.advance(t, dt, wrenches)
             poses = model.poses()
+            model_cpu += time.process_time() - cpu
+            steps_run += 1
             _check_poses(poses, model, step)
             transport.send_poses(step, t + dt, poses)
             diag = model.diagnostics()
@@ -838,7 +845,13 @@ def serve(transport, build_model, digest, startup_s, step_s, dem_present):
             transport.send_control(struct.pack("<IQ", RESTORED, step))
             log(f"restored step {step} from {path}")
         elif kind == SHUTDOWN:
-            log(f"shutdown after {expected} steps")
+            session_cpu = time.process_time() - cpu_at_ready
+            per_step = f"{session_cpu / steps_run * 1e6:.0f}" if steps_run else "-"
+            in_model = f"{model_cpu / steps_run * 1e6:.0f}" if steps_run else "-"
+            log(
+                f"shutdown after {expected} steps; CPU per step since Ready: {per_step} us, "
+                f"of which {in_model} us in the model"
+            )
             return
         elif kind == ERROR:
             raise RemoteError(fields["reason"])
