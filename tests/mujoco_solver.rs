@@ -172,19 +172,11 @@ fn mujoco_matches_the_rust_solver_on_sphere_drop_small() {
     // z0 + v0 t - g t^2/2 to 1e-9 m.
     let free = free_flight_agrees(&mj_dir, &rs_dir, 1e-9);
     let mj = csv_columns(&mj_dir.join("bodies.csv"), &["t", "sphere_z", "sphere_vz"]);
-    for i in 0..free {
-        let t = mj[0][i];
-        let (z, vz) = (0.13 - 2.0 * t - 0.5 * 9.81 * t * t, -2.0 - 9.81 * t);
-        assert!(
-            (mj[1][i] - z).abs() < 1e-9,
-            "t = {t}: z {} vs {z}",
-            mj[1][i]
-        );
-        assert!(
-            (mj[2][i] - vz).abs() < 1e-9,
-            "t = {t}: vz {} vs {vz}",
-            mj[2][i]
-        );
+    let rows = mj[0].iter().zip(&mj[1]).zip(&mj[2]).take(free);
+    for ((&t, &z), &vz) in rows {
+        let (z0, vz0) = (0.13 - 2.0 * t - 0.5 * 9.81 * t * t, -2.0 - 9.81 * t);
+        assert!((z - z0).abs() < 1e-9, "t = {t}: z {z} vs {z0}");
+        assert!((vz - vz0).abs() < 1e-9, "t = {t}: vz {vz} vs {vz0}");
     }
     // In contact the DEM side is the same deterministic code; the runs
     // differ by the multibody integrators' round-off (MuJoCo's RK4 works in
