@@ -356,3 +356,81 @@ fn mjcf_mistakes_are_refused_naming_the_body() {
         "{err}"
     );
 }
+
+/// bodies.csv and multibody_values.csv of a run, by column name.
+fn lander_columns(dir: &Path, file: &str, names: &[String]) -> Vec<Vec<f64>> {
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    csv_columns(&dir.join(file), &names)
+}
+
+#[test]
+fn the_mujoco_lander_agrees_with_ours_on_soil() {
+    mujoco_env();
+    // One after the other: the second run reuses the bed the first cached.
+    let rs_dir = out_dir("lander-rust");
+    let rs = cosim_run("configs/lander_legs.toml", &rs_dir, &[]);
+    assert!(rs.status.success(), "{}", describe("Rust lander", &rs));
+    let mj_dir = out_dir("lander-mujoco");
+    let mj = cosim_run("configs/lander_legs_mujoco.toml", &mj_dir, &[]);
+    assert!(mj.status.success(), "{}", describe("MuJoCo lander", &mj));
+    for dir in [&mj_dir, &rs_dir] {
+        assert_eq!(summary(dir)["steps_completed"], 1500);
+        no_run_files(dir);
+    }
+    // The same legs on the same bed: ours integrates the joints as
+    // constraints with generalized-alpha, MuJoCo as slide joints in reduced
+    // coordinates with implicitfast, both at 1e-4 s. Measured: peak 0.15 %,
+    // penetration 0.7 %, impulse 0.5 %.
+    impact_agrees(
+        &mj_dir,
+        &rs_dir,
+        &[
+            ("peak_deceleration_g", 0.02),
+            ("max_penetration_m", 0.03),
+            ("impulse_n_s", 0.03),
+        ],
+    );
+    const DT: f64 = 2e-4;
+    for leg in ["ne", "nw", "sw", "se"] {
+        // Our strut force is positive in compression; MuJoCo's passive joint
+        // force on the leg is negative then (it pushes the leg down).
+        let ours = lander_columns(
+            &rs_dir,
+            "multibody_values.csv",
+            &[format!("spring:strut_{leg}")],
+        );
+        let theirs = lander_columns(
+            &mj_dir,
+            "multibody_values.csv",
+            &[format!("joint:strut_{leg}:passive_force")],
+        );
+        let impulse = |f: &[f64], sign: f64| f.iter().sum::<f64>() * DT * sign;
+        let peak = |f: &[f64], sign: f64| f.iter().map(|x| x * sign).fold(f64::MIN, f64::max);
+        let (ir, im) = (impulse(&ours[0], 1.0), impulse(&theirs[0], -1.0));
+        let (pr, pm) = (peak(&ours[0], 1.0), peak(&theirs[0], -1.0));
+        // The stroke: how far the footpad rose towards the body [m].
+        let stroke = |dir: &Path| {
+            let c = lander_columns(
+                dir,
+                "bodies.csv",
+                &[format!("leg_{leg}_z"), "lander_z".to_string()],
+            );
+            c[0].iter()
+                .zip(&c[1])
+                .map(|(leg, body)| leg - body + 0.30)
+                .fold(f64::MIN, f64::max)
+        };
+        let (sr, sm) = (stroke(&rs_dir), stroke(&mj_dir));
+        eprintln!(
+            "strut {leg}: impulse MuJoCo {im:.4} N s, ours {ir:.4}; peak {pm:.2} N, {pr:.2}; \
+             stroke {sm:.5} m, {sr:.5}"
+        );
+        // Measured within 0.6 %, 0.1 % and 0.2 %.
+        assert!(relative(im, ir) < 0.03, "strut {leg} impulse {im} vs {ir}");
+        assert!(
+            relative(pm, pr) < 0.02,
+            "strut {leg} peak force {pm} vs {pr}"
+        );
+        assert!(relative(sm, sr) < 0.05, "strut {leg} stroke {sm} vs {sr}");
+    }
+}

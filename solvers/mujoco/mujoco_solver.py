@@ -26,6 +26,8 @@ Conventions (docs/SOLVERS.md):
   velocity in body axes; the adapter converts).
 * Gravity is the scene's; the timestep is the coupling interval divided by
   `multibody.substeps`; the MJCF's own timestep and gravity are not used.
+* Values: each named slide or hinge joint's coordinate and passive (spring
+  and damper) force, `joint:<name>:position` and `joint:<name>:passive_force`.
 * Checkpoints: MuJoCo's integration state (`mj_getState`,
   `mjSTATE_INTEGRATION`) plus the adapter's work counter.
 
@@ -150,6 +152,14 @@ class MujocoSystem(Model):
             if self._free_joint(bid) is None:
                 self._check_initial_pose(spec, bid)
         self.work_external = 0.0
+        # Named one-degree-of-freedom joints (a leg's slide, a hinge): their
+        # coordinate and passive (spring and damper) force go out as values.
+        one_dof = (int(mujoco.mjtJoint.mjJNT_SLIDE), int(mujoco.mjtJoint.mjJNT_HINGE))
+        self.joints = [
+            (mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j), m.jnt_qposadr[j], m.jnt_dofadr[j])
+            for j in range(m.njnt)
+            if int(m.jnt_type[j]) in one_dof and mujoco.mj_id2name(m, mujoco.mjtObj.mjOBJ_JOINT, j)
+        ]
         integrator = mujoco.mjtIntegrator(m.opt.integrator).name.removeprefix("mjINT_")
         self.integrator = integrator
         if mb.get("integrator", "rk4").replace("_", "").lower() != integrator.lower():
@@ -207,7 +217,7 @@ class MujocoSystem(Model):
     def _free_joint(self, bid):
         m = self.m
         for j in range(m.body_jntadr[bid], m.body_jntadr[bid] + m.body_jntnum[bid]):
-            if m.jnt_type[j] == mujoco.mjtJoint.mjJNT_FREE:
+            if int(m.jnt_type[j]) == int(mujoco.mjtJoint.mjJNT_FREE):
                 return j
         return None
 
@@ -285,7 +295,9 @@ class MujocoSystem(Model):
                 ("potential_energy", float(self.d.energy[0])),
                 ("work_external", self.work_external),
                 ("mujoco_contacts", float(self.d.ncon)),
-            ],
+            ]
+            + [(f"joint:{name}:position", float(self.d.qpos[q])) for name, q, _ in self.joints]
+            + [(f"joint:{name}:passive_force", float(self.d.qfrc_passive[v])) for name, _, v in self.joints],
         }
 
     def save_state(self):
