@@ -323,8 +323,10 @@ fn a_missing_environment_names_the_setup_command() {
     // A Python without any package (-S: no site-packages): only the log
     // can say it, in one line.
     let (err, log) = failed_start("bare-python", adapter_command(python, &["-S"], model));
+    // cosim names the log, since the adapter could say nothing itself.
     assert!(
-        err.contains("ended with exit code 1 during start-up"),
+        err.contains("ended with exit code 1 during start-up; its output is in ")
+            && err.contains("multibody.log"),
         "{err}"
     );
     assert!(log.contains("`solvers/mujoco/setup.sh`"), "{log}");

@@ -4,7 +4,7 @@
 //! (see [`crate::capped_log`]).
 
 use std::os::unix::process::{CommandExt, ExitStatusExt};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
@@ -21,6 +21,8 @@ pub struct ServerProcess {
     exited: Option<ExitStatus>,
     /// The pump of its log.
     log: LogPump,
+    /// The log file its stdout and stderr go to.
+    log_path: PathBuf,
 }
 
 /// Describes an exit status the way a user reads it.
@@ -64,6 +66,7 @@ impl ServerProcess {
         log: &Path,
         append: bool,
     ) -> std::io::Result<Self> {
+        let log_path = log.to_path_buf();
         let (log, out, err) = LogPump::start(log, append)?;
         let program = if argv[0] == SELF_EXE {
             self_name()
@@ -89,7 +92,13 @@ impl ServerProcess {
             child,
             exited: None,
             log,
+            log_path,
         })
+    }
+
+    /// The log file its stdout and stderr go to.
+    pub fn log_path(&self) -> &Path {
+        &self.log_path
     }
 
     pub fn pid(&self) -> u32 {

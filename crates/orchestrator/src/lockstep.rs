@@ -43,13 +43,16 @@ pub enum RunError {
         program: String,
         source: std::io::Error,
     },
-    #[error("the {role} server {program:?} (pid {pid}) ended with {status} {at}")]
+    #[error("the {role} server {program:?} (pid {pid}) ended with {status} {at}{log_hint}")]
     ServerExited {
         role: Role,
         program: String,
         pid: u32,
         status: String,
         at: String,
+        /// Where to read why, when the server said nothing before it ended
+        /// during start-up (`; its output is in ...`), else empty.
+        log_hint: String,
     },
     #[error("the {role} server {program:?} (pid {pid}) did not answer within {seconds} s {at} (hung or stopped)")]
     ServerHung {
@@ -167,6 +170,10 @@ impl<'a> Lockstep<'a> {
                 last_word,
             } => {
                 let p = self.process(role);
+                let log_hint = match (&last_word, self.step) {
+                    (None, None) => format!("; its output is in {}", p.log_path().display()),
+                    _ => String::new(),
+                };
                 RunError::ServerExited {
                     role,
                     program: p.program.clone(),
@@ -176,6 +183,7 @@ impl<'a> Lockstep<'a> {
                         None => status,
                     },
                     at,
+                    log_hint,
                 }
             }
             ControlError::Interrupted => RunError::Interrupted { at },
@@ -559,6 +567,7 @@ fn execute_with(
                     .map(describe)
                     .unwrap_or_else(|| "unknown status".into()),
                 at: "after Shutdown".into(),
+                log_hint: String::new(),
             });
         }
     }
