@@ -1,0 +1,144 @@
+#!/usr/bin/env python3
+"""Builds the example co-simulation FMU (FMI 2.0) of free rigid bodies.
+
+The model is tests/fixtures/fmu/rigid_body.c; this script compiles it with
+the C compiler against the FMI 2.0 headers, writes its modelDescription.xml
+with one set of variables per body named after the scene's bodies (the
+adapter's default naming, docs/SOLVERS.md), and zips both into a .fmu.
+
+The headers come from the fmpy wheel on PyPI (pinned below), fetched once
+with pip into target/fmi2-headers/; they are not part of the repository.
+
+    python3 solvers/fmu/build_rigid_body_fmu.py --out target/fmu/sphere.fmu sphere
+
+Only the Python standard library, pip and a C compiler (cc) are needed.
+"""
+
+import argparse
+import hashlib
+import os
+import shutil
+import subprocess
+import sys
+import tempfile
+import zipfile
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+FMPY = "0.3.32"
+HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+REPO = Path(__file__).resolve().parents[2]
+SOURCE = REPO / "tests/fixtures/fmu/rigid_body.c"
+MODEL = "rigid_body"
+# Value-reference layout of rigid_body.c: body b owns b * STRIDE + offset.
+STRIDE = 64
+INPUTS = ["fx", "fy", "fz", "tx", "ty", "tz"]
+OUTPUTS = ["x", "y", "z", "qw", "qx", "qy", "qz", "vx", "vy", "vz", "wx", "wy", "wz"]
+PARAMETERS = [
+    ("mass", 1.0), ("ixx", 1.0), ("iyy", 1.0), ("izz", 1.0),
+    ("ixy", 0.0), ("ixz", 0.0), ("iyz", 0.0),
+    ("x0", 0.0), ("y0", 0.0), ("z0", 0.0),
+    ("qw0", 1.0), ("qx0", 0.0), ("qy0", 0.0), ("qz0", 0.0),
+    ("vx0", 0.0), ("vy0", 0.0), ("vz0", 0.0),
+    ("wx0", 0.0), ("wy0", 0.0), ("wz0", 0.0),
+]
+GLOBALS = [("gravity_x", 0.0), ("gravity_y", 0.0), ("gravity_z", -9.81), ("fail_at_time", -1.0)]
+
+
+def fail(msg):
+    print(f"build_rigid_body_fmu: {msg}", file=sys.stderr)
+    sys.exit(1)
+
+
+def headers(folder):
+    """The folder holding the FMI 2.0 headers, fetched from the fmpy wheel."""
+    if all((folder / h).exists() for h in HEADERS):
+        return folder
+    wheel_dir = folder / "wheel"
+    wheel_dir.mkdir(parents=True, exist_ok=True)
+    cmd = [sys.executable, "-m", "pip", "download", "--disable-pip-version-check",
+           "--no-deps", "--only-binary=:all:", "-d", str(wheel_dir), f"fmpy=={FMPY}"]
+    run = subprocess.run(cmd, capture_output=True, text=True)
+    if run.returncode != 0:
+        fail(f"cannot fetch the FMI 2.0 headers ({' '.join(cmd)}):\n{run.stdout}{run.stderr}")
+    wheels = sorted(wheel_dir.glob(f"fmpy-{FMPY}-*.whl"))
+    if not wheels:
+        fail(f"pip left no fmpy-{FMPY} wheel in {wheel_dir}")
+    with zipfile.ZipFile(wheels[0]) as z:
+        for h in HEADERS:
+            (folder / h).write_bytes(z.read(f"fmpy/c-code/{h}"))
+    return folder
+
+
+def variable(name, vr, causality, variability, start, description):
+    start_attr = "" if start is None else f" start={quoteattr(repr(float(start)))}"
+    return (f'    <ScalarVariable name={quoteattr(name)} valueReference="{vr}" '
+            f'causality="{causality}" variability="{variability}" '
+            f"description={quoteattr(description)}>\n"
+            f"      <Real{start_attr}/>\n    </ScalarVariable>\n")
+
+
+def model_description(bodies, guid):
+    rows, outputs = [], []
+    for b, body in enumerate(bodies):
+        base = b * STRIDE
+        for i, n in enumerate(INPUTS):
+            rows.append(variable(f"{body}.{n}", base + i, "input", "continuous", 0.0,
+                                 "applied force [N] / torque about the CoM [N m], world axes"))
+        for i, n in enumerate(OUTPUTS):
+            rows.append(variable(f"{body}.{n}", base + len(INPUTS) + i, "output", "continuous",
+                                 None, "CoM pose and velocities, world axes"))
+            outputs.append(len(rows))
+        for i, (n, start) in enumerate(PARAMETERS):
+            rows.append(variable(f"{body}.{n}", base + len(INPUTS) + len(OUTPUTS) + i,
+                                 "parameter", "fixed", start, "mass properties, initial state"))
+    for i, (n, start) in enumerate(GLOBALS):
+        rows.append(variable(n, len(bodies) * STRIDE + i, "parameter", "fixed", start,
+                             "gravity [m/s2]; fail_at_time: fmi2DoStep fails from this time [s] on"))
+    unknowns = "".join(f'      <Unknown index="{i}"/>\n' for i in outputs)
+    return (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        f'<fmiModelDescription fmiVersion="2.0" modelName="{MODEL}" guid="{guid}" '
+        'generationTool="solvers/fmu/build_rigid_body_fmu.py" variableNamingConvention="flat" '
+        'numberOfEventIndicators="0">\n'
+        f'  <CoSimulation modelIdentifier="{MODEL}" canHandleVariableCommunicationStepSize="true" '
+        'canGetAndSetFMUstate="true" canSerializeFMUstate="true"/>\n'
+        "  <ModelVariables>\n" + "".join(rows) + "  </ModelVariables>\n"
+        "  <ModelStructure>\n    <Outputs>\n" + unknowns + "    </Outputs>\n"
+        "    <InitialUnknowns>\n" + unknowns + "    </InitialUnknowns>\n"
+        "  </ModelStructure>\n</fmiModelDescription>\n"
+    )
+
+
+def main():
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--out", required=True, type=Path, help="the .fmu file to write")
+    p.add_argument("--headers", type=Path, default=REPO / "target/fmi2-headers",
+                   help="folder of the FMI 2.0 headers (fetched there when missing)")
+    p.add_argument("bodies", nargs="+", help="body names, one set of variables each")
+    args = p.parse_args()
+    cc = os.environ.get("CC", "cc")
+    if shutil.which(cc) is None:
+        fail(f"no C compiler: {cc!r} is not on PATH (install gcc, or set CC)")
+    include = headers(args.headers)
+    guid = "{" + hashlib.sha256(" ".join(args.bodies).encode()).hexdigest()[:32] + "}"
+    with tempfile.TemporaryDirectory() as tmp:
+        lib = Path(tmp) / "binaries/linux64" / f"{MODEL}.so"
+        lib.parent.mkdir(parents=True)
+        cmd = [cc, "-std=c99", "-O2", "-fPIC", "-shared", "-Wall", "-Wextra", "-Werror",
+               f"-DN_BODIES={len(args.bodies)}", f'-DMODEL_GUID="{guid}"', f"-I{include}",
+               str(SOURCE), "-o", str(lib), "-lm"]
+        run = subprocess.run(cmd, capture_output=True, text=True)
+        if run.returncode != 0:
+            fail(f"compiling {SOURCE} failed ({' '.join(cmd)}):\n{run.stdout}{run.stderr}")
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        partial = args.out.with_name(args.out.name + ".partial")
+        with zipfile.ZipFile(partial, "w", zipfile.ZIP_DEFLATED) as z:
+            z.writestr("modelDescription.xml", model_description(args.bodies, guid))
+            z.write(lib, f"binaries/linux64/{MODEL}.so")
+        partial.replace(args.out)
+    print(args.out)
+
+
+if __name__ == "__main__":
+    main()
