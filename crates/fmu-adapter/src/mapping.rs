@@ -322,3 +322,152 @@ pub fn resolve(
     }
     Ok(resolved)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model_description::Variable;
+    use std::collections::HashMap;
+
+    /// A model description with the default variables of body `fmu_body`.
+    fn description(fmu_body: &str) -> ModelDescription {
+        let mut variables = HashMap::new();
+        let mut add = |name: String, causality| {
+            let value_reference = variables.len() as u32;
+            variables.insert(
+                name,
+                Variable {
+                    value_reference,
+                    causality,
+                    is_real: true,
+                },
+            );
+        };
+        for q in INPUTS {
+            add(format!("{fmu_body}.{q}"), Causality::Input);
+        }
+        for q in OUTPUTS {
+            add(format!("{fmu_body}.{q}"), Causality::Output);
+        }
+        add(format!("{fmu_body}.mass"), Causality::Parameter);
+        add("gravity_z".to_string(), Causality::Parameter);
+        add("k".to_string(), Causality::Parameter);
+        ModelDescription {
+            fmi_version: "2.0".into(),
+            model_name: "m".into(),
+            guid: "{g}".into(),
+            generation_tool: None,
+            model_identifier: "m".into(),
+            can_serialize_state: false,
+            variables,
+        }
+    }
+
+    fn scene() -> Scene {
+        let text = r#"
+            name = "s"
+            duration = 0.1
+            gravity = [0.0, 0.0, -9.81]
+            [coupling]
+            interval = 1e-3
+            [[bodies]]
+            name = "sphere"
+            mass = 2.0
+            inertia = [1.0, 1.0, 1.0]
+            position = [0.0, 0.0, 1.0]
+            "#;
+        cosim_scene::load::parse_toml(Path::new("s.toml"), text).expect("scene")
+    }
+
+    fn vr(md: &ModelDescription, name: &str) -> u32 {
+        md.variables[name].value_reference
+    }
+
+    #[test]
+    fn default_names_resolve_in_order_and_pass_what_the_fmu_has() {
+        let md = description("sphere");
+        let r = resolve(&md, &scene(), &MappingFile::default(), &[]).unwrap();
+        assert_eq!(r.inputs, (0..6).collect::<Vec<u32>>());
+        assert_eq!(r.outputs, (6..19).collect::<Vec<u32>>());
+        assert_eq!(r.output_names[3], "sphere.qw");
+        assert!(r.parameters.contains(&(vr(&md, "sphere.mass"), 2.0)));
+        assert!(r.parameters.contains(&(vr(&md, "gravity_z"), -9.81)));
+        assert!(r.not_passed.contains(&"sphere.ixx".to_string()));
+        assert!(r.not_passed.contains(&"gravity_x".to_string()));
+    }
+
+    #[test]
+    fn a_missing_variable_is_named_with_how_it_was_named() {
+        let md = description("ball");
+        let e = resolve(&md, &scene(), &MappingFile::default(), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("the FMU has no variable \"sphere.fx\" (fx of scene body \"sphere\"; default naming"),
+            "{e}"
+        );
+        let mapping: MappingFile = toml::from_str(
+            "[bodies.sphere]\nprefix = \"ball.\"\nvariables = { vz = \"ball.v[3]\" }\n",
+        )
+        .unwrap();
+        let e = resolve(&md, &scene(), &mapping, &[]).unwrap_err().to_string();
+        assert!(
+            e.contains("no variable \"ball.v[3]\" (vz of scene body \"sphere\"; named in the mapping file)"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_prefix_and_single_names_map_another_fmu() {
+        let md = description("ball");
+        let mapping: MappingFile = toml::from_str(
+            "torque_axes = \"body\"\n[bodies.sphere]\nprefix = \"ball.\"\nvariables = { mass = \"k\" }\n[parameters]\ngravity_z = -1.0\n",
+        )
+        .unwrap();
+        let r = resolve(&md, &scene(), &mapping, &[("k".into(), 5.0)]).unwrap();
+        assert_eq!(r.inputs[0], vr(&md, "ball.fx"));
+        assert_eq!(r.torque_axes, Axes::Body);
+        assert_eq!(r.angular_velocity_axes, Axes::World);
+        // The scene's mass through the mapped name, then the explicit values,
+        // which come last and so win.
+        let k = vr(&md, "k");
+        let g = vr(&md, "gravity_z");
+        let set: Vec<_> = r.parameters.iter().filter(|(v, _)| *v == k || *v == g).collect();
+        assert_eq!(set, [&(k, 2.0), &(g, -9.81), &(g, -1.0), &(k, 5.0)]);
+    }
+
+    #[test]
+    fn wrong_causality_unknown_bodies_and_quantities_are_refused() {
+        let md = description("sphere");
+        let swap: MappingFile =
+            toml::from_str("[bodies.sphere]\nvariables = { fz = \"sphere.z\" }\n").unwrap();
+        let e = resolve(&md, &scene(), &swap, &[]).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "FMU variable \"sphere.z\" (fz of scene body \"sphere\") has causality output; it must be input"
+        );
+        let body: MappingFile = toml::from_str("[bodies.ball]\n").unwrap();
+        let e = resolve(&md, &scene(), &body, &[]).unwrap_err().to_string();
+        assert!(e.contains("bodies.ball is not a body of the scene (its bodies: sphere)"), "{e}");
+        let quantity: MappingFile =
+            toml::from_str("[bodies.sphere]\nvariables = { f = \"x\" }\n").unwrap();
+        let e = resolve(&md, &scene(), &quantity, &[]).unwrap_err().to_string();
+        assert!(e.contains("bodies.sphere.variables.f is not a quantity"), "{e}");
+        let e = resolve(&md, &scene(), &MappingFile::default(), &[("sphere.fx".into(), 1.0)])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("has causality input; it must be parameter"), "{e}");
+    }
+
+    #[test]
+    fn params_need_a_name_and_a_finite_number() {
+        assert_eq!(parse_param("k = 2.5").unwrap(), ("k".to_string(), 2.5));
+        for bad in ["k", "=1", "k=x", "k=inf"] {
+            assert!(parse_param(bad).is_err(), "{bad}");
+        }
+        let e = toml::from_str::<MappingFile>("torque_frame = \"body\"\n")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("unknown field"), "{e}");
+    }
+}

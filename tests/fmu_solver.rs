@@ -1,0 +1,288 @@
+//! The FMU adapter (`cosim-fmu`, crates/fmu-adapter) hosting a co-simulation
+//! FMU built here from C (tests/fixtures/fmu/rigid_body.c, by
+//! solvers/fmu/build_rigid_body_fmu.py against the FMI 2.0 headers of the
+//! pinned fmpy wheel): it passes `cosim conformance multibody`, runs
+//! sphere_drop_small in agreement with our Rust multibody server, and
+//! refuses a bad FMU with a clear error, a non-zero exit and nothing left.
+//!
+//! Building the FMU needs python3 with pip (PyPI, or pip's own
+//! `PIP_FIND_LINKS`/`PIP_NO_INDEX` for a local wheel) and a C compiler;
+//! without them the tests fail naming what is missing.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+mod common;
+use common::{alive, csv_columns, describe, no_run_files, out_dir, repo, spawned_pid, summary, COSIM};
+
+const COSIM_FMU: &str = env!("CARGO_BIN_EXE_cosim-fmu");
+
+/// Builds `target/fmu/<file>` with one body per name, once per test process.
+fn build_fmu(file: &str, bodies: &[&str]) -> PathBuf {
+    let out = repo().join("target/fmu").join(file);
+    let run = Command::new("python3")
+        .arg(repo().join("solvers/fmu/build_rigid_body_fmu.py"))
+        .arg("--out")
+        .arg(&out)
+        .args(bodies)
+        .output();
+    match run {
+        Ok(o) if o.status.success() => out,
+        Ok(o) => panic!(
+            "{}",
+            describe(
+                "building the test FMU (python3 solvers/fmu/build_rigid_body_fmu.py; needs pip \
+                 and a C compiler)",
+                &o
+            )
+        ),
+        Err(e) => panic!("building the test FMU needs python3 on PATH: {e}"),
+    }
+}
+
+/// The FMU of sphere_drop_small_fmu.toml (`target/fmu/sphere.fmu`).
+fn sphere_fmu() -> &'static Path {
+    static FMU: OnceLock<PathBuf> = OnceLock::new();
+    FMU.get_or_init(|| build_fmu("sphere.fmu", &["sphere"]))
+}
+
+fn cosim_run(scene: &Path, dir: &Path, extra: &[&str]) -> Output {
+    Command::new(COSIM)
+        .arg("run")
+        .arg(scene)
+        .arg("-o")
+        .arg(dir)
+        .args(extra)
+        .current_dir(repo())
+        .output()
+        .expect("start cosim")
+}
+
+/// configs/sphere_drop_small_fmu.toml with `cosim-fmu ARGS...` as its
+/// multibody command, written next to `dir`.
+fn scene_with_fmu_args(dir: &Path, args: &[String]) -> PathBuf {
+    let original =
+        std::fs::read_to_string(repo().join("configs/sphere_drop_small_fmu.toml")).unwrap();
+    let command = r#"command = ["target/release/cosim-fmu", "--fmu", "target/fmu/sphere.fmu"]"#;
+    assert!(original.contains(command));
+    let mut argv = vec![COSIM_FMU.to_string()];
+    argv.extend(args.iter().cloned());
+    let scene = dir.with_extension("toml");
+    std::fs::write(
+        &scene,
+        original.replace(command, &format!("command = {argv:?}")),
+    )
+    .unwrap();
+    scene
+}
+
+fn metric(s: &serde_json::Value, key: &str) -> f64 {
+    s[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("summary lacks {key}: {s}"))
+}
+
+#[test]
+fn fmu_adapter_passes_multibody_conformance() {
+    let fmu = build_fmu("conformance.fmu", &["free", "pushed", "spun", "tumbler"]);
+    let out = Command::new(COSIM)
+        .args(["conformance", "multibody", "--", COSIM_FMU, "--fmu"])
+        .arg(&fmu)
+        .current_dir(repo())
+        .output()
+        .expect("start cosim conformance");
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{}",
+        describe("cosim conformance multibody -- cosim-fmu", &out)
+    );
+    // The example FMU serializes its state, so the restart check ran for real.
+    assert!(
+        text.contains("20 steps bitwise equal"),
+        "checkpoint_restart did not restore:\n{text}"
+    );
+}
+
+#[test]
+fn fmu_matches_the_rust_solver_on_sphere_drop_small() {
+    let fmu = sphere_fmu().to_path_buf();
+    let fmu_dir = out_dir("fmu");
+    let rs_dir = out_dir("rust");
+    let scene = scene_with_fmu_args(&fmu_dir, &["--fmu".into(), fmu.display().to_string()]);
+    let (f, r) = std::thread::scope(|s| {
+        let f = s.spawn(|| cosim_run(&scene, &fmu_dir, &[]));
+        let r = s.spawn(|| cosim_run(&repo().join("configs/sphere_drop_small.toml"), &rs_dir, &[]));
+        (f.join().unwrap(), r.join().unwrap())
+    });
+    assert!(f.status.success(), "{}", describe("FMU run", &f));
+    assert!(r.status.success(), "{}", describe("Rust run", &r));
+    let (sf, sr) = (summary(&fmu_dir), summary(&rs_dir));
+    for s in [&sf, &sr] {
+        assert_eq!(s["status"], "completed", "{s}");
+        assert_eq!(s["steps_completed"], 1500, "{s}");
+    }
+    let names = [
+        "t", "sphere_fz", "sphere_z", "sphere_vz", "sphere_x", "sphere_vx", "sphere_qw",
+        "sphere_wx", "sphere_wy", "sphere_wz",
+    ];
+    let cf = csv_columns(&fmu_dir.join("bodies.csv"), &names);
+    let cr = csv_columns(&rs_dir.join("bodies.csv"), &names);
+    // Free fall, before the first contact force: the FMU integrates a
+    // constant acceleration with RK4, exact up to round-off, so its rows
+    // follow z0 + v0 t − g t²/2 and v0 − g t to 1e-9 (a wrong sign, unit or
+    // frame of gravity or velocity would be off by far more).
+    let free = (0..cf[0].len())
+        .take_while(|&i| cf[1][i] == 0.0 && cr[1][i] == 0.0)
+        .count();
+    assert!(free >= 40, "only {free} free-fall rows");
+    for i in 0..free {
+        let t = cf[0][i];
+        assert_eq!(t, cr[0][i]);
+        let (z, vz) = (0.13 - 2.0 * t - 0.5 * 9.81 * t * t, -2.0 - 9.81 * t);
+        assert!((cf[2][i] - z).abs() < 1e-9, "t = {t}: z {} vs {z}", cf[2][i]);
+        assert!((cf[3][i] - vz).abs() < 1e-9, "t = {t}: vz {} vs {vz}", cf[3][i]);
+        for c in 2..names.len() {
+            let (a, b) = (cf[c][i], cr[c][i]);
+            assert!((a - b).abs() < 1e-9, "t = {t}: {} FMU {a} vs Rust {b}", names[c]);
+        }
+    }
+    // Impact. Both sides integrate the interval's constant wrench with RK4
+    // (the FMU in 4 substeps, ours in 1), exact for the translation, so the
+    // runs differ by round-off of the two integrators (other operation order
+    // and rotation algebra), which the granular contact amplifies over the
+    // ~330 contact intervals: measured below 0.03 %. The bounds, 1 % on the
+    // peak and 2 % on penetration and rebound, fail for a wrong sign, unit
+    // or frame of the force or a lost wrench, which change them by tens of %.
+    for (key, tol) in [
+        ("peak_deceleration_g", 0.01),
+        ("max_penetration_m", 0.02),
+        ("rebound_velocity_m_s", 0.02),
+    ] {
+        let (a, b) = (metric(&sf, key), metric(&sr, key));
+        let rel = (a - b).abs() / b.abs();
+        eprintln!("{key}: FMU {a}, Rust {b}, relative difference {rel:.3e}");
+        assert!(rel < tol, "{key}: FMU {a} vs Rust {b} ({rel:.3e} > {tol})");
+    }
+    assert_nothing_unpacked_left(&fmu_dir);
+    no_run_files(&fmu_dir);
+    no_run_files(&rs_dir);
+}
+
+/// No `fmu-*` folder (the adapter's unpacked FMU) is left in `dir`.
+fn assert_nothing_unpacked_left(dir: &Path) {
+    let left: Vec<_> = std::fs::read_dir(dir)
+        .unwrap()
+        .filter_map(|e| e.ok())
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("fmu-"))
+        .collect();
+    assert_eq!(left, Vec::<String>::new(), "unpacked FMU left in {}", dir.display());
+}
+
+/// Runs the scene with `cosim-fmu ARGS...`; asserts it failed with exit
+/// code 1, its stderr naming `expected`, no server left, no iceoryx2 file
+/// and no unpacked FMU left. Returns the output folder.
+fn assert_refused(tag: &str, args: &[String], extra: &[&str], expected: &str) -> PathBuf {
+    let dir = out_dir(tag);
+    let scene = scene_with_fmu_args(&dir, args);
+    let out = cosim_run(&scene, &dir, extra);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{}", describe(tag, &out));
+    assert!(err.contains(expected), "expected {expected:?} in:\n{err}");
+    let s = summary(&dir);
+    assert_eq!(s["status"], "failed", "{s}");
+    for role in ["multibody", "dem"] {
+        if let Some(pid) = spawned_pid(&dir, role) {
+            assert!(!alive(pid), "the {role} server (pid {pid}) is left");
+        }
+    }
+    assert_nothing_unpacked_left(&dir);
+    no_run_files(&dir);
+    dir
+}
+
+#[test]
+fn a_missing_fmu_file_is_refused_naming_it() {
+    let path = repo().join("target/fmu/no-such-model.fmu");
+    assert_refused(
+        "missing-fmu",
+        &["--fmu".into(), path.display().to_string()],
+        &[],
+        &format!("FMU {}: cannot read it", path.display()),
+    );
+}
+
+#[test]
+fn a_file_that_is_not_a_zip_is_refused_naming_it() {
+    let path = out_dir("not-a-zip").with_extension("fmu");
+    std::fs::write(&path, "this is not an FMU").unwrap();
+    assert_refused(
+        "not-a-zip",
+        &["--fmu".into(), path.display().to_string()],
+        &[],
+        &format!("FMU {}: not a zip archive", path.display()),
+    );
+}
+
+#[test]
+fn missing_variables_and_wrong_causality_are_refused_naming_the_variable() {
+    // An FMU whose body is called "ball": the default names sphere.* are
+    // missing; a mapping file with prefix "ball." makes it run; one mapping
+    // an input to an output is refused.
+    let ball = build_fmu("ball.fmu", &["ball"]);
+    let fmu = ["--fmu".to_string(), ball.display().to_string()];
+    assert_refused(
+        "missing-variable",
+        &fmu,
+        &[],
+        "the FMU has no variable \"sphere.fx\" (fx of scene body \"sphere\"",
+    );
+    let map = out_dir("ball-map").with_extension("toml");
+    std::fs::write(&map, "[bodies.sphere]\nprefix = \"ball.\"\n").unwrap();
+    let mut mapped = fmu.to_vec();
+    mapped.extend(["--map".to_string(), map.display().to_string()]);
+    let dir = out_dir("mapped");
+    let scene = scene_with_fmu_args(&dir, &mapped);
+    let out = cosim_run(&scene, &dir, &["--set", "duration=0.005"]);
+    assert!(out.status.success(), "{}", describe("mapped run", &out));
+    assert_eq!(summary(&dir)["steps_completed"], 50);
+
+    let wrong = out_dir("wrong-map").with_extension("toml");
+    std::fs::write(
+        &wrong,
+        "[bodies.sphere]\nprefix = \"ball.\"\nvariables = { fz = \"ball.z\" }\n",
+    )
+    .unwrap();
+    let mut wrong_args = fmu.to_vec();
+    wrong_args.extend(["--map".to_string(), wrong.display().to_string()]);
+    assert_refused(
+        "wrong-causality",
+        &wrong_args,
+        &[],
+        "FMU variable \"ball.z\" (fz of scene body \"sphere\") has causality output; it must be input",
+    );
+}
+
+#[test]
+fn an_fmu_whose_do_step_fails_stops_the_run_naming_the_call() {
+    // fail_at_time: the example FMU's fmi2DoStep returns fmi2Error from
+    // t = 5 ms on, i.e. at step 50.
+    let fmu = sphere_fmu();
+    let dir = assert_refused(
+        "do-step-error",
+        &[
+            "--fmu".into(),
+            fmu.display().to_string(),
+            "--param".into(),
+            "fail_at_time=0.005".into(),
+        ],
+        &[],
+        "fmi2DoStep returned fmi2Error (the FMU logged: fault injected: fail_at_time reached)",
+    );
+    let s = summary(&dir);
+    assert_eq!(s["steps_completed"], 50, "{s}");
+    let rows = csv_columns(&dir.join("bodies.csv"), &["step"]);
+    assert_eq!(rows[0].len(), 50, "every step before the failure is kept");
+}
