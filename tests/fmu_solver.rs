@@ -14,7 +14,9 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 mod common;
-use common::{alive, csv_columns, describe, no_run_files, out_dir, repo, spawned_pid, summary, COSIM};
+use common::{
+    alive, csv_columns, describe, no_run_files, out_dir, repo, spawned_pid, summary, COSIM,
+};
 
 const COSIM_FMU: &str = env!("CARGO_BIN_EXE_cosim-fmu");
 
@@ -124,8 +126,16 @@ fn fmu_matches_the_rust_solver_on_sphere_drop_small() {
         assert_eq!(s["steps_completed"], 1500, "{s}");
     }
     let names = [
-        "t", "sphere_fz", "sphere_z", "sphere_vz", "sphere_x", "sphere_vx", "sphere_qw",
-        "sphere_wx", "sphere_wy", "sphere_wz",
+        "t",
+        "sphere_fz",
+        "sphere_z",
+        "sphere_vz",
+        "sphere_x",
+        "sphere_vx",
+        "sphere_qw",
+        "sphere_wx",
+        "sphere_wy",
+        "sphere_wz",
     ];
     let cf = csv_columns(&fmu_dir.join("bodies.csv"), &names);
     let cr = csv_columns(&rs_dir.join("bodies.csv"), &names);
@@ -141,11 +151,23 @@ fn fmu_matches_the_rust_solver_on_sphere_drop_small() {
         let t = cf[0][i];
         assert_eq!(t, cr[0][i]);
         let (z, vz) = (0.13 - 2.0 * t - 0.5 * 9.81 * t * t, -2.0 - 9.81 * t);
-        assert!((cf[2][i] - z).abs() < 1e-9, "t = {t}: z {} vs {z}", cf[2][i]);
-        assert!((cf[3][i] - vz).abs() < 1e-9, "t = {t}: vz {} vs {vz}", cf[3][i]);
+        assert!(
+            (cf[2][i] - z).abs() < 1e-9,
+            "t = {t}: z {} vs {z}",
+            cf[2][i]
+        );
+        assert!(
+            (cf[3][i] - vz).abs() < 1e-9,
+            "t = {t}: vz {} vs {vz}",
+            cf[3][i]
+        );
         for c in 2..names.len() {
             let (a, b) = (cf[c][i], cr[c][i]);
-            assert!((a - b).abs() < 1e-9, "t = {t}: {} FMU {a} vs Rust {b}", names[c]);
+            assert!(
+                (a - b).abs() < 1e-9,
+                "t = {t}: {} FMU {a} vs Rust {b}",
+                names[c]
+            );
         }
     }
     // Impact. Both sides integrate the interval's constant wrench with RK4
@@ -178,7 +200,12 @@ fn assert_nothing_unpacked_left(dir: &Path) {
         .map(|e| e.file_name().to_string_lossy().into_owned())
         .filter(|n| n.starts_with("fmu-"))
         .collect();
-    assert_eq!(left, Vec::<String>::new(), "unpacked FMU left in {}", dir.display());
+    assert_eq!(
+        left,
+        Vec::<String>::new(),
+        "unpacked FMU left in {}",
+        dir.display()
+    );
 }
 
 /// Runs the scene with `cosim-fmu ARGS...`; asserts it failed with exit

@@ -410,7 +410,9 @@ mod tests {
             "[bodies.sphere]\nprefix = \"ball.\"\nvariables = { vz = \"ball.v[3]\" }\n",
         )
         .unwrap();
-        let e = resolve(&md, &scene(), &mapping, &[]).unwrap_err().to_string();
+        let e = resolve(&md, &scene(), &mapping, &[])
+            .unwrap_err()
+            .to_string();
         assert!(
             e.contains("no variable \"ball.v[3]\" (vz of scene body \"sphere\"; named in the mapping file)"),
             "{e}"
@@ -432,7 +434,11 @@ mod tests {
         // which come last and so win.
         let k = vr(&md, "k");
         let g = vr(&md, "gravity_z");
-        let set: Vec<_> = r.parameters.iter().filter(|(v, _)| *v == k || *v == g).collect();
+        let set: Vec<_> = r
+            .parameters
+            .iter()
+            .filter(|(v, _)| *v == k || *v == g)
+            .collect();
         assert_eq!(set, [&(k, 2.0), &(g, -9.81), &(g, -1.0), &(k, 5.0)]);
     }
 
@@ -448,15 +454,31 @@ mod tests {
         );
         let body: MappingFile = toml::from_str("[bodies.ball]\n").unwrap();
         let e = resolve(&md, &scene(), &body, &[]).unwrap_err().to_string();
-        assert!(e.contains("bodies.ball is not a body of the scene (its bodies: sphere)"), "{e}");
+        assert!(
+            e.contains("bodies.ball is not a body of the scene (its bodies: sphere)"),
+            "{e}"
+        );
         let quantity: MappingFile =
             toml::from_str("[bodies.sphere]\nvariables = { f = \"x\" }\n").unwrap();
-        let e = resolve(&md, &scene(), &quantity, &[]).unwrap_err().to_string();
-        assert!(e.contains("bodies.sphere.variables.f is not a quantity"), "{e}");
-        let e = resolve(&md, &scene(), &MappingFile::default(), &[("sphere.fx".into(), 1.0)])
+        let e = resolve(&md, &scene(), &quantity, &[])
             .unwrap_err()
             .to_string();
-        assert!(e.contains("has causality input; it must be parameter"), "{e}");
+        assert!(
+            e.contains("bodies.sphere.variables.f is not a quantity"),
+            "{e}"
+        );
+        let e = resolve(
+            &md,
+            &scene(),
+            &MappingFile::default(),
+            &[("sphere.fx".into(), 1.0)],
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(
+            e.contains("has causality input; it must be parameter"),
+            "{e}"
+        );
     }
 
     #[test]
