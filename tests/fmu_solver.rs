@@ -237,7 +237,11 @@ fn a_missing_fmu_file_is_refused_naming_it() {
         "missing-fmu",
         &["--fmu".into(), path.display().to_string()],
         &[],
-        &format!("FMU {}: cannot read it", path.display()),
+        &format!(
+            "FMU {}: no such file (the example FMU of configs/sphere_drop_small_fmu.toml is \
+             built by solvers/fmu/setup.sh)",
+            path.display()
+        ),
     );
 }
 

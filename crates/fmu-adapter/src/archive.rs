@@ -23,9 +23,14 @@ pub struct Unpacked {
 
 /// Unpacks the FMU at `fmu` into a new folder under `parent`.
 pub fn unpack(fmu: &Path, parent: &Path) -> Result<Unpacked, LoadError> {
-    let file = std::fs::File::open(fmu).map_err(|source| LoadError::Read {
-        path: fmu.to_path_buf(),
-        source,
+    let file = std::fs::File::open(fmu).map_err(|source| match source.kind() {
+        std::io::ErrorKind::NotFound => LoadError::NotFound {
+            path: fmu.to_path_buf(),
+        },
+        _ => LoadError::Read {
+            path: fmu.to_path_buf(),
+            source,
+        },
     })?;
     let mut zip = zip::ZipArchive::new(file).map_err(|source| LoadError::NotZip {
         path: fmu.to_path_buf(),
@@ -109,7 +114,7 @@ mod tests {
         let missing = dir.path().join("none.fmu");
         let e = unpack(&missing, dir.path()).err().unwrap().to_string();
         assert!(
-            e.starts_with(&format!("FMU {}: cannot read it", missing.display())),
+            e.starts_with(&format!("FMU {}: no such file", missing.display())),
             "{e}"
         );
         let text = dir.path().join("text.fmu");

@@ -10,6 +10,11 @@ use crate::model_description::DescriptionError;
 /// Why an FMU could not be opened.
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
+    #[error(
+        "FMU {path}: no such file (the example FMU of configs/sphere_drop_small_fmu.toml \
+         is built by solvers/fmu/setup.sh)"
+    )]
+    NotFound { path: PathBuf },
     #[error("FMU {path}: cannot read it: {source}")]
     Read {
         path: PathBuf,
