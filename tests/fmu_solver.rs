@@ -11,7 +11,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::sync::OnceLock;
+use std::sync::{Mutex, OnceLock};
 
 mod common;
 use common::{
@@ -20,8 +20,11 @@ use common::{
 
 const COSIM_FMU: &str = env!("CARGO_BIN_EXE_cosim-fmu");
 
-/// Builds `target/fmu/<file>` with one body per name, once per test process.
+/// Builds `target/fmu/<file>` with one body per name. One build at a time:
+/// the first one fetches the headers into target/fmi2-headers/.
 fn build_fmu(file: &str, bodies: &[&str]) -> PathBuf {
+    static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
+    let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let out = repo().join("target/fmu").join(file);
     let run = Command::new("python3")
         .arg(repo().join("solvers/fmu/build_rigid_body_fmu.py"))

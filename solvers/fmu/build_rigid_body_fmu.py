@@ -66,7 +66,10 @@ def headers(folder):
         fail(f"pip left no fmpy-{FMPY} wheel in {wheel_dir}")
     with zipfile.ZipFile(wheels[0]) as z:
         for h in HEADERS:
-            (folder / h).write_bytes(z.read(f"fmpy/c-code/{h}"))
+            # Whole files only: another build may be reading the folder.
+            partial = folder / f"{h}.{os.getpid()}.partial"
+            partial.write_bytes(z.read(f"fmpy/c-code/{h}"))
+            partial.replace(folder / h)
     return folder
 
 
