@@ -5,6 +5,7 @@
 //! the cache (generated on first use).
 
 use crate::bed::{generate_or_load, BedError, BedSpec, SizeDistribution};
+use crate::coordination::coordination_number;
 use crate::material::{Material, PairProperties};
 use crate::world::{NormalModel, RollingModel};
 use std::path::Path;
@@ -30,6 +31,14 @@ pub struct BenchResult {
     /// Groups of steps swept together (wavefront) completed and rolled
     /// back during the timed steps.
     pub wavefront_groups: (u64, u64),
+    /// Neighbour-list rebuilds during the timed steps.
+    pub rebuilds: u64,
+    /// Verlet skin \[m\].
+    pub skin: f64,
+    /// Particle–particle contacts per particle at the end, each counted at
+    /// both particles ([`coordination_number`]): the rule LIGGGHTS'
+    /// `compute contact/atom` counts by.
+    pub coordination_number: f64,
 }
 
 /// The seed-paper soil bed spec for `particles` spheres.
@@ -100,6 +109,7 @@ pub fn run(
     pool.install(|| w.advance(1))?;
     let r0 = w.rebuild_seconds();
     let g0 = w.wavefront_groups();
+    let rebuilds0 = w.diagnostics().rebuilds;
     let t0 = Instant::now();
     pool.install(|| w.advance(steps))?;
     let secs = t0.elapsed().as_secs_f64();
@@ -116,5 +126,8 @@ pub fn run(
             let g = w.wavefront_groups();
             (g.0 - g0.0, g.1 - g0.1)
         },
+        rebuilds: w.diagnostics().rebuilds - rebuilds0,
+        skin: w.skin(),
+        coordination_number: coordination_number(&w.particles.pos, &w.particles.radius),
     })
 }

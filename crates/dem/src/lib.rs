@@ -7,7 +7,8 @@
 //! steps it ([`integrate`], [`neighbour`]); [`bed`] generates and caches
 //! settled beds; [`stability`] checks time steps and guards runs; [`energy`]
 //! closes the energy balance; [`output`] writes ParaView files; [`bench`](mod@bench)
-//! measures stepping cost; [`memory`] estimates a world's size before it exists.
+//! measures stepping cost; [`coordination`] counts contacts per particle of a
+//! packing; [`memory`] estimates a world's size before it exists.
 //!
 //! Units are SI throughout.
 
@@ -15,6 +16,7 @@ pub mod bed;
 pub mod bench;
 pub mod body;
 pub mod contact;
+pub mod coordination;
 pub mod energy;
 pub mod geometry;
 pub mod integrate;

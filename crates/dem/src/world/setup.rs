@@ -138,6 +138,11 @@ impl World {
     pub fn rebuild_seconds(&self) -> f64 {
         self.rebuild_seconds
     }
+    /// Verlet skin \[m\] of the last neighbour rebuild (before the first,
+    /// the configured one: 0 for the default).
+    pub fn skin(&self) -> f64 {
+        self.skin
+    }
 
     /// Replaces the particle–particle properties (e.g. after settling with
     /// boosted damping); contact history is kept.
