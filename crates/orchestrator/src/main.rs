@@ -15,6 +15,8 @@ mod children;
 mod conformance;
 mod ensemble;
 mod huge_pages;
+mod liggghts_input;
+mod liggghts_log;
 mod lockstep;
 mod memory_budget;
 mod metrics;
@@ -28,6 +30,7 @@ mod seeds;
 mod stats;
 mod study;
 mod sweep;
+mod versus;
 
 #[derive(Parser)]
 #[command(
@@ -62,6 +65,11 @@ enum BenchTarget {
         /// Folder of cached beds.
         #[arg(long, default_value = ".beds")]
         cache: PathBuf,
+        /// Also step the same bed in another code and print both figures,
+        /// their ratio and both beds' contacts per particle (LIGGGHTS:
+        /// Debian's `liggghts`; on T threads it runs under `mpirun -np T`).
+        #[arg(long, value_enum)]
+        versus: Option<versus::Peer>,
     },
 }
 
@@ -351,6 +359,36 @@ fn main() -> ExitCode {
                     steps,
                     group_steps,
                     cache,
+                    versus: Some(versus::Peer::Liggghts),
+                },
+        } => {
+            let args = versus::VersusArgs {
+                particles,
+                threads,
+                steps,
+                group_steps,
+                cache,
+            };
+            match versus::run(&args) {
+                Ok(comparison) => {
+                    println!("{}", comparison.report());
+                    ExitCode::SUCCESS
+                }
+                Err(e) => {
+                    eprintln!("error: {e}");
+                    ExitCode::FAILURE
+                }
+            }
+        }
+        Command::Bench {
+            what:
+                BenchTarget::Dem {
+                    particles,
+                    threads,
+                    steps,
+                    group_steps,
+                    cache,
+                    versus: None,
                 },
         } => match cosim_dem::bench::run(particles, threads, steps, group_steps, &cache) {
             Ok(r) => {
