@@ -320,3 +320,42 @@ fn an_fmu_whose_do_step_fails_stops_the_run_naming_the_call() {
     let rows = csv_columns(&dir.join("bodies.csv"), &["step"]);
     assert_eq!(rows[0].len(), 50, "every step before the failure is kept");
 }
+
+/// Regression: `cosim resume` started from another directory could not
+/// start a scene's relative `[multibody] command` ("cannot start the
+/// multibody server \"target/release/cosim-fmu\": No such file or
+/// directory"). The command now runs where `cosim run` was started
+/// (`multibody.working_dir` in the resolved scene).
+#[test]
+fn resume_from_another_directory_runs_the_relative_command_where_the_run_started() {
+    sphere_fmu();
+    let dir = out_dir("fmu-resume");
+    let scene = repo().join("configs/sphere_drop_small_fmu.toml");
+    let run = cosim_run(&scene, &dir, &["--set", "checkpoint={every_steps=500}"]);
+    assert!(run.status.success(), "{}", describe("FMU run", &run));
+    let whole = std::fs::read(dir.join("bodies.csv")).unwrap();
+    // As if killed after its last checkpoint: the resume cuts bodies.csv
+    // back to that checkpoint's step and runs the rest again.
+    std::fs::remove_file(dir.join("summary.json")).unwrap();
+    let elsewhere = out_dir("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let resumed = Command::new(COSIM)
+        .arg("resume")
+        .arg(&dir)
+        .current_dir(&elsewhere)
+        .output()
+        .expect("start cosim resume");
+    assert!(
+        resumed.status.success(),
+        "{}",
+        describe("cosim resume from another directory", &resumed)
+    );
+    assert_eq!(summary(&dir)["status"], "completed");
+    assert!(
+        std::fs::read(dir.join("bodies.csv")).unwrap() == whole,
+        "the resumed bodies.csv differs from the uninterrupted one"
+    );
+    no_run_files(&dir);
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&elsewhere);
+}

@@ -58,13 +58,16 @@ pub fn self_name() -> String {
 impl ServerProcess {
     /// Starts `argv` plus the standard server arguments, its output going
     /// to the capped log `log` (appended to when `append`, e.g. a resumed
-    /// run; else replaced).
+    /// run; else replaced), in directory `cwd` where given (a relative
+    /// program path with a `/` is then taken from `cwd` too), else in this
+    /// process's.
     pub fn spawn(
         role: Role,
         argv: &[String],
         extra: &[String],
         log: &Path,
         append: bool,
+        cwd: Option<&Path>,
     ) -> std::io::Result<Self> {
         let log_path = log.to_path_buf();
         let (log, out, err) = LogPump::start(log, append)?;
@@ -73,7 +76,19 @@ impl ServerProcess {
         } else {
             argv[0].clone()
         };
-        let mut cmd = Command::new(&argv[0]);
+        let mut cmd = match cwd {
+            Some(dir) => {
+                let exe = Path::new(&argv[0]);
+                let mut cmd = if exe.is_relative() && exe.components().count() > 1 {
+                    Command::new(dir.join(exe))
+                } else {
+                    Command::new(exe)
+                };
+                cmd.current_dir(dir);
+                cmd
+            }
+            None => Command::new(&argv[0]),
+        };
         cmd.arg0(&program)
             .args(&argv[1..])
             .args(extra)

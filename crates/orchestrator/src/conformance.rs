@@ -259,12 +259,11 @@ impl Session {
             "--out".to_string(),
             dir.display().to_string(),
         ];
-        let process = ServerProcess::spawn(role, command, &extra, &dir.join(log), false).map_err(
-            |source| SessionError::Spawn {
+        let process = ServerProcess::spawn(role, command, &extra, &dir.join(log), false, None)
+            .map_err(|source| SessionError::Spawn {
                 program: command[0].clone(),
                 source,
-            },
-        )?;
+            })?;
         let mut s = Self {
             role,
             process,

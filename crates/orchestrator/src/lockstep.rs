@@ -489,26 +489,32 @@ fn execute_with(
         .map_err(RunError::Transport)?;
 
     let me = crate::children::SELF_EXE;
-    let resolved = dir.join("scene.resolved.json");
+    // Absolute: a solver command runs in its own working directory.
+    let out = std::path::absolute(dir).unwrap_or_else(|_| dir.to_path_buf());
+    let resolved = out.join("scene.resolved.json");
     let extra = vec![
         "--run-id".to_string(),
         names.run_id.clone(),
         "--scene".to_string(),
         resolved.display().to_string(),
         "--out".to_string(),
-        dir.display().to_string(),
+        out.display().to_string(),
     ];
     let mut processes = Vec::new();
     for role in &roles {
-        let argv = match role {
-            Role::Dem => vec![me.to_string(), "dem-server".to_string()],
-            Role::Multibody => match scene.multibody.as_ref().and_then(|m| m.command.clone()) {
-                Some(cmd) => cmd,
-                None => vec![me.to_string(), "multibody-server".to_string()],
+        let ours = |server: &str| (vec![me.to_string(), server.to_string()], None);
+        let (argv, cwd) = match role {
+            Role::Dem => ours("dem-server"),
+            Role::Multibody => match scene.multibody.as_ref() {
+                Some(m) if m.command.is_some() => (
+                    m.command.clone().unwrap_or_default(),
+                    m.working_dir.as_deref().map(Path::new),
+                ),
+                _ => ours("multibody-server"),
             },
         };
         let log = dir.join(format!("{role}.log"));
-        let p = ServerProcess::spawn(*role, &argv, &extra, &log, resume.is_some()).map_err(
+        let p = ServerProcess::spawn(*role, &argv, &extra, &log, resume.is_some(), cwd).map_err(
             |source| RunError::Spawn {
                 role: *role,
                 program: argv[0].clone(),

@@ -202,6 +202,12 @@ pub struct Multibody {
     /// The solver process to start (argument vector, no shell). Default: ours.
     #[serde(default)]
     pub command: Option<Vec<String>>,
+    /// The directory `command` runs in, which its relative paths are taken
+    /// from. Default: the directory `cosim run` was started in (written
+    /// into the resolved scene, so `cosim resume` from elsewhere starts it
+    /// in the same place); relative: from the scene file's directory.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub working_dir: Option<String>,
     #[serde(default)]
     pub integrator: Integrator,
     /// Multibody substeps per coupling interval.
@@ -691,6 +697,17 @@ impl Scene {
             } = &mut b.motion
             {
                 abs(p);
+            }
+        }
+        if let Some(mb) = &mut self.multibody {
+            if mb.command.is_some() {
+                match &mut mb.working_dir {
+                    Some(dir) => abs(dir),
+                    None => {
+                        let cwd = std::env::current_dir().unwrap_or_default();
+                        mb.working_dir = Some(cwd.display().to_string());
+                    }
+                }
             }
         }
         if let Some(bed) = &mut self.bed {

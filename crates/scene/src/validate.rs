@@ -535,6 +535,20 @@ fn check_multibody(c: &mut Checker, scene: &Scene, mb: &Multibody) {
             );
         }
     }
+    if let Some(dir) = &mb.working_dir {
+        let path = std::path::Path::new(dir);
+        if mb.command.is_none() {
+            c.push(
+                "multibody.working_dir",
+                "is the directory of `multibody.command`, which is not set",
+            );
+        } else if path.is_absolute() && !path.is_dir() {
+            c.push(
+                "multibody.working_dir",
+                format!("{dir:?} is not a directory"),
+            );
+        }
+    }
     if mb.substeps == 0 || mb.substeps > 100_000 {
         c.push(
             "multibody.substeps",
