@@ -6,6 +6,7 @@ use std::path::Path;
 use crate::schema::*;
 
 pub mod bed_capacity;
+pub mod force_element_stability;
 pub mod mass_properties;
 pub mod names;
 pub mod step_count;
@@ -96,6 +97,10 @@ const ABSURD: f64 = 1e15;
 const MAX_LENGTH_M: f64 = 1e4;
 const MAX_SPEED_M_S: f64 = 1e4;
 const MAX_PARTICLES: usize = 100_000_000;
+
+/// Least material density accepted [kg/m³]: no solid is lighter than some
+/// 0.16 kg/m³ (graphene aerogel); below this a density is a unit mistake.
+pub const MIN_DENSITY_KG_M3: f64 = 0.1;
 
 /// Checks every rule; an empty list means the scene can run. `base` is the
 /// folder relative paths in the scene are resolved against.
@@ -238,6 +243,16 @@ fn check_materials(c: &mut Checker, scene: &Scene) {
         }
         c.positive(&key("density"), m.density);
         c.below(&key("density"), m.density, 1e6, "kg/m³");
+        if m.density.is_finite() && m.density > 0.0 && m.density < MIN_DENSITY_KG_M3 {
+            c.push(
+                key("density"),
+                format!(
+                    "must be at least {MIN_DENSITY_KG_M3} kg/m³ (no solid is lighter than \
+                     graphene aerogel, 0.16 kg/m³: a smaller value is a unit mistake), got {:e}",
+                    m.density
+                ),
+            );
+        }
         c.positive(&key("shear_modulus"), m.shear_modulus);
         c.below(&key("shear_modulus"), m.shear_modulus, 1e13, "Pa");
         c.range(&key("poisson"), m.poisson, -0.99, 0.4999, "in (-1, 0.5)");
@@ -670,6 +685,7 @@ fn check_multibody(c: &mut Checker, scene: &Scene, mb: &Multibody) {
             c.non_negative(&key("free_length"), l0);
         }
     }
+    force_element_stability::check_force_element_stability(c, scene, mb);
 }
 
 fn check_bodies(c: &mut Checker, scene: &Scene, base: &Path) {

@@ -222,3 +222,79 @@ fn symmetric_eigenvalues_match_a_known_tensor() {
         assert!((got - want).abs() < 1e-12, "{e:?}");
     }
 }
+
+#[test]
+fn a_density_below_any_solids_is_refused() {
+    for (from, key) in [
+        ("density = 2203.0", "materials[0].density"),
+        ("density = 7800.0", "materials[1].density"),
+    ] {
+        let issues = issues_with("sphere_drop_small.toml", from, "density = 1e-300");
+        assert_refused(&issues, key, "at least 0.1 kg/m³");
+        let issues = issues_with("sphere_drop_small.toml", from, "density = 0.16");
+        assert_no_issue_for(&issues, key);
+    }
+}
+
+/// A 1 kg body on a spring to ground with `extra` lines in [multibody].
+fn spring_scene(integrator: &str, substeps: u32, spring: &str) -> Vec<Issue> {
+    let text = format!(
+        "name = \"spring\"\nduration = 0.5\n\n[coupling]\ninterval = 1e-3\n\n\
+         [multibody]\nintegrator = \"{integrator}\"\nsubsteps = {substeps}\n\n\
+         [[bodies]]\nname = \"mass\"\nmass = 1.0\ninertia = [0.01, 0.01, 0.01]\n\
+         position = [0.0, 0.0, -0.1]\n\n{spring}"
+    );
+    let parsed = parse_toml(Path::new("spring.toml"), &text).unwrap();
+    validate(&parsed, Path::new("."))
+}
+
+fn spring(stiffness: f64, damping: f64) -> String {
+    format!(
+        "[[multibody.springs]]\nname = \"s\"\nbody_a = \"ground\"\nbody_b = \"mass\"\n\
+         point_a = [0.0, 0.0, 0.0]\npoint_b = [0.0, 0.0, -0.1]\nstiffness = {stiffness:e}\n\
+         damping = {damping:e}\n"
+    )
+}
+
+#[test]
+fn a_force_element_past_the_explicit_step_limit_is_refused() {
+    // ω h = √(1.6e7) · 1e-3 = 4: past RK4's 2.785 and the Verlet scheme's 2.
+    let stiff = spring(1.6e7, 0.0);
+    for integrator in ["rk4", "explicit"] {
+        let issues = spring_scene(integrator, 1, &stiff);
+        assert_refused(&issues, "multibody.springs[0].stiffness", "λ h = 4.000");
+        assert_refused(
+            &issues,
+            "multibody.springs[0].stiffness",
+            &format!("{integrator} integrator's stability limit"),
+        );
+    }
+    assert_refused(
+        &spring_scene("rk4", 1, &stiff),
+        "multibody.springs[0].stiffness",
+        "multibody.substeps to at least 2",
+    );
+    assert!(spring_scene("rk4", 2, &stiff).is_empty());
+    assert!(spring_scene("generalized_alpha", 1, &stiff).is_empty());
+    // ω h = 2.7 is inside RK4's region, outside the Verlet scheme's.
+    let k = 2.7e3f64.powi(2);
+    assert!(spring_scene("rk4", 1, &spring(k, 0.0)).is_empty());
+    assert_refused(
+        &spring_scene("explicit", 1, &spring(k, 0.0)),
+        "multibody.springs[0].stiffness",
+        "λ h <= 2",
+    );
+    // A damper: c / m h = 3.
+    assert_refused(
+        &spring_scene("rk4", 1, &spring(0.0, 3e3)),
+        "multibody.springs[0].damping",
+        "c / m_eff",
+    );
+    // A bushing's rotational stiffness on J = 0.01 kg·m²: ω h = 4.
+    let bushing = "[[multibody.bushings]]\nname = \"b\"\nbody_a = \"ground\"\nbody_b = \"mass\"\n\
+                   point = [0.0, 0.0, -0.1]\nstiffness = [1.0, 1.0, 1.0]\n\
+                   rotational_stiffness = [1.6e5, 1.0, 1.0]\n";
+    let issues = spring_scene("rk4", 1, bushing);
+    assert_refused(&issues, "multibody.bushings[0].rotational_stiffness[0]", "λ h = 4.000");
+    assert_eq!(issues.len(), 1, "{issues:?}");
+}

@@ -52,7 +52,7 @@ pub fn symmetric_eigenvalues(a: [[f64; 3]; 3]) -> [f64; 3] {
 }
 
 /// The body's centre of mass at t = 0, world frame \[m\].
-fn centre_of_mass(b: &Body) -> [f64; 3] {
+pub(super) fn centre_of_mass(b: &Body) -> [f64; 3] {
     let [w, x, y, z] = b.orientation;
     let n = (w * w + x * x + y * y + z * z).sqrt();
     let (w, u) = (w / n, [x / n, y / n, z / n]);
