@@ -327,3 +327,122 @@ fn an_initial_velocity_the_joints_do_not_admit_is_reported_in_validate_log_and_s
     let log = std::fs::read_to_string(dir.join("run.log")).unwrap();
     assert!(log.contains("do not admit its initial velocity"), "{log}");
 }
+
+#[test]
+fn degenerate_but_finite_materials_and_sizes_are_refused_naming_the_key_and_bound() {
+    // Each loaded before and then: a particle density of 1e-300 gave "dem.dt
+    // ... suggested dt = 0e0 s"; a steel density of 1e-300 ran (it only
+    // lowered the body's mass floor); a sphere of radius 1e-300 m ran to
+    // "completed", falling through the bed and its floor to z = -0.26 m; a
+    // particle shear modulus of 1e-300 Pa stopped bed settling at step 1
+    // ("non-finite force"), of 1e3 Pa at step 70 (overlap 0.567); a steel
+    // shear modulus of 1e-300 Pa stopped the run at step 165 (overlap 0.526).
+    let cases: [(&str, &str, &str, &[&str]); 6] = [
+        (
+            "soil-density",
+            "density = 2203.0",
+            "density = 1e-300",
+            &["materials[0].density", "at least 0.1 kg/m³"],
+        ),
+        (
+            "steel-density",
+            "density = 7800.0",
+            "density = 1e-300",
+            &["materials[1].density", "at least 0.1 kg/m³"],
+        ),
+        (
+            "sphere-radius",
+            SPHERE_SHAPE,
+            "shape = { kind = \"sphere\", radius = 1e-300 }",
+            &["bodies[0]", "bodies[0].shape.radius = 1e-300 m", "exceeds dem.overlap_limit_fraction"],
+        ),
+        (
+            "soil-modulus",
+            "shear_modulus = 1.538e6",
+            "shear_modulus = 1e-300",
+            &["materials[0].shear_modulus", "\"soil\"", "exceeds dem.overlap_limit_fraction = 0.5"],
+        ),
+        (
+            "soft-soil",
+            "shear_modulus = 1.538e6",
+            "shear_modulus = 1e3",
+            &["materials[0].shear_modulus", "\"soil\"", "exceeds dem.overlap_limit_fraction = 0.5"],
+        ),
+        (
+            "steel-modulus",
+            "shear_modulus = 79e9",
+            "shear_modulus = 1e-300",
+            &["bodies[0]", "\"steel\"", "exceeds dem.overlap_limit_fraction"],
+        ),
+    ];
+    for (tag, from, to, words) in cases {
+        let scene = scene_with(&case_dir(tag), &[(from, to)]);
+        assert_both_refuse(tag, &scene, words);
+    }
+}
+
+/// One 1 kg body hanging from ground on a spring, multibody only.
+fn hanging_mass(integrator: &str, substeps: u32, stiffness: f64) -> String {
+    format!(
+        "name = \"stiff_spring\"\nduration = 0.5\n\n[coupling]\ninterval = 1e-3\n\n\
+         [multibody]\nintegrator = \"{integrator}\"\nsubsteps = {substeps}\n\n\
+         [[bodies]]\nname = \"mass\"\nmass = 1.0\ninertia = [0.01, 0.01, 0.01]\n\
+         position = [0.0, 0.0, -0.1]\n\n\
+         [[multibody.springs]]\nname = \"stiff\"\nbody_a = \"ground\"\nbody_b = \"mass\"\n\
+         point_a = [0.0, 0.0, 0.0]\npoint_b = [0.0, 0.0, -0.1]\nstiffness = {stiffness:e}\n"
+    )
+}
+
+#[test]
+fn a_spring_too_stiff_for_the_explicit_step_is_refused_with_the_substeps_needed() {
+    // ω = √(1.6e7 / 1) = 4000 rad/s, ω h = 4 at h = 1e-3 s: without the
+    // check `cosim run` stopped at step 182 with "non-finite state of body
+    // 'mass' at t = 0.183 s", the mass at z = -7e156 m the step before.
+    let dir = case_dir("stiff-spring");
+    let scene = dir.join("rk4.toml");
+    std::fs::write(&scene, hanging_mass("rk4", 1, 1.6e7)).unwrap();
+    assert_both_refuse(
+        "stiff-spring",
+        &scene,
+        &[
+            "multibody.springs[0].stiffness",
+            "λ h = 4.000",
+            "rk4 integrator's stability limit λ h <= 2.785",
+            "multibody.substeps to at least 2",
+        ],
+    );
+    for (name, text) in [
+        ("substeps.toml", hanging_mass("rk4", 2, 1.6e7)),
+        ("alpha.toml", hanging_mass("generalized_alpha", 1, 1.6e7)),
+    ] {
+        let scene = dir.join(name);
+        std::fs::write(&scene, text).unwrap();
+        let out = run_ok(&["validate", scene.to_str().unwrap()]);
+        assert!(String::from_utf8_lossy(&out.stdout).contains(": valid ("));
+    }
+}
+
+#[test]
+fn a_mesh_bodys_mass_is_checked_against_the_meshs_size() {
+    // The 0.5105 kg steel sphere's mass on a tetrahedron of 3 cm legs is a
+    // mean density of 4.5e3 kg/m³ over its bounding sphere: sound. The mesh
+    // read in millimetres (scale 30) or scaled twice (3e-5) is not.
+    let dir = case_dir("mesh-units");
+    std::fs::write(dir.join("tetra.stl"), binary_stl(&tetrahedron())).unwrap();
+    for (tag, scale, words) in [
+        ("mm", "30.0", "below 1e-6 of its material's 7800 kg/m³"),
+        ("twice", "3e-5", "above the 1e5 kg/m³ no body reaches"),
+    ] {
+        let case = dir.join(tag);
+        std::fs::create_dir_all(&case).unwrap();
+        std::fs::copy(dir.join("tetra.stl"), case.join("tetra.stl")).unwrap();
+        let scene = scene_with(
+            &case,
+            &[(
+                SPHERE_SHAPE,
+                &format!("shape = {{ kind = \"mesh\", path = \"tetra.stl\", scale = {scale} }}"),
+            )],
+        );
+        assert_both_refuse(tag, &scene, &["bodies[0].mass", words, "scale = 1e-3"]);
+    }
+}

@@ -8,6 +8,9 @@
 
 #![forbid(unsafe_code)]
 
+mod impact_overlap;
+mod mesh_mass;
+
 use std::path::{Path, PathBuf};
 
 use cosim_dem::bed::{generate_or_load_with, Bed, BedProgress, BedSpec, Silent, SizeDistribution};
@@ -142,6 +145,14 @@ fn impact_speed(scene: &Scene) -> f64 {
         .fold(0.0, f64::max)
 }
 
+/// Refuses particle–particle and particle–body contacts so soft that a
+/// free collision at the scene's impact speed overlaps past
+/// `dem.overlap_limit_fraction` (the `impact_overlap` module derives the
+/// depth of a free head-on collision).
+pub fn check_impact_overlap(scene: &Scene) -> Result<(), String> {
+    impact_overlap::check_impact_overlap(scene, impact_speed(scene))
+}
+
 /// The time-step report of a scene, and the refusal of a step past the limit.
 pub fn time_step_report(scene: &Scene) -> Result<(TimeStepReport, Result<(), String>), String> {
     let dem = scene.dem.as_ref().ok_or("no [dem]")?;
@@ -240,13 +251,15 @@ fn surface(shape: &cosim_scene::Shape, base: &Path) -> Result<Box<dyn Surface>, 
 
 /// Loads every contact mesh of a scene with the loader the DEM side builds
 /// its bodies with, so `cosim validate` refuses a mesh the run would fail
-/// on; the error names the key path and the file. `base` is the folder
+/// on, and checks the body's mass against the mesh's size (a unit mistake,
+/// see the `mesh_mass` module); the error names the key path and the file. `base` is the folder
 /// relative paths are resolved against.
 pub fn check_meshes(scene: &Scene, base: &Path) -> Result<(), String> {
     for (i, b) in scene.bodies.iter().enumerate() {
-        if let Some(shape @ cosim_scene::Shape::Mesh { path, .. }) = &b.shape {
-            surface(shape, base)
+        if let Some(cosim_scene::Shape::Mesh { path, scale }) = &b.shape {
+            let mesh = TriMesh::from_stl(base.join(path), *scale)
                 .map_err(|e| format!("bodies[{i}].shape.path: mesh {path:?}: {e}"))?;
+            mesh_mass::check_mesh_mass(scene, i, b, &mesh)?;
         }
     }
     Ok(())

@@ -933,6 +933,7 @@ pub fn preflight(scene: &Scene, base: &Path) -> Result<(), String> {
         let (report, check) = cosim_dem_server::time_step_report(scene)?;
         info!("{}", cosim_dem_server::describe_report(&report));
         check?;
+        cosim_dem_server::check_impact_overlap(scene)?;
     }
     if let Some(audit) = model_audit(scene)? {
         let allowed = scene
