@@ -22,8 +22,9 @@
 //! Lengths inside a file are bounded before anything is allocated:
 //! sequences are read element by element from the file's bytes (serde
 //! reserves at most 1 MiB ahead), and strings and byte buffers, which
-//! bincode allocates whole before reading, may claim at most
-//! [`STRING_BYTES_LIMIT`] in all.
+//! bincode allocates whole before reading, may claim in all no more than
+//! the bytes being decoded hold, rounded up to a power of two from 1 MiB
+//! to [`STRING_BYTES_LIMIT`] (their share of a sound file can be no more).
 
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -51,14 +52,41 @@ pub const STRING_BYTES_LIMIT: usize = 64 << 20;
 /// Encoding of headers and payloads: the control plane's, with
 /// [`STRING_BYTES_LIMIT`] in place of its message size limit (a DEM state
 /// holds every particle).
-const FILE_CONFIG: bincode::config::Configuration<
+const FILE_CONFIG: FileConfig<STRING_BYTES_LIMIT> = file_config();
+
+/// The files' encoding with strings and byte buffers limited to `N` bytes.
+type FileConfig<const N: usize> = bincode::config::Configuration<
     bincode::config::LittleEndian,
     bincode::config::Fixint,
-    bincode::config::Limit<STRING_BYTES_LIMIT>,
-> = bincode::config::standard()
-    .with_little_endian()
-    .with_fixed_int_encoding()
-    .with_limit::<STRING_BYTES_LIMIT>();
+    bincode::config::Limit<N>,
+>;
+
+const fn file_config<const N: usize>() -> FileConfig<N> {
+    bincode::config::standard()
+        .with_little_endian()
+        .with_fixed_int_encoding()
+        .with_limit::<N>()
+}
+
+/// Decodes a `T` from the front of `bytes`, its strings and byte buffers
+/// limited to what `bytes` can hold (the least power of two from 1 MiB up
+/// that is at least `bytes.len()`, at most [`STRING_BYTES_LIMIT`]), so a
+/// forged length allocates no more than some twice the file's size.
+fn decode_bounded<T: DeserializeOwned>(bytes: &[u8]) -> Result<(T, usize), String> {
+    macro_rules! within {
+        ($($limit:expr),*) => {
+            $(
+                if bytes.len() <= $limit {
+                    return bincode::serde::decode_from_slice(bytes, file_config::<{ $limit }>())
+                        .map_err(|e| decode_detail(e, $limit));
+                }
+            )*
+        };
+    }
+    within!(1 << 20, 2 << 20, 4 << 20, 8 << 20, 16 << 20, 32 << 20);
+    bincode::serde::decode_from_slice(bytes, FILE_CONFIG)
+        .map_err(|e| decode_detail(e, STRING_BYTES_LIMIT))
+}
 
 /// What a checkpoint file says about itself, after the versions.
 #[derive(Clone, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -179,11 +207,9 @@ fn open_file<'a>(
         detail: "no header".into(),
     })?;
     let (header, used): (CheckpointHeader, usize) =
-        bincode::serde::decode_from_slice(after_protocol, FILE_CONFIG).map_err(|e| {
-            CheckpointError::Malformed {
-                path: path(),
-                detail: decode_detail(e),
-            }
+        decode_bounded(after_protocol).map_err(|detail| CheckpointError::Malformed {
+            path: path(),
+            detail,
         })?;
     Ok((header, &after_protocol[used..]))
 }
@@ -221,12 +247,12 @@ pub fn encode_payload<T: Serialize>(value: &T) -> Vec<u8> {
 }
 
 /// What a decoding error means for a file.
-fn decode_detail(e: bincode::error::DecodeError) -> String {
+fn decode_detail(e: bincode::error::DecodeError, limit: usize) -> String {
     use bincode::error::DecodeError;
     match e {
         DecodeError::LimitExceeded => format!(
             "a string length asks for more than the {} MiB its strings may hold",
-            STRING_BYTES_LIMIT >> 20
+            limit >> 20
         ),
         DecodeError::UnexpectedEnd { additional } => {
             format!("it ends {additional} bytes before what its lengths announce")
@@ -237,8 +263,7 @@ fn decode_detail(e: bincode::error::DecodeError) -> String {
 
 /// The inverse of [`encode_payload`]; trailing bytes are refused.
 pub fn decode_payload<T: DeserializeOwned>(bytes: &[u8]) -> Result<T, String> {
-    let (value, used): (T, usize) =
-        bincode::serde::decode_from_slice(bytes, FILE_CONFIG).map_err(decode_detail)?;
+    let (value, used): (T, usize) = decode_bounded(bytes)?;
     if used != bytes.len() {
         return Err(format!("{} trailing bytes", bytes.len() - used));
     }
