@@ -21,8 +21,8 @@
 //!
 //! A file is refused, naming it, when its magic, version or checksum is
 //! wrong, when its counts need more or fewer bytes than it holds (checked
-//! before anything is allocated), or when another build's fingerprint is
-//! recorded.
+//! before anything is allocated), when a bonded flag is neither 0 nor 1, or
+//! when another build's fingerprint is recorded.
 
 use super::fingerprint::BedFingerprint;
 use super::{BedError, ParticleRecord, Snapshot, MAGIC, SNAPSHOT_VERSION};
@@ -283,7 +283,15 @@ impl Cursor<'_> {
         Ok(ContactHistory {
             xi: self.v3()?,
             roll: self.v3()?,
-            bonded: self.take(1)?[0] != 0,
+            bonded: match self.take(1)?[0] {
+                0 => false,
+                1 => true,
+                other => {
+                    return Err(SnapshotFileError::Layout(format!(
+                        "a contact's bonded flag is {other}, not 0 or 1"
+                    )))
+                }
+            },
         })
     }
 }
