@@ -354,25 +354,41 @@ fn degenerate_but_finite_materials_and_sizes_are_refused_naming_the_key_and_boun
             "sphere-radius",
             SPHERE_SHAPE,
             "shape = { kind = \"sphere\", radius = 1e-300 }",
-            &["bodies[0]", "bodies[0].shape.radius = 1e-300 m", "exceeds dem.overlap_limit_fraction"],
+            &[
+                "bodies[0]",
+                "bodies[0].shape.radius = 1e-300 m",
+                "exceeds dem.overlap_limit_fraction",
+            ],
         ),
         (
             "soil-modulus",
             "shear_modulus = 1.538e6",
             "shear_modulus = 1e-300",
-            &["materials[0].shear_modulus", "\"soil\"", "exceeds dem.overlap_limit_fraction = 0.5"],
+            &[
+                "materials[0].shear_modulus",
+                "\"soil\"",
+                "exceeds dem.overlap_limit_fraction = 0.5",
+            ],
         ),
         (
             "soft-soil",
             "shear_modulus = 1.538e6",
             "shear_modulus = 1e3",
-            &["materials[0].shear_modulus", "\"soil\"", "exceeds dem.overlap_limit_fraction = 0.5"],
+            &[
+                "materials[0].shear_modulus",
+                "\"soil\"",
+                "exceeds dem.overlap_limit_fraction = 0.5",
+            ],
         ),
         (
             "steel-modulus",
             "shear_modulus = 79e9",
             "shear_modulus = 1e-300",
-            &["bodies[0]", "\"steel\"", "exceeds dem.overlap_limit_fraction"],
+            &[
+                "bodies[0]",
+                "\"steel\"",
+                "exceeds dem.overlap_limit_fraction",
+            ],
         ),
     ];
     for (tag, from, to, words) in cases {

@@ -86,8 +86,10 @@ pub fn check_impact_overlap(scene: &Scene, v: f64) -> Result<(), String> {
         ));
     }
     for (i, b) in scene.bodies.iter().enumerate() {
-        let (Some(shape), Some(bm)) = (&b.shape, b.material.as_deref().and_then(|n| scene.material(n)))
-        else {
+        let (Some(shape), Some(bm)) = (
+            &b.shape,
+            b.material.as_deref().and_then(|n| scene.material(n)),
+        ) else {
             continue;
         };
         let body_radius = match shape {

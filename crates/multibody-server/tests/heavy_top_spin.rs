@@ -78,7 +78,10 @@ fn a_heavy_tops_consistent_spin_on_a_spherical_joint_is_not_projected() {
     let at_tip = scene(&top_scene(true, Vector3::zeros()));
     // Reference point at the centre of mass: it moves as ω × (com − tip).
     let at_com = scene(&top_scene(false, w.cross(&(axis() * ARM))));
-    for (what, s) in [("reference at the tip", at_tip), ("reference at the COM", at_com)] {
+    for (what, s) in [
+        ("reference at the tip", at_tip),
+        ("reference at the COM", at_com),
+    ] {
         let audit = audit_model(&s).expect("audit");
         assert!(audit.projected.is_empty(), "{what}: {:?}", audit.projected);
         let started = start_angular_velocity(&s);
@@ -106,7 +109,11 @@ fn a_heavy_tops_inconsistent_velocity_is_projected_keeping_its_spin() {
         let (system, ids) = build_system(&s).expect("the top builds");
         let state = system.body_state(ids[0]);
         let com = axis() * ARM;
-        let reference = if what == "tip moving" { Vector3::zeros() } else { com };
+        let reference = if what == "tip moving" {
+            Vector3::zeros()
+        } else {
+            com
+        };
         let tip = state.velocity + state.angular_velocity.cross(&(-reference));
         assert!(tip.norm() < 1e-9, "{what}: the tip moves at {tip:?}");
         assert!(

@@ -60,7 +60,13 @@ fn sound_file() -> Vec<u8> {
         positions: (0..20).map(|i| [i as f64, 0.5, -1.0]).collect(),
         names: vec!["bob".into(), "rotor".into(), "mount".into()],
         records: (0..5)
-            .map(|i| (i, vec![1.0; i as usize], (i % 2 == 0).then_some([1.0, 0.0, 0.0, 0.0])))
+            .map(|i| {
+                (
+                    i,
+                    vec![1.0; i as usize],
+                    (i % 2 == 0).then_some([1.0, 0.0, 0.0, 0.0]),
+                )
+            })
             .collect(),
         blob: (0..64).collect(),
     };

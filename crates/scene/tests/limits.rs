@@ -295,6 +295,10 @@ fn a_force_element_past_the_explicit_step_limit_is_refused() {
                    point = [0.0, 0.0, -0.1]\nstiffness = [1.0, 1.0, 1.0]\n\
                    rotational_stiffness = [1.6e5, 1.0, 1.0]\n";
     let issues = spring_scene("rk4", 1, bushing);
-    assert_refused(&issues, "multibody.bushings[0].rotational_stiffness[0]", "λ h = 4.000");
+    assert_refused(
+        &issues,
+        "multibody.bushings[0].rotational_stiffness[0]",
+        "λ h = 4.000",
+    );
     assert_eq!(issues.len(), 1, "{issues:?}");
 }

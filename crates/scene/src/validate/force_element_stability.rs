@@ -35,8 +35,7 @@ struct Inertial {
 fn inertial(b: &Body) -> Option<Inertial> {
     let [ixx, iyy, izz] = b.inertia;
     let [ixy, ixz, iyz] = b.inertia_products;
-    let least =
-        symmetric_eigenvalues([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])[0];
+    let least = symmetric_eigenvalues([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])[0];
     (b.mass.is_finite() && b.mass > 0.0 && least.is_finite() && least > 0.0).then(|| Inertial {
         mass: b.mass,
         least_moment: least,
@@ -128,11 +127,7 @@ pub(super) fn check_force_element_stability(c: &mut Checker, scene: &Scene, mb: 
         let (Some(a), Some(b)) = (body(&r.body_a), body(&r.body_b)) else {
             continue;
         };
-        let mobility: f64 = [a, b]
-            .iter()
-            .flatten()
-            .map(|x| 1.0 / x.least_moment)
-            .sum();
+        let mobility: f64 = [a, b].iter().flatten().map(|x| 1.0 / x.least_moment).sum();
         elements.push(Element {
             key: format!("multibody.rotational_springs[{i}]"),
             what: &r.name,
@@ -182,14 +177,27 @@ pub(super) fn check_force_element_stability(c: &mut Checker, scene: &Scene, mb: 
     }
 }
 
-fn check_element(c: &mut Checker, e: &Element, h: f64, integrator: &str, limit: f64, interval: f64) {
+fn check_element(
+    c: &mut Checker,
+    e: &Element,
+    h: f64,
+    integrator: &str,
+    limit: f64,
+    interval: f64,
+) {
     if !(e.mobility.is_finite() && e.mobility > 0.0 && e.stiffness >= 0.0 && e.damping >= 0.0) {
         return;
     }
     let omega = (e.stiffness * e.mobility).sqrt();
     let rate = e.damping * e.mobility;
     let (lambda, what, value, unit, term) = if omega >= rate {
-        (omega, "stiffness", e.stiffness, e.units[0], "ω = √(k / m_eff)")
+        (
+            omega,
+            "stiffness",
+            e.stiffness,
+            e.units[0],
+            "ω = √(k / m_eff)",
+        )
     } else {
         (rate, "damping", e.damping, e.units[1], "c / m_eff")
     };
