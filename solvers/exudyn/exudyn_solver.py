@@ -1,0 +1,435 @@
+#!/usr/bin/env python3
+"""Exudyn as the multibody process of a cosim run (docs/PROTOCOL.md, version 3).
+
+The dynamics are Exudyn's (PyPI `exudyn`, 1.13.6): the adapter runs the model
+script named by `--model`, maps each scene body to the Exudyn object of the
+same name, applies the DEM wrench of every coupling interval as a force and a
+torque load on a marker at the body's reference point, and steps Exudyn's
+implicit generalized-alpha solver (`MainSolverImplicitSecondOrder`, set up
+once and continued interval after interval) with `multibody.substeps` steps
+per interval. The protocol itself is `../python/cosim_protocol.py`.
+
+The model script (docs/SOLVERS.md, "Exudyn"): a Python file that defines
+`build(mbs)`, which adds nodes, bodies, joints and springs to the empty
+Exudyn `MainSystem` `mbs` and gives every coupled body its scene name
+(`ObjectRigidBody(name=...)`, or `mbs.CreateRigidBody(name=...)`). The
+script adds no gravity and no solver settings; the adapter assembles.
+
+Conventions:
+
+* A scene body is an `ObjectRigidBody` on a `NodeRigidBodyEP` (Euler
+  parameters). Its reference point and axes are the node's position and
+  orientation; `com_offset` is the body's centre of mass (local axes). Mass,
+  centre of mass and inertia must agree with the scene's (0.1 %; Exudyn's
+  inertia is about the reference point, the scene's about the centre of
+  mass: the adapter converts before comparing).
+* The DEM sends the force at the reference point and the torque about it,
+  world axes: exactly Exudyn's `LoadForceVector` on a `MarkerBodyRigid` at the
+  local origin and `LoadTorqueVector`, both with `bodyFixed=False`, so no
+  conversion is needed. Their vectors are set with `mbs.SetLoadParameter`
+  before each interval and held over it.
+* A free body (no connector uses a marker on it) starts from the scene's
+  state; a body that a connector holds starts where the script puts it,
+  which must be the scene's pose.
+* Published: the node's position, its Euler parameters (w, x, y, z) body ->
+  world, the node's velocity and its world angular velocity
+  (`OutputVariableType.AngularVelocity`).
+* Gravity is the scene's, added by the adapter to every rigid body and mass
+  point; the step is the coupling interval over `multibody.substeps`.
+* Checkpoints are unsupported: the generalized-alpha solver keeps algorithmic
+  accelerations that its Python interface returns but cannot set, so a
+  restored run would not repeat the steps bitwise.
+
+Usage (the orchestrator appends the last three options):
+
+    python exudyn_solver.py --model FILE.py [--verbose] --run-id ID --scene FILE --out DIR
+
+Units are SI throughout: m, kg, s, N, N*m, rad.
+"""
+
+import math
+import os
+import runpy
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, "..", "python"))
+
+from cosim_protocol import (  # noqa: E402
+    ICEORYX2_VERSION,
+    BodyPose,
+    Model,
+    ModelError,
+    log,
+    run_multibody,
+    set_log_tag,
+)
+
+ADAPTER_VERSION = "0.1.0"
+EXUDYN_VERSION = "1.13.6"
+SETUP_COMMAND = "solvers/exudyn/setup.sh"
+
+# Scene and model mass properties must agree to this relative tolerance: wide
+# enough for rounded inputs, far too narrow for a wrong unit, axis or frame.
+MASS_PROPERTY_TOLERANCE = 1e-3
+# How far the script may place a held body from the scene's initial pose
+# [m], and the matching tolerance on |q_model . q_scene|.
+POSE_TOLERANCE_M = 1e-6
+ORIENTATION_TOLERANCE = 1e-9
+# Object types that receive the scene's gravity as a mass-proportional load.
+MASSIVE_OBJECTS = ("RigidBody", "MassPoint")
+
+# Bound in `prepare`; imported there so that a missing package is one line.
+exu = None
+np = None
+
+
+def prepare(args):
+    """Imports numpy and exudyn; a one-line reason when they are missing."""
+    global exu, np
+    try:
+        import numpy
+        import exudyn
+        import exudyn.itemInterface
+    except ImportError as e:
+        return (
+            f"the Exudyn adapter's environment is missing: {sys.executable} cannot import "
+            f"{e.name or 'exudyn'}; create it with `{SETUP_COMMAND}` and name "
+            f"target/venv-exudyn/bin/python in the scene's [multibody] command"
+        )
+    exu, np = exudyn, numpy
+    if exu.__version__ != EXUDYN_VERSION:
+        log(f"note: Exudyn {exu.__version__}; this adapter is tested with {EXUDYN_VERSION}")
+    if args.model is None:
+        return "the Exudyn adapter needs --model FILE.py in the scene's [multibody] command"
+    if not os.path.isfile(args.model):
+        return f"the Exudyn model script {args.model} (--model) is not a file"
+    return None
+
+
+def quaternion_product(a, b):
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ])
+
+
+def rotation(q):
+    """Rotation matrix body -> world of a unit quaternion (w, x, y, z)."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def scene_inertia(spec):
+    ixx, iyy, izz = (float(v) for v in spec["inertia"])
+    ixy, ixz, iyz = (float(v) for v in spec.get("inertia_products", [0.0, 0.0, 0.0]))
+    return np.array([[ixx, ixy, ixz], [ixy, iyy, iyz], [ixz, iyz, izz]])
+
+
+def exudyn_inertia(six):
+    """Exudyn's [Jxx, Jyy, Jzz, Jyz, Jxz, Jxy] as a 3x3 tensor."""
+    xx, yy, zz, yz, xz, xy = (float(v) for v in six)
+    return np.array([[xx, xy, xz], [xy, yy, yz], [xz, yz, zz]])
+
+
+class ExudynSystem(Model):
+    """The Exudyn system, its solver, and the map from scene body to object."""
+
+    def __init__(self, scene, script):
+        mb = scene.get("multibody") or {}
+        ours = [k for k in ("joints", "springs", "rotational_springs", "bushings", "drivers") if mb.get(k)]
+        if ours:
+            raise ModelError(
+                f"the scene's multibody.{', multibody.'.join(ours)} are for our own solver; "
+                f"with Exudyn, build joints and springs in the model script {script}"
+            )
+        self.substeps = int(mb.get("substeps", 1))
+        if self.substeps < 1:
+            raise ModelError(f"multibody.substeps must be at least 1, got {self.substeps}")
+        self.path = script
+        self.sc = exu.SystemContainer()
+        self.mbs = self.sc.AddSystem()
+        self._run_script()
+        mbs = self.mbs
+        for i in range(mbs.systemData.NumberOfLoads()):
+            if mbs.GetLoad(i)["loadType"] == "MassProportional":
+                raise ModelError(
+                    f"the model script {script} adds a mass-proportional load "
+                    f"('{mbs.GetLoad(i)['name']}'); gravity is the scene's, and the adapter adds it"
+                )
+        held = self._held_bodies()
+        gravity = [float(g) for g in scene.get("gravity", [0.0, 0.0, 0.0])]
+        for i in range(mbs.systemData.NumberOfObjects()):
+            if mbs.GetObject(i)["objectType"] in MASSIVE_OBJECTS:
+                marker = mbs.AddMarker(exu.itemInterface.MarkerBodyMass(bodyNumber=i))
+                mbs.AddLoad(exu.itemInterface.LoadMassProportional(markerNumber=marker, loadVector=gravity))
+        self.gravity = np.array(gravity)
+        specs = scene.get("bodies", [])
+        self.names = [b["name"] for b in specs]
+        self.bodies = []
+        self.free = []
+        for index, spec in enumerate(specs):
+            obj, node = self._map_body(spec, index)
+            self.bodies.append((obj, node))
+            self.free.append(obj not in held)
+            if obj not in held:
+                self._set_initial_state(spec, node)
+        # The DEM wrench: a force at the reference point and a torque, world axes.
+        self.loads = []
+        for obj, _ in self.bodies:
+            marker = mbs.AddMarker(exu.itemInterface.MarkerBodyRigid(bodyNumber=obj, localPosition=[0.0, 0.0, 0.0]))
+            force = mbs.AddLoad(exu.itemInterface.LoadForceVector(markerNumber=marker, loadVector=[0.0] * 3, bodyFixed=False))
+            torque = mbs.AddLoad(exu.itemInterface.LoadTorqueVector(markerNumber=marker, loadVector=[0.0] * 3, bodyFixed=False))
+            self.loads.append((force, torque))
+        try:
+            mbs.Assemble()
+        except Exception as e:
+            raise ModelError(f"Exudyn cannot assemble the model of {script}: {' '.join(str(e).split())}") from None
+        for spec, (obj, node), free in zip(specs, self.bodies, self.free):
+            if not free:
+                self._check_initial_pose(spec, node)
+        self.mass = [self._mass_properties(obj) for obj, _ in self.bodies]
+        self.interval = float(scene["coupling"]["interval"])
+        self.settings = self._settings(self.interval)
+        self.solver = exu.MainSolverImplicitSecondOrder()
+        if not self.solver.InitializeSolver(mbs, self.settings):
+            raise ModelError(f"Exudyn's solver cannot start on the model of {script}: {self.solver.GetErrorString()}")
+        self.work_external = 0.0
+        if mb.get("integrator", "rk4").replace("_", "").lower() != "generalizedalpha":
+            log(
+                f"note: Exudyn integrates with generalized-alpha; the scene's "
+                f"multibody.integrator '{mb.get('integrator')}' is our solver's setting"
+            )
+
+    def _run_script(self):
+        try:
+            namespace = runpy.run_path(self.path)
+        except Exception as e:
+            raise ModelError(f"the model script {self.path} failed: {e!r}") from None
+        build = namespace.get("build")
+        if not callable(build):
+            raise ModelError(f"the model script {self.path} defines no function build(mbs)")
+        try:
+            build(self.mbs)
+        except Exception as e:
+            raise ModelError(f"build(mbs) of the model script {self.path} failed: {e!r}") from None
+
+    def _held_bodies(self):
+        """Objects that a connector (joint, spring) uses through a marker."""
+        mbs = self.mbs
+        owner = {}
+        for i in range(mbs.systemData.NumberOfMarkers()):
+            marker = mbs.GetMarker(i)
+            if "bodyNumber" in marker:
+                owner[i] = int(marker["bodyNumber"])
+        held = set()
+        for i in range(mbs.systemData.NumberOfObjects()):
+            for m in mbs.GetObject(i).get("markerNumbers", []):
+                if int(m) in owner:
+                    held.add(owner[int(m)])
+        return held
+
+    def _map_body(self, spec, index):
+        """The Exudyn object and node of a scene body, after checking its
+        mass properties."""
+        name = spec["name"]
+        mbs = self.mbs
+        objects = [mbs.GetObject(i) for i in range(mbs.systemData.NumberOfObjects())]
+        matches = [i for i, o in enumerate(objects) if o["name"] == name]
+        if not matches:
+            rigid = [o["name"] for o in objects if o["objectType"] == "RigidBody"]
+            raise ModelError(
+                f"the model script {self.path} has no object named '{name}' (scene body "
+                f"bodies[{index}]); its rigid bodies: {', '.join(rigid) or 'none'}"
+            )
+        obj = matches[0]
+        if objects[obj]["objectType"] != "RigidBody":
+            raise ModelError(
+                f"'{name}' in the model script {self.path} is an Exudyn {objects[obj]['objectType']}; "
+                f"a scene body must be a RigidBody"
+            )
+        node = int(objects[obj]["nodeNumber"])
+        if mbs.GetNode(node)["nodeType"] != "RigidBodyEP":
+            raise ModelError(
+                f"body '{name}': its node is {mbs.GetNode(node)['nodeType']}; the Exudyn adapter "
+                f"needs Euler parameters (exu.NodeType.RotationEulerParameters, NodeRigidBodyEP)"
+            )
+
+        def differ(what, scene_value, model_value, unit, scale):
+            if np.max(np.abs(np.asarray(scene_value) - np.asarray(model_value))) > MASS_PROPERTY_TOLERANCE * scale:
+                raise ModelError(
+                    f"body '{name}': the scene's {what} is {np.asarray(scene_value).tolist()} {unit}, "
+                    f"the model script {self.path} gives {np.asarray(model_value).tolist()} {unit} "
+                    f"(they must agree within {MASS_PROPERTY_TOLERANCE:.1%}; the body's node is "
+                    f"the scene body's reference point and axes)"
+                )
+
+        mass = float(spec["mass"])
+        differ("mass", mass, objects[obj]["mass"], "kg", mass)
+        com = np.array([float(v) for v in spec.get("com_offset", [0.0, 0.0, 0.0])])
+        inertia = scene_inertia(spec)
+        gyration = math.sqrt(np.trace(inertia) / mass)
+        model_com = np.asarray(objects[obj]["centerOfMass"], dtype=float)
+        differ("com_offset (Exudyn centerOfMass)", com, model_com, "m", gyration)
+        # Exudyn's inertia is about the reference point: back to the centre of mass.
+        about_ref = exudyn_inertia(objects[obj]["inertia"])
+        about_com = about_ref - mass * (model_com @ model_com * np.eye(3) - np.outer(model_com, model_com))
+        differ("inertia tensor about the centre of mass", inertia, about_com, "kg m^2", np.trace(inertia))
+        return obj, node
+
+    def _set_initial_state(self, spec, node):
+        q = np.array([float(v) for v in spec.get("orientation", [1.0, 0.0, 0.0, 0.0])])
+        q /= np.linalg.norm(q)
+        omega = np.array([float(v) for v in spec.get("angular_velocity", [0.0, 0.0, 0.0])])
+        # dq/dt = 1/2 (0, omega_world) * q
+        q_t = 0.5 * quaternion_product(np.concatenate(([0.0], omega)), q)
+        p = [float(v) for v in spec["position"]]
+        v = [float(x) for x in spec.get("velocity", [0.0, 0.0, 0.0])]
+        self.mbs.SetNodeParameter(node, "referenceCoordinates", p + q.tolist())
+        self.mbs.SetNodeParameter(node, "initialCoordinates", [0.0] * 7)
+        self.mbs.SetNodeParameter(node, "initialVelocities", v + q_t.tolist())
+
+    def _check_initial_pose(self, spec, node):
+        name = spec["name"]
+        want_p = np.array([float(v) for v in spec["position"]])
+        want_q = np.array([float(v) for v in spec.get("orientation", [1.0, 0.0, 0.0, 0.0])])
+        want_q /= np.linalg.norm(want_q)
+        got_p, got_q, _, _ = self._node_state(node)
+        if (
+            np.linalg.norm(got_p - want_p) > POSE_TOLERANCE_M
+            or abs(float(np.dot(got_q, want_q))) < 1.0 - ORIENTATION_TOLERANCE
+        ):
+            raise ModelError(
+                f"body '{name}' is held by a connector, so the model script {self.path} sets its "
+                f"initial pose: position {got_p.tolist()}, orientation {got_q.tolist()}; the "
+                f"scene says {want_p.tolist()}, {want_q.tolist()} (make them agree)"
+            )
+
+    def _mass_properties(self, obj):
+        o = self.mbs.GetObject(obj)
+        return float(o["mass"]), np.asarray(o["centerOfMass"], dtype=float), exudyn_inertia(o["inertia"])
+
+    def _settings(self, interval):
+        s = exu.SimulationSettings()
+        ti = s.timeIntegration
+        ti.startTime = 0.0
+        ti.endTime = interval
+        ti.numberOfSteps = self.substeps
+        ti.verboseMode = 0
+        s.solution.file.write = False
+        s.solution.sensors.active = False
+        s.show.computationTime = False
+        return s
+
+    def description(self):
+        return (
+            f"cosim-exudyn {ADAPTER_VERSION} (Exudyn {exu.__version__}, generalized-alpha "
+            f"rho_inf {self.settings.timeIntegration.generalizedAlpha.spectralRadius}, "
+            f"{self.substeps} substeps, {self.path}, {len(self.bodies)} bodies, "
+            f"iceoryx2 {ICEORYX2_VERSION})"
+        )
+
+    def _node_state(self, node):
+        """Reference point [m], unit quaternion (w, x, y, z), its velocity
+        [m/s] and the angular velocity [rad/s], world axes."""
+        out = exu.OutputVariableType
+        mbs = self.mbs
+        coordinates = mbs.GetNodeOutput(node, out.Coordinates) + mbs.GetNodeParameter(node, "referenceCoordinates")
+        q = coordinates[3:7] / np.linalg.norm(coordinates[3:7])
+        return (
+            coordinates[:3].copy(),
+            q,
+            np.asarray(mbs.GetNodeOutput(node, out.Velocity), dtype=float),
+            np.asarray(mbs.GetNodeOutput(node, out.AngularVelocity), dtype=float),
+        )
+
+    def advance(self, t, dt, wrenches):
+        mbs = self.mbs
+        if wrenches is None:
+            values = [([0.0] * 3, [0.0] * 3)] * len(self.bodies)
+        else:
+            values = [(list(w.force[:]), list(w.torque[:])) for w in wrenches]
+        for (force, torque), (f, m) in zip(self.loads, values):
+            mbs.SetLoadParameter(force, "loadVector", f)
+            mbs.SetLoadParameter(torque, "loadVector", m)
+        before = [self._node_state(node) for _, node in self.bodies]
+        it = self.solver.it
+        it.currentTime = t
+        it.endTime = t + dt
+        if not self.solver.SolveSteps(mbs, self.settings):
+            raise RuntimeError(f"Exudyn's solver failed at t = {t} s: {self.solver.GetErrorString()}")
+        for (_, node), (f, m), (p0, _, _, w0) in zip(self.bodies, values, before):
+            p1, _, _, w1 = self._node_state(node)
+            self.work_external += float(np.dot(f, p1 - p0)) + 0.5 * dt * float(np.dot(m, w0 + w1))
+
+    def poses(self):
+        out = []
+        for i, (_, node) in enumerate(self.bodies):
+            p, q, v, w = self._node_state(node)
+            out.append(BodyPose(i, 0, tuple(p), tuple(q), tuple(v), tuple(w)))
+        return out
+
+    def _energies(self):
+        """Kinetic and gravitational potential energy of the scene's bodies [J]."""
+        kinetic = potential = 0.0
+        for (_, node), (mass, com, about_ref) in zip(self.bodies, self.mass):
+            p, q, v, w = self._node_state(node)
+            r = rotation(q)
+            arm = r @ com
+            v_com = v + np.cross(w, arm)
+            about_com = about_ref - mass * (com @ com * np.eye(3) - np.outer(com, com))
+            inertia_world = r @ about_com @ r.T
+            kinetic += 0.5 * mass * float(v_com @ v_com) + 0.5 * float(w @ inertia_world @ w)
+            potential -= mass * float(self.gravity @ (p + arm))
+        return kinetic, potential
+
+    def diagnostics(self):
+        kinetic, potential = self._energies()
+        return {
+            "kinetic_energy": kinetic,
+            "dissipated_energy": 0.0,
+            "contacts": 0,
+            "max_overlap_ratio": 0.0,
+            "constraint_violation": 0.0,
+            "step_wall_s": 0.0,
+            "values": [
+                ("potential_energy", potential),
+                ("work_external", self.work_external),
+                ("exudyn_newton_iterations", float(self.solver.it.newtonStepsCount)),
+            ],
+        }
+
+    checkpoint_unsupported_reason = (
+        "Exudyn's generalized-alpha solver keeps algorithmic accelerations that its Python "
+        "interface cannot set, so a restored run would not repeat the steps bitwise"
+    )
+
+
+def add_arguments(parser):
+    parser.add_argument(
+        "--model",
+        help="the model script defining build(mbs), required (relative paths: from the working directory of cosim)",
+    )
+
+
+def main(argv):
+    set_log_tag("multibody-exudyn")
+    return run_multibody(
+        argv,
+        "Exudyn as the multibody process of the cosim protocol, version 3.",
+        lambda scene, args: ExudynSystem(scene, args.model),
+        add_arguments=add_arguments,
+        prepare=prepare,
+    )
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv[1:]))
