@@ -223,16 +223,21 @@ class ExudynSystem(Model):
             raise ModelError(f"build(mbs) of the model script {self.path} failed: {e!r}") from None
 
     def _held_bodies(self):
-        """Objects that a connector (joint, spring) uses through a marker."""
+        """Objects that a connector (joint, spring) uses through a marker on
+        the body or on its node."""
         mbs = self.mbs
+        objects = [mbs.GetObject(i) for i in range(mbs.systemData.NumberOfObjects())]
+        of_node = {int(o["nodeNumber"]): i for i, o in enumerate(objects) if "nodeNumber" in o}
         owner = {}
         for i in range(mbs.systemData.NumberOfMarkers()):
             marker = mbs.GetMarker(i)
             if "bodyNumber" in marker:
                 owner[i] = int(marker["bodyNumber"])
+            elif int(marker.get("nodeNumber", -1)) in of_node:
+                owner[i] = of_node[int(marker["nodeNumber"])]
         held = set()
-        for i in range(mbs.systemData.NumberOfObjects()):
-            for m in mbs.GetObject(i).get("markerNumbers", []):
+        for o in objects:
+            for m in o.get("markerNumbers", []):
                 if int(m) in owner:
                     held.add(owner[int(m)])
         return held
