@@ -28,14 +28,17 @@ Conventions:
   local origin and `LoadTorqueVector`, both with `bodyFixed=False`, so no
   conversion is needed. Their vectors are set with `mbs.SetLoadParameter`
   before each interval and held over it.
-* A free body (no connector uses a marker on it) starts from the scene's
-  state; a body that a connector holds starts where the script puts it,
-  which must be the scene's pose.
+* A free body (no connector uses a marker on it or on its node) starts
+  from the scene's state; a body that a connector holds (to the ground or
+  to another body) starts where and as the script puts it, which must be
+  the scene's pose and velocity.
 * Published: the node's position, its Euler parameters (w, x, y, z) body ->
   world, the node's velocity and its world angular velocity
   (`OutputVariableType.AngularVelocity`).
 * Gravity is the scene's, added by the adapter to every rigid body and mass
   point; the step is the coupling interval over `multibody.substeps`.
+* Values: each named `ObjectConnectorSpringDamper`'s force [N], positive in
+  tension (Exudyn's sign), as `connector:<name>:force`.
 * Checkpoints are unsupported: the generalized-alpha solver keeps algorithmic
   accelerations that its Python interface returns but cannot set, so a
   restored run would not repeat the steps bitwise.
@@ -76,6 +79,8 @@ MASS_PROPERTY_TOLERANCE = 1e-3
 # [m], and the matching tolerance on |q_model . q_scene|.
 POSE_TOLERANCE_M = 1e-6
 ORIENTATION_TOLERANCE = 1e-9
+# How far its initial velocity [m/s] and angular velocity [rad/s] may differ.
+VELOCITY_TOLERANCE = 1e-6
 # Object types that receive the scene's gravity as a mass-proportional load.
 MASSIVE_OBJECTS = ("RigidBody", "MassPoint")
 
@@ -197,6 +202,12 @@ class ExudynSystem(Model):
             if not free:
                 self._check_initial_pose(spec, node)
         self.mass = [self._mass_properties(obj) for obj, _ in self.bodies]
+        # Named spring-dampers (a leg's strut): their force goes out as a value.
+        self.springs = [
+            (o["name"], i)
+            for i, o in enumerate(mbs.GetObject(k) for k in range(mbs.systemData.NumberOfObjects()))
+            if o["objectType"] == "ConnectorSpringDamper" and o["name"]
+        ]
         self.interval = float(scene["coupling"]["interval"])
         self.settings = self._settings(self.interval)
         self.solver = exu.MainSolverImplicitSecondOrder()
@@ -307,7 +318,9 @@ class ExudynSystem(Model):
         want_p = np.array([float(v) for v in spec["position"]])
         want_q = np.array([float(v) for v in spec.get("orientation", [1.0, 0.0, 0.0, 0.0])])
         want_q /= np.linalg.norm(want_q)
-        got_p, got_q, _, _ = self._node_state(node)
+        want_v = np.array([float(v) for v in spec.get("velocity", [0.0, 0.0, 0.0])])
+        want_w = np.array([float(v) for v in spec.get("angular_velocity", [0.0, 0.0, 0.0])])
+        got_p, got_q, got_v, got_w = self._node_state(node)
         if (
             np.linalg.norm(got_p - want_p) > POSE_TOLERANCE_M
             or abs(float(np.dot(got_q, want_q))) < 1.0 - ORIENTATION_TOLERANCE
@@ -316,6 +329,12 @@ class ExudynSystem(Model):
                 f"body '{name}' is held by a connector, so the model script {self.path} sets its "
                 f"initial pose: position {got_p.tolist()}, orientation {got_q.tolist()}; the "
                 f"scene says {want_p.tolist()}, {want_q.tolist()} (make them agree)"
+            )
+        if np.linalg.norm(got_v - want_v) > VELOCITY_TOLERANCE or np.linalg.norm(got_w - want_w) > VELOCITY_TOLERANCE:
+            raise ModelError(
+                f"body '{name}' is held by a connector, so the model script {self.path} sets its "
+                f"initial velocity: {got_v.tolist()} m/s, angular velocity {got_w.tolist()} rad/s; "
+                f"the scene says {want_v.tolist()}, {want_w.tolist()} (make them agree)"
             )
 
     def _mass_properties(self, obj):
@@ -396,6 +415,15 @@ class ExudynSystem(Model):
             potential -= mass * float(self.gravity @ (p + arm))
         return kinetic, potential
 
+    def _spring_tension(self, obj):
+        """A spring-damper's force along the line from its first marker to
+        its second [N], positive in tension."""
+        out = exu.OutputVariableType
+        m0, m1 = (int(m) for m in self.mbs.GetObject(obj)["markerNumbers"])
+        line = self.mbs.GetMarkerOutput(m1, out.Position) - self.mbs.GetMarkerOutput(m0, out.Position)
+        force = self.mbs.GetObjectOutput(obj, out.Force)
+        return float(np.dot(force, line) / np.linalg.norm(line))
+
     def diagnostics(self):
         kinetic, potential = self._energies()
         return {
@@ -409,7 +437,8 @@ class ExudynSystem(Model):
                 ("potential_energy", potential),
                 ("work_external", self.work_external),
                 ("exudyn_newton_iterations", float(self.solver.it.newtonStepsCount)),
-            ],
+            ]
+            + [(f"connector:{name}:force", self._spring_tension(i)) for name, i in self.springs],
         }
 
     checkpoint_unsupported_reason = (
