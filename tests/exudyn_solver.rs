@@ -1,0 +1,534 @@
+//! Exudyn as the multibody process (`solvers/exudyn/exudyn_solver.py`): it
+//! passes `cosim conformance` except the two checks its integrator cannot
+//! meet (named and bounded below), and on the small scene it agrees with our
+//! Rust multibody server on the same bed, for a plain sphere and for a body
+//! whose reference point is not its centre of mass and which spins (the
+//! frame conversions: inertia about the reference point, reference-point
+//! velocity, world angular velocity, quaternion order).
+//!
+//! The adapter needs `<repo>/target/venv-exudyn` (pinned `exudyn`,
+//! `iceoryx2`, `numpy`); [`exudyn_env`] runs `solvers/exudyn/setup.sh`, which
+//! creates it when missing (network access to PyPI, or pip's own
+//! `PIP_FIND_LINKS`/`PIP_NO_INDEX`), and fails the test with the reason when
+//! it cannot.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use std::sync::OnceLock;
+
+mod common;
+use common::{csv_columns, describe, no_run_files, out_dir, repo, summary, COSIM};
+
+const SETUP: &str = "solvers/exudyn/setup.sh";
+const SCENE: &str = "configs/sphere_drop_small_exudyn.toml";
+const MODEL: &str = "configs/sphere_drop_small_exudyn.py";
+const ADAPTER: &str = "solvers/exudyn/exudyn_solver.py";
+
+/// The Python of `<repo>/target/venv-exudyn`, set up once per test process.
+fn exudyn_env() -> PathBuf {
+    static ENV: OnceLock<Result<PathBuf, String>> = OnceLock::new();
+    let env = ENV.get_or_init(|| {
+        let out = Command::new(repo().join(SETUP))
+            .output()
+            .map_err(|e| format!("cannot start {SETUP}: {e}"))?;
+        if out.status.success() {
+            Ok(repo().join("target/venv-exudyn/bin/python"))
+        } else {
+            Err(describe(SETUP, &out))
+        }
+    });
+    match env {
+        Ok(p) => p.clone(),
+        Err(e) => panic!(
+            "the Exudyn adapter needs target/venv-exudyn ({SETUP}), and creating it failed:\n{e}"
+        ),
+    }
+}
+
+fn cosim_run(scene: &str, dir: &Path, sets: &[String]) -> Output {
+    let mut c = Command::new(COSIM);
+    c.args(["run", scene, "-o"]).arg(dir);
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    c.current_dir(repo()).output().expect("start cosim")
+}
+
+/// `--set multibody.command=[...]`: the adapter with this Python, model
+/// script and leading Python arguments.
+fn adapter_command(python: &str, python_args: &[&str], model: &str) -> String {
+    let mut argv = vec![python.to_string()];
+    argv.extend(python_args.iter().map(|a| a.to_string()));
+    argv.extend([
+        ADAPTER.to_string(),
+        "--model".to_string(),
+        model.to_string(),
+    ]);
+    format!("multibody.command={argv:?}")
+}
+
+fn metric(s: &serde_json::Value, key: &str) -> f64 {
+    s[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("summary lacks {key}: {s}"))
+}
+
+fn relative(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// Every pose and velocity column of bodies.csv.
+const STATE: [&str; 13] = [
+    "sphere_x",
+    "sphere_y",
+    "sphere_z",
+    "sphere_qw",
+    "sphere_qx",
+    "sphere_qy",
+    "sphere_qz",
+    "sphere_vx",
+    "sphere_vy",
+    "sphere_vz",
+    "sphere_wx",
+    "sphere_wy",
+    "sphere_wz",
+];
+
+/// Runs each of `exudyn_sets` on the Exudyn scene and `common_sets` on our
+/// scene, all side by side; asserts they complete and returns the Exudyn
+/// folders and ours.
+fn exudyn_and_rust(
+    tag: &str,
+    exudyn_sets: &[Vec<String>],
+    common_sets: &[String],
+) -> (Vec<PathBuf>, PathBuf) {
+    exudyn_env();
+    let ex_dirs: Vec<PathBuf> = (0..exudyn_sets.len())
+        .map(|k| out_dir(&format!("{tag}-exudyn{k}")))
+        .collect();
+    let rs_dir = out_dir(&format!("{tag}-rust"));
+    let (ex, rs) = std::thread::scope(|s| {
+        let ex: Vec<_> = exudyn_sets
+            .iter()
+            .zip(&ex_dirs)
+            .map(|(sets, dir)| {
+                let sets: Vec<String> = common_sets.iter().chain(sets).cloned().collect();
+                s.spawn(move || cosim_run(SCENE, dir, &sets))
+            })
+            .collect();
+        let rs = s.spawn(|| cosim_run("configs/sphere_drop_small.toml", &rs_dir, common_sets));
+        let ex: Vec<Output> = ex.into_iter().map(|h| h.join().unwrap()).collect();
+        (ex, rs.join().unwrap())
+    });
+    for out in &ex {
+        assert!(out.status.success(), "{}", describe("Exudyn run", out));
+    }
+    assert!(rs.status.success(), "{}", describe("Rust run", &rs));
+    for dir in &ex_dirs {
+        let log = std::fs::read_to_string(dir.join("multibody.log")).unwrap();
+        assert!(
+            log.contains("ready: cosim-exudyn") && log.contains("Exudyn 1.13.6, generalized-alpha"),
+            "Exudyn did not run:\n{log}"
+        );
+    }
+    for dir in ex_dirs.iter().chain([&rs_dir]) {
+        let s = summary(dir);
+        assert_eq!(s["status"], "completed", "{s}");
+        assert_eq!(s["steps_completed"], 1500, "{s}");
+        no_run_files(dir);
+    }
+    (ex_dirs, rs_dir)
+}
+
+/// The rows before the first contact force on either side, after checking
+/// that Exudyn's pose and velocity columns equal ours there within `tol`.
+fn free_flight_agrees(ex_dir: &Path, rs_dir: &Path, tol: f64) -> usize {
+    let mut names: Vec<&str> = STATE.to_vec();
+    names.extend(["t", "sphere_fz"]);
+    let ex = csv_columns(&ex_dir.join("bodies.csv"), &names);
+    let rs = csv_columns(&rs_dir.join("bodies.csv"), &names);
+    let (t, fz) = (STATE.len(), STATE.len() + 1);
+    assert_eq!(ex[t], rs[t]);
+    let free = (0..ex[t].len())
+        .take_while(|&i| ex[fz][i] == 0.0 && rs[fz][i] == 0.0)
+        .count();
+    assert!(free >= 40, "only {free} free-flight rows");
+    for (c, name) in STATE.iter().enumerate() {
+        let worst = (0..free)
+            .map(|i| (ex[c][i] - rs[c][i]).abs())
+            .fold(0.0, f64::max);
+        eprintln!("free flight, {name}: max |Exudyn - Rust| = {worst:.3e}");
+        assert!(
+            worst < tol,
+            "{name}: Exudyn and Rust differ by {worst:e} in free flight"
+        );
+    }
+    free
+}
+
+/// Impact metrics of both runs, each within its relative tolerance; the
+/// relative differences in the order of `pairs`.
+fn impact_agrees(ex_dir: &Path, rs_dir: &Path, pairs: &[(&str, f64)]) -> Vec<f64> {
+    let (se, sr) = (summary(ex_dir), summary(rs_dir));
+    pairs
+        .iter()
+        .map(|&(key, tol)| {
+            let (a, b) = (metric(&se, key), metric(&sr, key));
+            let rel = relative(a, b);
+            eprintln!("{key}: Exudyn {a}, Rust {b}, relative difference {rel:.3e}");
+            assert!(
+                rel < tol,
+                "{key}: Exudyn {a} vs Rust {b} ({rel:.3e} > {tol})"
+            );
+            rel
+        })
+        .collect()
+}
+
+#[test]
+fn exudyn_matches_the_rust_solver_on_sphere_drop_small() {
+    let four = vec!["multibody.substeps=4".to_string()];
+    let (ex_dirs, rs_dir) = exudyn_and_rust("drop", &[vec![], four], &[]);
+    // Free fall: generalized-alpha, started from consistent accelerations,
+    // integrates a constant acceleration exactly, as RK4 does: equal to
+    // round-off (measured below 1e-13), and to z0 + v0 t - g t^2/2.
+    let free = free_flight_agrees(&ex_dirs[0], &rs_dir, 1e-9);
+    let ex = csv_columns(
+        &ex_dirs[0].join("bodies.csv"),
+        &["t", "sphere_z", "sphere_vz"],
+    );
+    let rows = ex[0].iter().zip(&ex[1]).zip(&ex[2]).take(free);
+    for ((&t, &z), &vz) in rows {
+        let (z0, vz0) = (0.13 - 2.0 * t - 0.5 * 9.81 * t * t, -2.0 - 9.81 * t);
+        assert!((z - z0).abs() < 1e-9, "t = {t}: z {z} vs {z0}");
+        assert!((vz - vz0).abs() < 1e-9, "t = {t}: vz {vz} vs {vz0}");
+    }
+    // In contact Exudyn evaluates the held wrench at the step's time points,
+    // so each change of the wrench at an interval boundary is integrated as
+    // a ramp over the first step: the load acts half a step late. With one
+    // step per interval that is 5e-5 s of lag on a ~3 ms contact, measured:
+    // peak 0.3 %, rebound 1.6 %, penetration 0.14 %. The bounds catch a
+    // wrong mass, lag, sign or unit, which move these figures by far more.
+    let one = impact_agrees(
+        &ex_dirs[0],
+        &rs_dir,
+        &[
+            ("peak_deceleration_g", 0.01),
+            ("rebound_velocity_m_s", 0.04),
+            ("max_penetration_m", 0.01),
+        ],
+    );
+    // Four steps per interval cut that lag by four, and the gap with it
+    // (measured 0.06 %, 0.3 %, 0.05 %): the difference is the load ramp.
+    let four = impact_agrees(
+        &ex_dirs[1],
+        &rs_dir,
+        &[
+            ("peak_deceleration_g", 0.005),
+            ("rebound_velocity_m_s", 0.01),
+            ("max_penetration_m", 0.005),
+        ],
+    );
+    assert!(
+        four[1] < one[1] / 2.0,
+        "rebound gap with 4 substeps {} not below half that with 1, {}",
+        four[1],
+        one[1]
+    );
+}
+
+/// The offset body's model script: the scene's mass properties, centre of
+/// mass off the reference point (the node), full inertia tensor.
+const OFFSET_MODEL: &str = r#"import exudyn as exu
+import numpy as np
+from exudyn.utilities import RigidBodyInertia
+
+
+def build(mbs):
+    inertia = np.array([[1.1e-4, 4e-6, -3e-6], [4e-6, 1.276e-4, 2e-6], [-3e-6, 2e-6, 1.45e-4]])
+    mbs.CreateRigidBody(
+        name="sphere",
+        inertia=RigidBodyInertia(mass=0.5105, inertiaTensor=inertia, com=[0.004, 0.0, -0.003], inertiaTensorAtCOM=True),
+        nodeType=exu.NodeType.RotationEulerParameters,
+    )
+"#;
+
+#[test]
+fn an_offset_spinning_body_follows_the_rust_solver() {
+    let python = exudyn_env();
+    let model = out_dir("offset-model").with_extension("py");
+    std::fs::write(&model, OFFSET_MODEL).unwrap();
+    // The sphere's contact shape stays centred on the reference point, so
+    // every contact force has an arm about the centre of mass; the body is
+    // turned and spins about an axis off its principal axes.
+    let body = [
+        "bodies[0].com_offset=[0.004, 0.0, -0.003]",
+        "bodies[0].inertia=[1.1e-4, 1.276e-4, 1.45e-4]",
+        "bodies[0].inertia_products=[4e-6, -3e-6, 2e-6]",
+        "bodies[0].orientation=[0.923380516876639, 0.102597835208515, 0.307793505625546, 0.205195670417031]",
+        "bodies[0].angular_velocity=[0.0, 30.0, 10.0]",
+    ]
+    .map(String::from);
+    let command = adapter_command(python.to_str().unwrap(), &[], model.to_str().unwrap());
+    let (ex_dirs, rs_dir) = exudyn_and_rust("offset", &[vec![command]], &body);
+    // Free flight with gyroscopic precession: the reference point circles
+    // the centre of mass and the world angular velocity changes. A
+    // second-order integrator against RK4 at 1e-4 s: measured 1.5e-6 rad/s
+    // on a 31.6 rad/s spin, 4e-8 on the quaternion, 2e-9 m; a body-frame
+    // angular velocity, a centre-of-mass position or a swapped quaternion
+    // order would differ by the size of the quantity itself.
+    free_flight_agrees(&ex_dirs[0], &rs_dir, 1e-5);
+    // The contact torque about the centre of mass: the same load ramp as on
+    // the plain sphere, measured 0.24 % and 0.7 %.
+    impact_agrees(
+        &ex_dirs[0],
+        &rs_dir,
+        &[
+            ("peak_deceleration_g", 0.01),
+            ("rebound_velocity_m_s", 0.03),
+        ],
+    );
+    // The spin left after the impact: measured within 17 % (the chaotic
+    // contact gives our solver 10 % between 1 and 2 substeps); a wrong
+    // torque leaves it spinning another way.
+    let w = ["sphere_wx", "sphere_wy", "sphere_wz"];
+    let last = |dir: &Path| -> [f64; 3] {
+        let c = csv_columns(&dir.join("bodies.csv"), &w);
+        std::array::from_fn(|k| *c[k].last().unwrap())
+    };
+    let (we, wr) = (last(&ex_dirs[0]), last(&rs_dir));
+    let norm = |v: [f64; 3]| v.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let gap = norm(std::array::from_fn(|k| we[k] - wr[k])) / norm(wr);
+    eprintln!("final angular velocity: Exudyn {we:?}, Rust {wr:?}, relative gap {gap:.3}");
+    assert!(
+        gap < 0.5,
+        "final angular velocity Exudyn {we:?} vs Rust {wr:?}"
+    );
+}
+
+/// The result and measured value of one row of a conformance report.
+fn report_row<'a>(report: &'a str, check: &str) -> &'a str {
+    report
+        .lines()
+        .find(|l| l.split_whitespace().next() == Some(check))
+        .unwrap_or_else(|| panic!("no {check} row:\n{report}"))
+}
+
+/// The first number after `= ` in a report row.
+fn measured(row: &str) -> f64 {
+    let after = row.split("= ").nth(1).unwrap_or_else(|| panic!("{row}"));
+    after
+        .split_whitespace()
+        .next()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or_else(|| panic!("no measured value in {row}"))
+}
+
+#[test]
+fn exudyn_adapter_passes_multibody_conformance_but_the_load_step_checks() {
+    let python = exudyn_env();
+    let out = Command::new(COSIM)
+        .args(["conformance", "multibody", "--"])
+        .arg(&python)
+        .args([ADAPTER, "--model", "solvers/exudyn/conformance.py"])
+        .current_dir(repo())
+        .output()
+        .expect("start cosim conformance");
+    let what = "cosim conformance multibody -- <Exudyn adapter>";
+    let report = String::from_utf8_lossy(&out.stdout).into_owned();
+    // The two checks Exudyn cannot meet: the kit switches a force and a
+    // torque on at t = dt and holds them, and expects the motion of a
+    // zero-order hold. Generalized-alpha integrates the switch as a ramp
+    // over the first step (the load is evaluated at time points), so half a
+    // step's impulse is missing for good: measured 1.29e-3 (force) and
+    // 5.9e-3 (torque) relative, against the kit's 1e-6 and 1e-9.
+    let unmet = [("constant_force", 3e-3), ("constant_torque", 1e-2)];
+    for (check, bound) in unmet {
+        let row = report_row(&report, check);
+        assert!(row.contains("FAIL"), "{row}");
+        let value = measured(row);
+        eprintln!("{check}: {value:e} (named exception, bound {bound:e})");
+        assert!(value < bound, "{check}: {value} >= {bound}: {row}");
+    }
+    for line in report.lines() {
+        let mut words = line.split_whitespace();
+        let (Some(check), Some(result)) = (words.next(), words.next()) else {
+            continue;
+        };
+        if !["PASS", "FAIL"].contains(&result) || unmet.iter().any(|(c, _)| *c == check) {
+            continue;
+        }
+        assert_eq!(result, "PASS", "{check}: {}", describe(what, &out));
+    }
+    assert!(
+        report.contains("11 checks, 9 passed, 2 failed"),
+        "{}",
+        describe(what, &out)
+    );
+    // Checkpoints are declared unsupported, with the reason.
+    let row = report_row(&report, "checkpoint_restart");
+    assert!(
+        row.contains("PASS") && row.contains("CheckpointUnsupported"),
+        "{row}"
+    );
+}
+
+/// A run of the Exudyn scene that must stop during start-up; its stderr and
+/// the adapter's log.
+fn failed_start(tag: &str, command: String) -> (String, String) {
+    let dir = out_dir(tag);
+    let out = cosim_run(SCENE, &dir, &[command]);
+    assert_eq!(out.status.code(), Some(1), "{}", describe(tag, &out));
+    let log = std::fs::read_to_string(dir.join("multibody.log")).unwrap_or_default();
+    assert!(
+        !log.contains("Traceback"),
+        "a Python traceback in the log:\n{log}"
+    );
+    no_run_files(&dir);
+    (String::from_utf8_lossy(&out.stderr).into_owned(), log)
+}
+
+#[test]
+fn a_missing_environment_names_the_setup_command() {
+    let python = exudyn_env();
+    let python = python.to_str().unwrap();
+    // A Python with iceoryx2 but without exudyn: the adapter answers Hello
+    // with the reason, so cosim prints it.
+    let hide_exudyn = "import runpy, sys; sys.modules['exudyn'] = None; \
+                       sys.argv = sys.argv[1:]; runpy.run_path(sys.argv[0], run_name='__main__')";
+    let (err, _) = failed_start(
+        "no-exudyn",
+        adapter_command(python, &["-c", hide_exudyn], MODEL),
+    );
+    assert!(
+        err.contains("the multibody server reported an error during start-up: the Exudyn adapter's environment is missing")
+            && err.contains("cannot import exudyn; create it with `solvers/exudyn/setup.sh`"),
+        "{err}"
+    );
+    // A Python without any package (-S: no site-packages): only the log
+    // can say it, in one line, and cosim names the log.
+    let (err, log) = failed_start("bare-python", adapter_command(python, &["-S"], MODEL));
+    assert!(
+        err.contains("ended with exit code 1 during start-up; its output is in ")
+            && err.contains("multibody.log"),
+        "{err}"
+    );
+    assert!(log.contains("`solvers/exudyn/setup.sh`"), "{log}");
+}
+
+#[test]
+fn model_script_mistakes_are_refused_naming_the_body() {
+    let python = exudyn_env();
+    let python = python.to_str().unwrap();
+    let original = std::fs::read_to_string(repo().join(MODEL)).unwrap();
+    let write = |tag: &str, from: &str, to: &str| {
+        assert!(original.contains(from));
+        let path = out_dir(tag).with_extension("py");
+        std::fs::write(&path, original.replace(from, to)).unwrap();
+        path.to_str().unwrap().to_string()
+    };
+    let renamed = write("renamed", r#"name="sphere""#, r#"name="ball""#);
+    let (err, _) = failed_start("renamed", adapter_command(python, &[], &renamed));
+    assert!(
+        err.contains(&format!("the model script {renamed} has no object named 'sphere' (scene body bodies[0]); its rigid bodies: ball")),
+        "{err}"
+    );
+    let heavy = write("heavy", "mass=0.5105", "mass=510.5");
+    let (err, _) = failed_start("heavy", adapter_command(python, &[], &heavy));
+    assert!(
+        err.contains("body 'sphere': the scene's mass is 0.5105 kg, the model script")
+            && err.contains("gives 510.5 kg"),
+        "{err}"
+    );
+    // Held by a spring to the ground, the sphere starts where the script
+    // puts it (the origin), which is not the scene's pose.
+    let held = write(
+        "held",
+        "        nodeType=exu.NodeType.RotationEulerParameters,\n    )\n",
+        "        nodeType=exu.NodeType.RotationEulerParameters,\n    )\n    \
+         mbs.CreateCartesianSpringDamper(itemNumbers=[mbs.CreateGround(), \
+         mbs.GetObjectNumber('sphere')], stiffness=[1e3] * 3, damping=[0.0] * 3)\n",
+    );
+    let (err, _) = failed_start("held", adapter_command(python, &[], &held));
+    assert!(
+        err.contains(&format!("body 'sphere' is held by a connector, so the model script {held} sets its initial pose: position [0.0, 0.0, 0.0]"))
+            && err.contains("the scene says [0.0, 0.0, 0.13]"),
+        "{err}"
+    );
+}
+
+/// Columns of one of a run's CSV files, by name.
+fn lander_columns(dir: &Path, file: &str, names: &[String]) -> Vec<Vec<f64>> {
+    let names: Vec<&str> = names.iter().map(String::as_str).collect();
+    csv_columns(&dir.join(file), &names)
+}
+
+#[test]
+fn the_exudyn_lander_agrees_with_ours_on_soil() {
+    exudyn_env();
+    // One after the other: the second run reuses the bed the first cached.
+    let rs_dir = out_dir("lander-rust");
+    let rs = cosim_run("configs/lander_legs.toml", &rs_dir, &[]);
+    assert!(rs.status.success(), "{}", describe("Rust lander", &rs));
+    let ex_dir = out_dir("lander-exudyn");
+    let ex = cosim_run("configs/lander_legs_exudyn.toml", &ex_dir, &[]);
+    assert!(ex.status.success(), "{}", describe("Exudyn lander", &ex));
+    for dir in [&ex_dir, &rs_dir] {
+        assert_eq!(summary(dir)["steps_completed"], 1500);
+        no_run_files(dir);
+    }
+    // The same legs on the same bed, both with generalized-alpha at 1e-4 s
+    // and joints as constraints. Measured: peak 0.44 %, penetration 0.96 %,
+    // impulse 0.23 %.
+    impact_agrees(
+        &ex_dir,
+        &rs_dir,
+        &[
+            ("peak_deceleration_g", 0.02),
+            ("max_penetration_m", 0.03),
+            ("impulse_n_s", 0.03),
+        ],
+    );
+    const DT: f64 = 2e-4;
+    for leg in ["ne", "nw", "sw", "se"] {
+        // Our strut force is positive in compression, Exudyn's in tension.
+        let ours = lander_columns(
+            &rs_dir,
+            "multibody_values.csv",
+            &[format!("spring:strut_{leg}")],
+        );
+        let theirs = lander_columns(
+            &ex_dir,
+            "multibody_values.csv",
+            &[format!("connector:strut_{leg}:force")],
+        );
+        let impulse = |f: &[f64], sign: f64| f.iter().sum::<f64>() * DT * sign;
+        let peak = |f: &[f64], sign: f64| f.iter().map(|x| x * sign).fold(f64::MIN, f64::max);
+        let (ir, ie) = (impulse(&ours[0], 1.0), impulse(&theirs[0], -1.0));
+        let (pr, pe) = (peak(&ours[0], 1.0), peak(&theirs[0], -1.0));
+        // The stroke: how far the footpad rose towards the body [m].
+        let stroke = |dir: &Path| {
+            let c = lander_columns(
+                dir,
+                "bodies.csv",
+                &[format!("leg_{leg}_z"), "lander_z".to_string()],
+            );
+            c[0].iter()
+                .zip(&c[1])
+                .map(|(leg, body)| leg - body + 0.30)
+                .fold(f64::MIN, f64::max)
+        };
+        let (sr, se) = (stroke(&rs_dir), stroke(&ex_dir));
+        eprintln!(
+            "strut {leg}: impulse Exudyn {ie:.4} N s, ours {ir:.4}; peak {pe:.2} N, {pr:.2}; \
+             stroke {se:.5} m, {sr:.5}"
+        );
+        // Measured within 0.5 %, 0.23 % and 2.2 %.
+        assert!(relative(ie, ir) < 0.03, "strut {leg} impulse {ie} vs {ir}");
+        assert!(
+            relative(pe, pr) < 0.02,
+            "strut {leg} peak force {pe} vs {pr}"
+        );
+        assert!(relative(se, sr) < 0.06, "strut {leg} stroke {se} vs {sr}");
+    }
+}
