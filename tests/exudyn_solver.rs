@@ -289,8 +289,8 @@ fn an_offset_spinning_body_follows_the_rust_solver() {
         ],
     );
     // The spin left after the impact: measured within 17 % (the chaotic
-    // contact gives our solver 10 % between 1 and 2 substeps); a wrong
-    // torque leaves it spinning another way.
+    // contact); a wrong torque sign leaves it spinning the other way
+    // (measured: a gap of 2.7).
     let w = ["sphere_wx", "sphere_wy", "sphere_wz"];
     let last = |dir: &Path| -> [f64; 3] {
         let c = csv_columns(&dir.join("bodies.csv"), &w);
