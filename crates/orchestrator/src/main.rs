@@ -9,10 +9,14 @@ use clap::{Parser, Subcommand};
 
 mod atomic_file;
 mod bed_progress;
+mod calibrate;
+mod calibration_param;
+mod calibration_target;
 mod capped_log;
 mod checkpoint;
 mod children;
 mod conformance;
+mod covariance;
 mod ensemble;
 mod huge_pages;
 mod lockstep;
@@ -151,6 +155,34 @@ enum Command {
         #[arg(long)]
         preset: Option<String>,
     },
+    /// Fit scene keys to measured impact metrics: Nelder–Mead on
+    /// χ² = Σ((sim − target)/σ)², with a Gauss–Newton 1σ per parameter;
+    /// writes evaluations.csv, calibration.json, calibration.png and
+    /// calibrated.toml.
+    Calibrate {
+        scene: PathBuf,
+        /// TOML or JSON of metrics as summary.json names them, each
+        /// `{ value = V, sigma = S }`.
+        #[arg(long, value_name = "FILE")]
+        target: PathBuf,
+        /// `KEY=LO..HI` (repeatable): a `--set` key and its search range.
+        #[arg(long, required = true, value_name = "KEY=LO..HI")]
+        param: Vec<String>,
+        /// Bed seeds run at every evaluation (`1..3` or `1,4,7`); their
+        /// standard error joins σ. Default: one run with the scene's seed.
+        #[arg(long, value_name = "SEEDS")]
+        seeds: Option<String>,
+        /// Most objective evaluations of the search (the uncertainty costs
+        /// two more per parameter).
+        #[arg(long, default_value_t = 30)]
+        evaluations: usize,
+        /// Output folder (default runs/`<scene>`-calibrate-`<timestamp>`/).
+        #[arg(short, long)]
+        output: Option<PathBuf>,
+        /// Calibrate the scene with its `[presets.NAME]` applied.
+        #[arg(long)]
+        preset: Option<String>,
+    },
     /// Check a scene without running it.
     Validate { scene: PathBuf },
     /// Generate (or load from the cache) a scene's settled particle bed.
@@ -282,6 +314,29 @@ fn main() -> ExitCode {
             preset,
         } => match command_overrides(&scene, preset.as_deref(), &[]) {
             Ok(base) => study::study_command(&scene, &base, output, quick, presets_only),
+            Err(e) => {
+                eprintln!("error: {e}");
+                ExitCode::from(2)
+            }
+        },
+        Command::Calibrate {
+            scene,
+            target,
+            param,
+            seeds,
+            evaluations,
+            output,
+            preset,
+        } => match command_overrides(&scene, preset.as_deref(), &[]) {
+            Ok(base) => calibrate::calibrate_command(
+                &scene,
+                &base,
+                &param,
+                &target,
+                seeds.as_deref(),
+                evaluations,
+                output,
+            ),
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::from(2)

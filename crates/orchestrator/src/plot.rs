@@ -505,6 +505,112 @@ fn draw_wall_vs_error_png(
     root.present().map_err(err)
 }
 
+/// One metric of a calibration: the target with its 1σ and the fitted
+/// value with its standard error, in the metric's unit.
+pub struct FitBar {
+    pub name: String,
+    pub target: f64,
+    pub target_sigma: f64,
+    pub fitted: f64,
+    pub fitted_se: f64,
+}
+
+/// Target against fitted metrics, each divided by its target (so metrics
+/// of any unit share one axis): the target at 1 with its ±1σ bar, the
+/// fitted value with its ±1 standard-error bar, one column per metric.
+/// The file is replaced whole ([`atomic_file`]).
+pub fn calibration_png(path: &Path, title: &str, bars: &[FitBar]) -> Result<(), String> {
+    atomic_file::write_with(path, |tmp| draw_calibration_png(tmp, title, bars)).map_err(err)
+}
+
+/// Draws [`calibration_png`] into the file at `path`.
+fn draw_calibration_png(path: &Path, title: &str, bars: &[FitBar]) -> Result<(), String> {
+    ensure_font();
+    let scale = |b: &FitBar| b.target.abs().max(f64::MIN_POSITIVE);
+    let ends = bars.iter().flat_map(|b| {
+        let s = scale(b);
+        [
+            (b.target - b.target_sigma) / s,
+            (b.target + b.target_sigma) / s,
+            (b.fitted - b.fitted_se) / s,
+            (b.fitted + b.fitted_se) / s,
+        ]
+    });
+    let (y0, y1) = span(ends, 0.12);
+    let x1 = bars.len() as f64 - 0.5;
+    let root = BitMapBackend::new(path, SIZE).into_drawing_area();
+    root.fill(&WHITE).map_err(err)?;
+    let mut chart = ChartBuilder::on(&root)
+        .caption(title, ("sans-serif", 24))
+        .margin(16)
+        .x_label_area_size(48)
+        .y_label_area_size(84)
+        .build_cartesian_2d(-0.5..x1, y0..y1)
+        .map_err(err)?;
+    let names: Vec<String> = bars.iter().map(|b| b.name.clone()).collect();
+    let tick_text = |x: &f64| {
+        let i = x.round();
+        if (x - i).abs() < 1e-6 && i >= 0.0 && (i as usize) < names.len() {
+            names[i as usize].clone()
+        } else {
+            String::new()
+        }
+    };
+    chart
+        .configure_mesh()
+        .x_desc("metric")
+        .y_desc("value / target")
+        .label_style(("sans-serif", 16))
+        .axis_desc_style(("sans-serif", 18))
+        .x_labels(4 * names.len().max(1) + 1)
+        .x_label_formatter(&tick_text)
+        .y_label_formatter(&|y: &f64| tidy(*y))
+        .draw()
+        .map_err(err)?;
+    for (series, (offset, label)) in [(-0.08, "target ± 1σ"), (0.08, "fitted ± 1 s.e.")]
+        .into_iter()
+        .enumerate()
+    {
+        let c = colour(series);
+        let points: Vec<(f64, f64, f64)> = bars
+            .iter()
+            .enumerate()
+            .filter_map(|(i, b)| {
+                let s = scale(b);
+                let (v, e) = if series == 0 {
+                    (b.target, b.target_sigma)
+                } else {
+                    (b.fitted, b.fitted_se)
+                };
+                v.is_finite().then(|| (i as f64 + offset, v / s, e / s))
+            })
+            .collect();
+        chart
+            .draw_series(points.iter().map(|&(x, y, e)| {
+                PathElement::new(vec![(x, y - e), (x, y + e)], c.stroke_width(2))
+            }))
+            .map_err(err)?;
+        chart
+            .draw_series(
+                points
+                    .iter()
+                    .map(|&(x, y, _)| Circle::new((x, y), 6, c.filled())),
+            )
+            .map_err(err)?
+            .label(label)
+            .legend(move |(x, y)| Circle::new((x + 10, y), 6, c.filled()));
+    }
+    chart
+        .configure_series_labels()
+        .background_style(WHITE.mix(0.85))
+        .border_style(BLACK)
+        .label_font(("sans-serif", 16))
+        .position(SeriesLabelPosition::UpperRight)
+        .draw()
+        .map_err(err)?;
+    root.present().map_err(err)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
