@@ -242,6 +242,15 @@ pub enum CalibrateError {
     TooFewEvaluations(usize, usize),
 }
 
+/// The inputs of a calibration once checked: the parameters, the target,
+/// the seeds (none: one run per evaluation) and the scene as loaded.
+type CheckedInputs = (
+    Vec<CalibrationParam>,
+    Target,
+    Option<Vec<u64>>,
+    cosim_scene::Scene,
+);
+
 /// Checks the command's inputs: the params, the target and the scene at
 /// every range end (loaded and preflighted like `cosim validate`).
 fn check_inputs(
@@ -251,15 +260,7 @@ fn check_inputs(
     target: &Path,
     seeds: Option<&str>,
     evaluations: usize,
-) -> Result<
-    (
-        Vec<CalibrationParam>,
-        Target,
-        Option<Vec<u64>>,
-        cosim_scene::Scene,
-    ),
-    CalibrateError,
-> {
+) -> Result<CheckedInputs, CalibrateError> {
     let params = CalibrationParam::parse_all(params)?;
     let target = read_target(target)?;
     let seeds = seeds.map(crate::seeds::parse_seeds).transpose()?;
@@ -455,10 +456,9 @@ pub fn calibrate_command(
         }
     }
     println!(
-        "calibrate: chi2 {:.4} after {} evaluations ({search_status}; {status}); {} in {}",
+        "calibrate: chi2 {:.4} after {} evaluations ({search_status}; {status}); calibration.json, evaluations.csv, calibration.png, calibrated.toml in {}",
         best.chi2,
         evaluator.done.len(),
-        "calibration.json, evaluations.csv, calibration.png, calibrated.toml",
         dir.display()
     );
     if failed {
