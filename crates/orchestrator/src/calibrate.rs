@@ -70,8 +70,12 @@ struct Evaluation {
 }
 
 impl Evaluation {
-    /// The whitened residuals (sim − target)/σ, target order.
+    /// The whitened residuals (sim − target)/σ, target order; none unless
+    /// every run of the evaluation completed.
     fn residuals(&self, target: &Target) -> Option<Vec<f64>> {
+        if self.status != "completed" {
+            return None;
+        }
         target
             .values()
             .zip(&self.metrics)
