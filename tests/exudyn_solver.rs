@@ -17,7 +17,10 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 mod common;
-use common::{csv_columns, describe, no_run_files, out_dir, repo, summary, COSIM};
+use common::{
+    csv_columns, describe, lander_struts_agree, no_run_files, out_dir, relative, repo, summary,
+    StrutBounds, COSIM,
+};
 
 const SETUP: &str = "solvers/exudyn/setup.sh";
 const SCENE: &str = "configs/sphere_drop_small_exudyn.toml";
@@ -71,10 +74,6 @@ fn metric(s: &serde_json::Value, key: &str) -> f64 {
     s[key]
         .as_f64()
         .unwrap_or_else(|| panic!("summary lacks {key}: {s}"))
-}
-
-fn relative(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs()
 }
 
 /// Every pose and velocity column of bodies.csv.
@@ -457,12 +456,6 @@ fn model_script_mistakes_are_refused_naming_the_body() {
     );
 }
 
-/// Columns of one of a run's CSV files, by name.
-fn lander_columns(dir: &Path, file: &str, names: &[String]) -> Vec<Vec<f64>> {
-    let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    csv_columns(&dir.join(file), &names)
-}
-
 #[test]
 fn the_exudyn_lander_agrees_with_ours_on_soil() {
     exudyn_env();
@@ -489,46 +482,18 @@ fn the_exudyn_lander_agrees_with_ours_on_soil() {
             ("impulse_n_s", 0.03),
         ],
     );
-    const DT: f64 = 2e-4;
-    for leg in ["ne", "nw", "sw", "se"] {
-        // Our strut force is positive in compression, Exudyn's in tension.
-        let ours = lander_columns(
-            &rs_dir,
-            "multibody_values.csv",
-            &[format!("spring:strut_{leg}")],
-        );
-        let theirs = lander_columns(
-            &ex_dir,
-            "multibody_values.csv",
-            &[format!("connector:strut_{leg}:force")],
-        );
-        let impulse = |f: &[f64], sign: f64| f.iter().sum::<f64>() * DT * sign;
-        let peak = |f: &[f64], sign: f64| f.iter().map(|x| x * sign).fold(f64::MIN, f64::max);
-        let (ir, ie) = (impulse(&ours[0], 1.0), impulse(&theirs[0], -1.0));
-        let (pr, pe) = (peak(&ours[0], 1.0), peak(&theirs[0], -1.0));
-        // The stroke: how far the footpad rose towards the body [m].
-        let stroke = |dir: &Path| {
-            let c = lander_columns(
-                dir,
-                "bodies.csv",
-                &[format!("leg_{leg}_z"), "lander_z".to_string()],
-            );
-            c[0].iter()
-                .zip(&c[1])
-                .map(|(leg, body)| leg - body + 0.30)
-                .fold(f64::MIN, f64::max)
-        };
-        let (sr, se) = (stroke(&rs_dir), stroke(&ex_dir));
-        eprintln!(
-            "strut {leg}: impulse Exudyn {ie:.4} N s, ours {ir:.4}; peak {pe:.2} N, {pr:.2}; \
-             stroke {se:.5} m, {sr:.5}"
-        );
-        // Measured within 0.5 %, 0.23 % and 2.2 %.
-        assert!(relative(ie, ir) < 0.03, "strut {leg} impulse {ie} vs {ir}");
-        assert!(
-            relative(pe, pr) < 0.02,
-            "strut {leg} peak force {pe} vs {pr}"
-        );
-        assert!(relative(se, sr) < 0.06, "strut {leg} stroke {se} vs {sr}");
-    }
+    // Our strut force is positive in compression, Exudyn's in tension.
+    // Measured within 0.5 % (impulse), 0.23 % (peak) and 2.2 % (stroke).
+    lander_struts_agree(
+        &rs_dir,
+        &ex_dir,
+        "Exudyn",
+        |leg| format!("connector:strut_{leg}:force"),
+        -1.0,
+        &StrutBounds {
+            impulse: 0.03,
+            peak_force: 0.02,
+            stroke: 0.06,
+        },
+    );
 }

@@ -16,7 +16,10 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 mod common;
-use common::{csv_columns, describe, no_run_files, out_dir, repo, summary, COSIM};
+use common::{
+    csv_columns, describe, lander_struts_agree, no_run_files, out_dir, relative, repo, summary,
+    StrutBounds, COSIM,
+};
 
 const SETUP: &str = "solvers/mujoco/setup.sh";
 const SCENE: &str = "configs/sphere_drop_small_mujoco.toml";
@@ -69,10 +72,6 @@ fn metric(s: &serde_json::Value, key: &str) -> f64 {
     s[key]
         .as_f64()
         .unwrap_or_else(|| panic!("summary lacks {key}: {s}"))
-}
-
-fn relative(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs()
 }
 
 /// Every pose and velocity column of bodies.csv.
@@ -359,12 +358,6 @@ fn mjcf_mistakes_are_refused_naming_the_body() {
     );
 }
 
-/// bodies.csv and multibody_values.csv of a run, by column name.
-fn lander_columns(dir: &Path, file: &str, names: &[String]) -> Vec<Vec<f64>> {
-    let names: Vec<&str> = names.iter().map(String::as_str).collect();
-    csv_columns(&dir.join(file), &names)
-}
-
 #[test]
 fn the_mujoco_lander_agrees_with_ours_on_soil() {
     mujoco_env();
@@ -392,47 +385,19 @@ fn the_mujoco_lander_agrees_with_ours_on_soil() {
             ("impulse_n_s", 0.03),
         ],
     );
-    const DT: f64 = 2e-4;
-    for leg in ["ne", "nw", "sw", "se"] {
-        // Our strut force is positive in compression; MuJoCo's passive joint
-        // force on the leg is negative then (it pushes the leg down).
-        let ours = lander_columns(
-            &rs_dir,
-            "multibody_values.csv",
-            &[format!("spring:strut_{leg}")],
-        );
-        let theirs = lander_columns(
-            &mj_dir,
-            "multibody_values.csv",
-            &[format!("joint:strut_{leg}:passive_force")],
-        );
-        let impulse = |f: &[f64], sign: f64| f.iter().sum::<f64>() * DT * sign;
-        let peak = |f: &[f64], sign: f64| f.iter().map(|x| x * sign).fold(f64::MIN, f64::max);
-        let (ir, im) = (impulse(&ours[0], 1.0), impulse(&theirs[0], -1.0));
-        let (pr, pm) = (peak(&ours[0], 1.0), peak(&theirs[0], -1.0));
-        // The stroke: how far the footpad rose towards the body [m].
-        let stroke = |dir: &Path| {
-            let c = lander_columns(
-                dir,
-                "bodies.csv",
-                &[format!("leg_{leg}_z"), "lander_z".to_string()],
-            );
-            c[0].iter()
-                .zip(&c[1])
-                .map(|(leg, body)| leg - body + 0.30)
-                .fold(f64::MIN, f64::max)
-        };
-        let (sr, sm) = (stroke(&rs_dir), stroke(&mj_dir));
-        eprintln!(
-            "strut {leg}: impulse MuJoCo {im:.4} N s, ours {ir:.4}; peak {pm:.2} N, {pr:.2}; \
-             stroke {sm:.5} m, {sr:.5}"
-        );
-        // Measured within 0.6 %, 0.1 % and 0.2 %.
-        assert!(relative(im, ir) < 0.03, "strut {leg} impulse {im} vs {ir}");
-        assert!(
-            relative(pm, pr) < 0.02,
-            "strut {leg} peak force {pm} vs {pr}"
-        );
-        assert!(relative(sm, sr) < 0.05, "strut {leg} stroke {sm} vs {sr}");
-    }
+    // Our strut force is positive in compression; MuJoCo's passive joint force
+    // on the leg is negative then (it pushes the leg down).
+    // Measured within 0.6 % (impulse), 0.1 % (peak) and 0.2 % (stroke).
+    lander_struts_agree(
+        &rs_dir,
+        &mj_dir,
+        "MuJoCo",
+        |leg| format!("joint:strut_{leg}:passive_force"),
+        -1.0,
+        &StrutBounds {
+            impulse: 0.03,
+            peak_force: 0.02,
+            stroke: 0.05,
+        },
+    );
 }

@@ -14,7 +14,7 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 mod common;
-use common::{alive, describe, no_run_files, out_dir, repo, spawned_pid, summary, COSIM};
+use common::{alive, describe, no_run_files, out_dir, relative, repo, spawned_pid, summary, COSIM};
 
 const ICEORYX2_PY: &str = "0.10.0";
 
@@ -116,10 +116,6 @@ fn metric(s: &serde_json::Value, key: &str) -> f64 {
     s[key]
         .as_f64()
         .unwrap_or_else(|| panic!("summary lacks {key}: {s}"))
-}
-
-fn relative(a: f64, b: f64) -> f64 {
-    (a - b).abs() / b.abs()
 }
 
 #[test]

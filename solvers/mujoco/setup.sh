@@ -1,22 +1,5 @@
 #!/usr/bin/env bash
-# Creates the MuJoCo adapter's environment, target/venv-mujoco, with the
-# pinned packages of requirements.txt; does nothing when it is there already.
-# Run from anywhere; needs python3 (3.9 or newer) and PyPI (or pip's own
-# PIP_FIND_LINKS / PIP_NO_INDEX for local wheels).
-set -euo pipefail
-root="$(cd "$(dirname "$0")/../.." && pwd)"
-venv="$root/target/venv-mujoco"
-requirements="$root/solvers/mujoco/requirements.txt"
-check='
-import importlib.metadata as m, sys
-want = dict(l.split("==") for l in open(sys.argv[1]).read().split() if "==" in l)
-sys.exit(any(m.version(p) != v for p, v in want.items()))'
-if [ -x "$venv/bin/python" ] && "$venv/bin/python" -c "$check" "$requirements" 2>/dev/null; then
-    echo "$venv is ready"
-    exit 0
-fi
-command -v python3 >/dev/null || { echo "setup.sh: python3 is required" >&2; exit 1; }
-[ -x "$venv/bin/python" ] || python3 -m venv "$venv"
-"$venv/bin/pip" install --disable-pip-version-check --quiet -r "$requirements"
-"$venv/bin/python" -c "$check" "$requirements" || { echo "setup.sh: $venv lacks the pinned versions after pip install" >&2; exit 1; }
-"$venv/bin/python" -c "import mujoco, iceoryx2, numpy; print('$venv is ready: MuJoCo', mujoco.__version__)"
+# Creates the MuJoCo adapter's environment, target/venv-mujoco, with the pinned
+# packages of requirements.txt; does nothing when it is there already.
+# Run from anywhere (solvers/python/venv.sh does the work).
+exec "$(dirname "$0")/../python/venv.sh" mujoco mujoco

@@ -127,3 +127,69 @@ pub fn assert_png(p: &Path) {
     );
     assert!(b.len() > 5000, "{} is only {} bytes", p.display(), b.len());
 }
+
+/// |a − b| / |b|.
+pub fn relative(a: f64, b: f64) -> f64 {
+    (a - b).abs() / b.abs()
+}
+
+/// How far another solver's lander struts may be from ours, relative.
+pub struct StrutBounds {
+    pub impulse: f64,
+    pub peak_force: f64,
+    pub stroke: f64,
+}
+
+/// The four struts of `configs/lander_legs*.toml` in run `theirs` (solver
+/// `solver`) agree with run `ours` (our multibody server) within `bounds`:
+/// impulse and peak force from `multibody_values.csv` (ours:
+/// `spring:strut_<leg>`, positive in compression; theirs: the column
+/// `their_force(leg)`, multiplied by `sign` to match), and the stroke, how
+/// far the footpad rose towards the body, from `bodies.csv` \[m\].
+pub fn lander_struts_agree(
+    ours: &Path,
+    theirs: &Path,
+    solver: &str,
+    their_force: impl Fn(&str) -> String,
+    sign: f64,
+    bounds: &StrutBounds,
+) {
+    const DT: f64 = 2e-4;
+    let column = |dir: &Path, file: &str, names: &[&str]| csv_columns(&dir.join(file), names);
+    let impulse = |f: &[f64], s: f64| f.iter().sum::<f64>() * DT * s;
+    let peak = |f: &[f64], s: f64| f.iter().map(|x| x * s).fold(f64::MIN, f64::max);
+    for leg in ["ne", "nw", "sw", "se"] {
+        let mine = column(
+            ours,
+            "multibody_values.csv",
+            &[&format!("spring:strut_{leg}")],
+        );
+        let other = column(theirs, "multibody_values.csv", &[&their_force(leg)]);
+        let (ir, io) = (impulse(&mine[0], 1.0), impulse(&other[0], sign));
+        let (pr, po) = (peak(&mine[0], 1.0), peak(&other[0], sign));
+        let stroke = |dir: &Path| {
+            let c = column(dir, "bodies.csv", &[&format!("leg_{leg}_z"), "lander_z"]);
+            c[0].iter()
+                .zip(&c[1])
+                .map(|(leg, body)| leg - body + 0.30)
+                .fold(f64::MIN, f64::max)
+        };
+        let (sr, so) = (stroke(ours), stroke(theirs));
+        eprintln!(
+            "strut {leg}: impulse {solver} {io:.4} N s, ours {ir:.4}; peak {po:.2} N, {pr:.2}; \
+             stroke {so:.5} m, {sr:.5}"
+        );
+        assert!(
+            relative(io, ir) < bounds.impulse,
+            "strut {leg} impulse {io} vs {ir}"
+        );
+        assert!(
+            relative(po, pr) < bounds.peak_force,
+            "strut {leg} peak force {po} vs {pr}"
+        );
+        assert!(
+            relative(so, sr) < bounds.stroke,
+            "strut {leg} stroke {so} vs {sr}"
+        );
+    }
+}
