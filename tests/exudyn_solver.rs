@@ -18,8 +18,8 @@ use std::sync::OnceLock;
 
 mod common;
 use common::{
-    csv_columns, describe, lander_struts_agree, no_run_files, out_dir, relative, repo, summary,
-    StrutBounds, COSIM,
+    adapter_env, cosim_run_with, csv_columns, describe, lander_struts_agree, metric, no_run_files,
+    out_dir, relative, repo, summary, StrutBounds, COSIM, SPHERE_STATE,
 };
 
 const SETUP: &str = "solvers/exudyn/setup.sh";
@@ -30,17 +30,7 @@ const ADAPTER: &str = "solvers/exudyn/exudyn_solver.py";
 /// The Python of `<repo>/target/venv-exudyn`, set up once per test process.
 fn exudyn_env() -> PathBuf {
     static ENV: OnceLock<Result<PathBuf, String>> = OnceLock::new();
-    let env = ENV.get_or_init(|| {
-        let out = Command::new(repo().join(SETUP))
-            .output()
-            .map_err(|e| format!("cannot start {SETUP}: {e}"))?;
-        if out.status.success() {
-            Ok(repo().join("target/venv-exudyn/bin/python"))
-        } else {
-            Err(describe(SETUP, &out))
-        }
-    });
-    match env {
+    match ENV.get_or_init(|| adapter_env("exudyn")) {
         Ok(p) => p.clone(),
         Err(e) => panic!(
             "the Exudyn adapter needs target/venv-exudyn ({SETUP}), and creating it failed:\n{e}"
@@ -49,49 +39,16 @@ fn exudyn_env() -> PathBuf {
 }
 
 fn cosim_run(scene: &str, dir: &Path, sets: &[String]) -> Output {
-    let mut c = Command::new(COSIM);
-    c.args(["run", scene, "-o"]).arg(dir);
-    for s in sets {
-        c.args(["--set", s]);
-    }
-    c.current_dir(repo()).output().expect("start cosim")
+    cosim_run_with(scene, dir, sets)
 }
 
 /// `--set multibody.command=[...]`: the adapter with this Python, model
-/// script and leading Python arguments.
+/// and leading Python arguments.
 fn adapter_command(python: &str, python_args: &[&str], model: &str) -> String {
-    let mut argv = vec![python.to_string()];
-    argv.extend(python_args.iter().map(|a| a.to_string()));
-    argv.extend([
-        ADAPTER.to_string(),
-        "--model".to_string(),
-        model.to_string(),
-    ]);
-    format!("multibody.command={argv:?}")
+    common::adapter_command(python, python_args, ADAPTER, model)
 }
 
-fn metric(s: &serde_json::Value, key: &str) -> f64 {
-    s[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("summary lacks {key}: {s}"))
-}
-
-/// Every pose and velocity column of bodies.csv.
-const STATE: [&str; 13] = [
-    "sphere_x",
-    "sphere_y",
-    "sphere_z",
-    "sphere_qw",
-    "sphere_qx",
-    "sphere_qy",
-    "sphere_qz",
-    "sphere_vx",
-    "sphere_vy",
-    "sphere_vz",
-    "sphere_wx",
-    "sphere_wy",
-    "sphere_wz",
-];
+const STATE: [&str; 13] = SPHERE_STATE;
 
 /// Runs each of `exudyn_sets` on the Exudyn scene and `common_sets` on our
 /// scene, all side by side; asserts they complete and returns the Exudyn

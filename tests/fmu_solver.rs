@@ -15,7 +15,7 @@ use std::sync::{Mutex, OnceLock};
 
 mod common;
 use common::{
-    alive, csv_columns, describe, no_run_files, out_dir, repo, spawned_pid, summary, COSIM,
+    alive, csv_columns, describe, metric, no_run_files, out_dir, repo, spawned_pid, summary, COSIM,
 };
 
 const COSIM_FMU: &str = env!("CARGO_BIN_EXE_cosim-fmu");
@@ -80,12 +80,6 @@ fn scene_with_fmu_args(dir: &Path, args: &[String]) -> PathBuf {
     )
     .unwrap();
     scene
-}
-
-fn metric(s: &serde_json::Value, key: &str) -> f64 {
-    s[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("summary lacks {key}: {s}"))
 }
 
 #[test]

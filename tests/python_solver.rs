@@ -14,7 +14,9 @@ use std::process::{Command, Output};
 use std::sync::OnceLock;
 
 mod common;
-use common::{alive, describe, no_run_files, out_dir, relative, repo, spawned_pid, summary, COSIM};
+use common::{
+    alive, describe, metric, no_run_files, out_dir, relative, repo, spawned_pid, summary, COSIM,
+};
 
 const ICEORYX2_PY: &str = "0.10.0";
 
@@ -110,12 +112,6 @@ fn columns(dir: &Path) -> HashMap<String, Vec<f64>> {
         }
     }
     cols
-}
-
-fn metric(s: &serde_json::Value, key: &str) -> f64 {
-    s[key]
-        .as_f64()
-        .unwrap_or_else(|| panic!("summary lacks {key}: {s}"))
 }
 
 #[test]

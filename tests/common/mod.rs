@@ -193,3 +193,60 @@ pub fn lander_struts_agree(
         );
     }
 }
+
+/// A number of a summary, by key.
+pub fn metric(s: &serde_json::Value, key: &str) -> f64 {
+    s[key]
+        .as_f64()
+        .unwrap_or_else(|| panic!("summary lacks {key}: {s}"))
+}
+
+/// Every pose and velocity column of a sphere's rows in bodies.csv.
+pub const SPHERE_STATE: [&str; 13] = [
+    "sphere_x",
+    "sphere_y",
+    "sphere_z",
+    "sphere_qw",
+    "sphere_qx",
+    "sphere_qy",
+    "sphere_qz",
+    "sphere_vx",
+    "sphere_vy",
+    "sphere_vz",
+    "sphere_wx",
+    "sphere_wy",
+    "sphere_wz",
+];
+
+/// `cosim run SCENE -o DIR --set S...`, from the repository root.
+pub fn cosim_run_with(scene: &str, dir: &Path, sets: &[String]) -> Output {
+    let mut c = Command::new(COSIM);
+    c.args(["run", scene, "-o"]).arg(dir);
+    for s in sets {
+        c.args(["--set", s]);
+    }
+    c.current_dir(repo()).output().expect("start cosim")
+}
+
+/// Runs `solvers/ADAPTER/setup.sh` and returns the Python of
+/// `target/venv-ADAPTER`, or why it could not.
+pub fn adapter_env(adapter: &str) -> Result<PathBuf, String> {
+    let setup = format!("solvers/{adapter}/setup.sh");
+    let out = Command::new(repo().join(&setup))
+        .output()
+        .map_err(|e| format!("cannot start {setup}: {e}"))?;
+    if out.status.success() {
+        Ok(repo().join(format!("target/venv-{adapter}/bin/python")))
+    } else {
+        Err(describe(&setup, &out))
+    }
+}
+
+/// `--set multibody.command=[...]`: the Python adapter `script` with this
+/// Python, leading Python arguments and `--model model`.
+pub fn adapter_command(python: &str, python_args: &[&str], script: &str, model: &str) -> String {
+    let mut argv = vec![python.to_string()];
+    argv.extend(python_args.iter().map(|a| a.to_string()));
+    argv.extend([script.to_string(), "--model".to_string(), model.to_string()]);
+    format!("multibody.command={argv:?}")
+}
