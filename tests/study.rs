@@ -100,6 +100,46 @@ fn a_quick_study_tabulates_every_knob_reuses_what_it_ran_and_adds_presets() {
     assert_eq!(third.len(), 2);
     assert_eq!(third[0], second[0]);
     assert_eq!(&third[1], preset);
+    // `cosim collect` builds the same table from the folders the study ran.
+    let table = std::fs::read(dir.join("study.csv")).unwrap();
+    run_ok(&["collect", d]);
+    assert_eq!(
+        String::from_utf8_lossy(&std::fs::read(dir.join("study.csv")).unwrap()),
+        String::from_utf8_lossy(&table)
+    );
     let _ = std::fs::remove_dir_all(dir);
     let _ = std::fs::remove_dir_all(plain.parent().unwrap());
+}
+
+/// `--emit-slurm` writes one array task per setting and runs none.
+#[test]
+fn a_study_emits_one_slurm_task_per_setting_and_runs_nothing() {
+    let dir = out_dir("study-slurm");
+    let d = dir.to_str().unwrap();
+    let scene = repo().join("configs/sphere_drop_small.toml");
+    run_ok(&[
+        "study",
+        scene.to_str().unwrap(),
+        "--quick",
+        "--emit-slurm",
+        d,
+        "--cpus-per-task",
+        "3",
+    ]);
+    let plan: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("plan.json")).unwrap()).unwrap();
+    let jobs = plan["jobs"].as_array().unwrap();
+    assert_eq!(jobs[0]["group"], "reference");
+    let script = std::fs::read_to_string(dir.join("job.slurm")).unwrap();
+    assert!(
+        script.contains(&format!("#SBATCH --array=0-{}\n", jobs.len() - 1)),
+        "{script}"
+    );
+    assert!(script.contains("#SBATCH --cpus-per-task=3\n"), "{script}");
+    for j in jobs {
+        let folder = j["folder"].as_str().unwrap();
+        assert!(dir.join("scenes").join(format!("{folder}.toml")).is_file());
+        assert!(!dir.join(folder).exists(), "{folder} was run");
+    }
+    let _ = std::fs::remove_dir_all(dir);
 }

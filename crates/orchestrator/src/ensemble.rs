@@ -17,8 +17,6 @@
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::Arc;
 use std::time::Instant;
 
 use cosim_scene::Scene;
@@ -81,16 +79,12 @@ pub fn ensemble_command(
         Ok(taken) => taken,
         Err(code) => return code,
     };
-    let interrupted = Arc::new(AtomicBool::new(false));
-    {
-        let flag = interrupted.clone();
-        let _ = ctrlc::set_handler(move || flag.store(true, Ordering::Relaxed));
-    }
+    crate::interrupt::install();
     let total = seeds.len();
     let mut runs: Vec<SeedRun> = Vec::new();
     let mut curves: Vec<(u64, Vec<(f64, f64)>)> = Vec::new();
     for (i, &seed) in seeds.iter().enumerate() {
-        if interrupted.load(Ordering::Relaxed) {
+        if crate::interrupt::requested() {
             break;
         }
         let sdir = seed_dir(&dir, seed);
@@ -130,7 +124,7 @@ pub fn ensemble_command(
             return ExitCode::FAILURE;
         }
     }
-    let status = if interrupted.load(Ordering::Relaxed) {
+    let status = if crate::interrupt::requested() {
         "interrupted"
     } else if runs.iter().all(SeedRun::completed) {
         "completed"
@@ -179,7 +173,7 @@ pub fn ensemble_command(
             )
         })
         .collect();
-    if interrupted.load(Ordering::Relaxed) {
+    if crate::interrupt::requested() {
         eprintln!(
             "error: interrupted (Ctrl-C) after {} of {total} seeds; results so far in {}",
             runs.len(),

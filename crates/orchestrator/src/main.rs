@@ -15,10 +15,12 @@ mod calibration_target;
 mod capped_log;
 mod checkpoint;
 mod children;
+mod collect;
 mod conformance;
 mod covariance;
 mod ensemble;
 mod huge_pages;
+mod interrupt;
 mod liggghts_input;
 mod liggghts_log;
 mod lockstep;
@@ -26,14 +28,18 @@ mod memory_budget;
 mod metrics;
 mod output;
 mod output_folder;
+mod plan;
 mod plot;
 mod progress;
 mod record;
 mod resume;
 mod seeds;
+mod slurm;
 mod stats;
 mod study;
 mod sweep;
+mod variant_jobs;
+mod variant_stats;
 mod versus;
 
 #[derive(Parser)]
@@ -75,6 +81,47 @@ enum BenchTarget {
         #[arg(long, value_enum)]
         versus: Option<versus::Peer>,
     },
+}
+
+/// How a sweep or study runs its variants.
+#[derive(clap::Args)]
+struct SpreadArgs {
+    /// Variants run at once (each its own `cosim run`; DEM threads per
+    /// variant = cores / N unless the scene or a preset sets `dem.threads`).
+    #[arg(long, default_value_t = 1, value_parser = at_least_one_job)]
+    jobs: usize,
+    /// Run each variant as an ensemble over these bed seeds (`1..5` or
+    /// `1,4,7`): rows give the mean, sd and 95 % interval of each metric.
+    #[arg(long, value_name = "SEEDS", allow_hyphen_values = true)]
+    seeds: Option<String>,
+    /// Run nothing: write the variant scenes, the plan and a Slurm
+    /// job-array script `job.slurm` into DIR (then `cosim collect DIR`).
+    #[arg(long, value_name = "DIR", conflicts_with = "output")]
+    emit_slurm: Option<PathBuf>,
+    /// CPUs of each Slurm task, and the DEM threads of its run unless the
+    /// scene sets them (default: the scene's `dem.threads`).
+    #[arg(long, value_name = "N", requires = "emit_slurm", value_parser = at_least_one_job)]
+    cpus_per_task: Option<usize>,
+}
+
+impl SpreadArgs {
+    fn execution(self) -> variant_jobs::Execution {
+        variant_jobs::Execution {
+            jobs: self.jobs,
+            seeds: self.seeds,
+            emit_slurm: self.emit_slurm,
+            cpus_per_task: self.cpus_per_task,
+        }
+    }
+}
+
+/// A count of jobs or CPUs: one or more.
+fn at_least_one_job(text: &str) -> Result<usize, String> {
+    match text.parse::<usize>() {
+        Ok(0) => Err("must be at least 1".into()),
+        Ok(n) => Ok(n),
+        Err(e) => Err(e.to_string()),
+    }
 }
 
 /// A count of one or more: a benchmark of no particles or no steps
@@ -144,6 +191,8 @@ enum Command {
         /// Sweep from the scene with its `[presets.NAME]` applied.
         #[arg(long)]
         preset: Option<String>,
+        #[command(flatten)]
+        spread: SpreadArgs,
     },
     /// Speed–accuracy map: wall time and metric errors against the finest run
     /// for DEM step, coupling interval, radius, contact models and scheme.
@@ -162,6 +211,15 @@ enum Command {
         /// Study the scene with its `[presets.NAME]` applied.
         #[arg(long)]
         preset: Option<String>,
+        #[command(flatten)]
+        spread: SpreadArgs,
+    },
+    /// Build a sweep's or study's tables and plots from its finished runs
+    /// (after `--emit-slurm`, or of a stopped sweep); variants without a
+    /// finished run are marked `missing` and make the exit status 1.
+    Collect {
+        /// The sweep's or study's folder (holding its plan.json).
+        dir: PathBuf,
     },
     /// Fit scene keys to measured impact metrics: Nelder–Mead on
     /// χ² = Σ((sim − target)/σ)², with a Gauss–Newton 1σ per parameter;
@@ -260,6 +318,10 @@ fn main() -> ExitCode {
             seeds,
             single,
         } => {
+            if let Err(e) = interrupt::follow_parent() {
+                eprintln!("error: {e}");
+                return ExitCode::FAILURE;
+            }
             match set
                 .iter()
                 .map(|s| cosim_scene::overrides::split_assignment(s))
@@ -301,14 +363,16 @@ fn main() -> ExitCode {
                 }
             }
         }
+        Command::Collect { dir } => collect::collect_command(&dir),
         Command::Resume { output } => resume::resume_command(&output, cli.verbose),
         Command::Sweep {
             scene,
             param,
             output,
             preset,
+            spread,
         } => match command_overrides(&scene, preset.as_deref(), &[]) {
-            Ok(base) => sweep::sweep_command(&scene, &base, &param, output),
+            Ok(base) => sweep::sweep_command(&scene, &base, &param, output, &spread.execution()),
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::from(2)
@@ -320,8 +384,16 @@ fn main() -> ExitCode {
             quick,
             presets_only,
             preset,
+            spread,
         } => match command_overrides(&scene, preset.as_deref(), &[]) {
-            Ok(base) => study::study_command(&scene, &base, output, quick, presets_only),
+            Ok(base) => study::study_command(
+                &scene,
+                &base,
+                output,
+                quick,
+                presets_only,
+                &spread.execution(),
+            ),
             Err(e) => {
                 eprintln!("error: {e}");
                 ExitCode::from(2)

@@ -357,16 +357,19 @@ fn draw_decelerations_png(
 /// With `ticks`, x is the index into `ticks` and the axis shows those labels
 /// (parameters that are not numbers).
 /// The file is replaced whole ([`atomic_file`]).
+/// `bars` holds (x, low, high) per point that has an interval (an
+/// ensemble's 95 % interval of its mean), drawn as error bars.
 pub fn metric_png(
     path: &Path,
     title: &str,
     x_desc: &str,
     y_desc: &str,
     points: &[(f64, f64)],
+    bars: &[(f64, f64, f64)],
     ticks: Option<&[String]>,
 ) -> Result<(), String> {
     atomic_file::write_with(path, |tmp| {
-        draw_metric_png(tmp, title, x_desc, y_desc, points, ticks)
+        draw_metric_png(tmp, title, x_desc, y_desc, points, bars, ticks)
     })
     .map_err(err)
 }
@@ -378,11 +381,18 @@ fn draw_metric_png(
     x_desc: &str,
     y_desc: &str,
     points: &[(f64, f64)],
+    bars: &[(f64, f64, f64)],
     ticks: Option<&[String]>,
 ) -> Result<(), String> {
     ensure_font();
     let (x0, x1) = span(points.iter().map(|p| p.0), 0.08);
-    let (y0, y1) = span(points.iter().map(|p| p.1), 0.12);
+    let (y0, y1) = span(
+        points
+            .iter()
+            .map(|p| p.1)
+            .chain(bars.iter().flat_map(|b| [b.1, b.2])),
+        0.12,
+    );
     let root = BitMapBackend::new(path, SIZE).into_drawing_area();
     root.fill(&WHITE).map_err(err)?;
     let mut chart = ChartBuilder::on(&root)
@@ -424,6 +434,19 @@ fn draw_metric_png(
                 .iter()
                 .map(|&p| Circle::new(p, 5, colour(0).filled())),
         )
+        .map_err(err)?;
+    // Each bar: the interval as a vertical line, capped at both ends.
+    let cap = 0.01 * (x1 - x0);
+    let bar_style = colour(0).stroke_width(2);
+    chart
+        .draw_series(bars.iter().flat_map(|&(x, lo, hi)| {
+            [
+                vec![(x, lo), (x, hi)],
+                vec![(x - cap, lo), (x + cap, lo)],
+                vec![(x - cap, hi), (x + cap, hi)],
+            ]
+            .map(|p| PathElement::new(p, bar_style))
+        }))
         .map_err(err)?;
     root.present().map_err(err)
 }
@@ -652,8 +675,13 @@ mod tests {
         ensemble_png(&e, "ensemble", &[("seed 1".into(), curve)], &mean, None).unwrap();
         assert!(is_png(&e));
         let b = tmp("metric.png");
-        metric_png(&b, "m", "x", "y", &[(1.0, 2.0), (2.0, 3.0)], None).unwrap();
+        metric_png(&b, "m", "x", "y", &[(1.0, 2.0), (2.0, 3.0)], &[], None).unwrap();
         assert!(is_png(&b));
+        let bars = tmp("metric_bars.png");
+        let points = [(1.0, 2.0), (2.0, 3.0)];
+        metric_png(&bars, "m", "x", "y", &points, &[(1.0, 1.5, 2.5)], None).unwrap();
+        assert!(is_png(&bars));
+        assert_ne!(std::fs::read(&b).unwrap(), std::fs::read(&bars).unwrap());
         let c = tmp("study.png");
         wall_vs_error_png(
             &c,

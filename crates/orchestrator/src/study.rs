@@ -48,7 +48,7 @@ use cosim_scene::{CohesionModel, ContactModel, RollingModel, Scene, Scheme, Size
 use serde::Serialize;
 
 use crate::plot;
-use crate::sweep::{csv_field, csv_number, run_child, variant_dir_name, VariantResult};
+use crate::sweep::{csv_field, csv_number, variant_dir_name, VariantResult};
 
 /// The paper's JKR surface energy (Table 1) [J/m²], used to switch cohesion
 /// on in a scene that sets none.
@@ -377,7 +377,28 @@ struct Row {
     rebound_velocity_m_s: Option<f64>,
     impact_duration_s: Option<f64>,
     error: Option<String>,
+    /// With `--seeds`: per metric the ensemble's n, mean, sd and interval.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    statistics: Option<serde_json::Map<String, serde_json::Value>>,
+    /// With `--seeds`: seeds completed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    seeds_completed: Option<usize>,
+    /// With `--seeds`: the metrics whose interval does not overlap the
+    /// reference's.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    resolved_from_reference: Option<String>,
+    /// With `--seeds`: the sd and interval cells of each of [`STUDY_METRICS`].
+    #[serde(skip)]
+    spread_cells: Vec<[String; 3]>,
 }
+
+/// The metrics the study tabulates (its errors are of these and the
+/// waveform).
+const STUDY_METRICS: [&str; 3] = [
+    "peak_deceleration_g",
+    "rebound_velocity_m_s",
+    "impact_duration_s",
+];
 
 fn rel(a: Option<f64>, b: Option<f64>, floor: f64) -> Option<f64> {
     let (a, b) = (a?, b?);
@@ -385,7 +406,9 @@ fn rel(a: Option<f64>, b: Option<f64>, floor: f64) -> Option<f64> {
 }
 
 /// `cosim study`: exit 0 when the table was written (with the reference
-/// completed), 1 when the reference run failed, 2 when the scene is refused.
+/// completed), 1 when the reference run failed or the study was stopped,
+/// 2 when the scene is refused. With `--emit-slurm` it writes the job
+/// array and runs nothing.
 ///
 /// `base` overrides (a preset's) apply to the scene and every setting.
 pub fn study_command(
@@ -394,6 +417,7 @@ pub fn study_command(
     output: Option<PathBuf>,
     quick: bool,
     presets_only: bool,
+    exec: &crate::variant_jobs::Execution,
 ) -> ExitCode {
     let scene = match cosim_scene::load_with_overrides(scene_path, base) {
         Ok(s) => s,
@@ -415,66 +439,168 @@ pub fn study_command(
             return ExitCode::from(2);
         }
     };
+    let seeds = match crate::variant_jobs::seeds_for(&scene, scene_path, exec) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let threads = crate::variant_jobs::threads_for(exec);
+    let jobs: Vec<crate::plan::Job> = settings
+        .iter()
+        .map(|s| {
+            let mut overrides: Vec<(String, String)> =
+                base.iter().chain(&s.overrides).cloned().collect();
+            overrides.extend(crate::variant_jobs::dem_threads(
+                scene_path, &overrides, threads,
+            ));
+            let refused = cosim_scene::load_with_overrides(scene_path, &overrides)
+                .err()
+                .map(|e| e.to_string());
+            crate::plan::Job {
+                label: s.label.clone(),
+                group: s.knob.to_string(),
+                value: s
+                    .overrides
+                    .iter()
+                    .map(|(k, v)| format!("{k}={v}"))
+                    .collect::<Vec<_>>()
+                    .join(" "),
+                folder: variant_dir_name(&s.label, "")
+                    .trim_end_matches('=')
+                    .to_string(),
+                overrides,
+                refused,
+            }
+        })
+        .collect();
+    let plan = crate::plan::Plan {
+        command: "study".into(),
+        scene: crate::plan::absolute(scene_path),
+        base: base.to_vec(),
+        params: Vec::new(),
+        seeds,
+        jobs,
+    };
+    let folder = exec.emit_slurm.clone().or(output);
     let (dir, _lock) =
-        match crate::output_folder::take_for_children(output, &format!("{}-study", scene.name)) {
+        match crate::output_folder::take_for_children(folder, &format!("{}-study", scene.name)) {
             Ok(taken) => taken,
             Err(code) => return code,
         };
+    if exec.emit_slurm.is_some() {
+        return crate::slurm::emit_command(&dir, &plan, &scene.name, exec);
+    }
+    if let Err(e) = plan.write(&dir) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
+    crate::interrupt::install();
+    let total = plan.jobs.len();
+    let mut results: Vec<Option<VariantResult>> = vec![None; total];
+    // A setting run before into this folder, of the same resolved scene,
+    // is reused (not with --seeds: an ensemble's folder holds no scene).
+    for (i, job) in plan.jobs.iter().enumerate() {
+        if plan.seeds.is_some() || job.refused.is_some() {
+            continue;
+        }
+        let vdir = dir.join(&job.folder);
+        let reused = cosim_scene::load_with_overrides(scene_path, &job.overrides)
+            .ok()
+            .and_then(|sc| completed_before(&sc, scene_path, &vdir));
+        if let Some(r) = reused {
+            eprintln!(
+                "[{}/{total}] {}: completed before in {}: reused",
+                i + 1,
+                job.label,
+                vdir.display()
+            );
+            results[i] = Some(r);
+        }
+    }
+    let report = |i: usize, r: &VariantResult| crate::variant_jobs::report(&plan.jobs[i].label, r);
+    // The reference first and alone: without it no error can be computed.
+    if results[0].is_none() {
+        results[0] = crate::variant_jobs::run(&plan, &dir, &[0], 1, &report).pop();
+    }
+    let reference = results[0].as_ref().expect("the reference ran");
+    if reference.status != "completed" {
+        eprintln!(
+            "error: the reference run did not complete: {}",
+            reference.error.as_deref().unwrap_or("?")
+        );
+        return ExitCode::FAILURE;
+    }
+    let picked: Vec<usize> = (1..total).filter(|&i| results[i].is_none()).collect();
+    let ran = crate::variant_jobs::run(&plan, &dir, &picked, exec.jobs, &report);
+    for (i, r) in picked.into_iter().zip(ran) {
+        results[i] = Some(r);
+    }
+    let results: Vec<VariantResult> = results
+        .into_iter()
+        .map(|r| r.expect("every setting ran"))
+        .collect();
+    let code = tabulate(&dir, &plan, &results, &scene);
+    let not_done = crate::variant_jobs::not_completed(&plan, &results);
+    if !not_done.is_empty() {
+        eprintln!("not completed: {}", not_done.join(", "));
+    }
+    if crate::interrupt::requested() {
+        eprintln!(
+            "error: interrupted (Ctrl-C or SIGTERM); the table holds the settings run so far, {}",
+            dir.display()
+        );
+        return ExitCode::FAILURE;
+    }
+    code
+}
+
+/// `cosim collect` of a study: the table and plot from the setting folders.
+pub fn collect(dir: &Path, plan: &crate::plan::Plan, results: &[VariantResult]) -> ExitCode {
+    match cosim_scene::load_with_overrides(&plan.scene, &plan.base) {
+        Ok(scene) => tabulate(dir, plan, results, &scene),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
+/// Writes the study's table and plot from its settings' results (in the
+/// plan's order, the reference first); exit 1 when the reference did not
+/// complete.
+fn tabulate(
+    dir: &Path,
+    plan: &crate::plan::Plan,
+    results: &[VariantResult],
+    scene: &Scene,
+) -> ExitCode {
+    let seeds = plan.seeds.is_some();
     let v0 = scene
         .bodies
         .iter()
         .find(|b| b.shape.is_some())
         .map(|b| b.velocity.iter().map(|x| x * x).sum::<f64>().sqrt())
         .unwrap_or(0.0);
-    let total = settings.len();
-    let mut reference: Option<(VariantResult, Vec<(f64, f64)>)> = None;
-    let mut rows = Vec::new();
-    for (i, s) in settings.iter().enumerate() {
-        let vdir = dir.join(variant_dir_name(&s.label, "").trim_end_matches('='));
-        eprintln!("[{}/{total}] {} ...", i + 1, s.label);
-        let overrides: Vec<(String, String)> = base.iter().chain(&s.overrides).cloned().collect();
-        let loaded = cosim_scene::load_with_overrides(scene_path, &overrides);
-        let r = match &loaded {
-            Ok(sc) => match completed_before(sc, scene_path, &vdir) {
-                Some(r) => {
-                    eprintln!("    (completed before in {}: reused)", vdir.display());
-                    r
-                }
-                None => run_child(scene_path, &overrides, &vdir),
-            },
-            Err(e) => VariantResult {
-                dir: vdir.clone(),
-                status: "refused".into(),
-                error: Some(e.to_string()),
-                wall_time_s: f64::NAN,
-                summary: None,
-            },
-        };
-        let curve = loaded
+    let curve_of = |job: &crate::plan::Job, r: &VariantResult| {
+        cosim_scene::load_with_overrides(&plan.scene, &job.overrides)
             .ok()
-            .filter(|_| r.summary.is_some())
-            .and_then(|sc| plot::deceleration_curve(&sc, &vdir).ok().flatten());
-        match &r.error {
-            None => eprintln!(
-                "    completed in {:.2} s: peak {:.2} g",
-                r.wall_time_s,
-                r.metric("peak_deceleration_g").unwrap_or(f64::NAN)
-            ),
-            Some(e) => eprintln!("    {}: {e}", r.status),
-        }
-        if s.knob == "reference" {
-            if r.status != "completed" {
-                eprintln!(
-                    "error: the reference run did not complete: {}",
-                    r.error.as_deref().unwrap_or("?")
-                );
-                return ExitCode::FAILURE;
-            }
-            reference = Some((r.clone(), curve.clone().unwrap_or_default()));
-        }
-        let (rr, rc) = reference.as_ref().expect("reference runs first");
+            .and_then(|sc| crate::variant_stats::curve(&sc, r, seeds))
+    };
+    let rr = &results[0];
+    if rr.status != "completed" {
+        eprintln!(
+            "error: the reference run ({}) did not complete: {}",
+            plan.jobs[0].label,
+            rr.error.as_deref().unwrap_or("?")
+        );
+        return ExitCode::FAILURE;
+    }
+    let rc = curve_of(&plan.jobs[0], rr).unwrap_or_default();
+    let mut rows = Vec::new();
+    for (job, r) in plan.jobs.iter().zip(results) {
+        let is_reference = job.group == "reference";
+        let curve = curve_of(job, r);
         // The reference against itself: exactly zero, not rounding noise.
-        let completed = r.status == "completed" && s.knob != "reference";
+        let completed = r.status == "completed" && !is_reference;
         let e_peak = rel(
             r.metric("peak_deceleration_g"),
             rr.metric("peak_deceleration_g"),
@@ -483,7 +609,7 @@ pub fn study_command(
         .filter(|_| completed);
         let e_wave = curve
             .as_ref()
-            .and_then(|c| waveform_error(c, rc))
+            .and_then(|c| waveform_error(c, &rc))
             .filter(|_| completed);
         let e_reb = rel(
             r.metric("rebound_velocity_m_s"),
@@ -497,7 +623,7 @@ pub fn study_command(
             0.0,
         )
         .filter(|_| completed);
-        let errs = if s.knob == "reference" {
+        let errs = if is_reference {
             [Some(0.0); 4]
         } else {
             [e_peak, e_wave, e_reb, e_dur]
@@ -508,14 +634,9 @@ pub fn study_command(
             .all(Option::is_some)
             .then(|| errs.iter().flatten().fold(0.0f64, |a, &b| a.max(b)));
         rows.push(Row {
-            setting: s.label.clone(),
-            knob: s.knob.to_string(),
-            overrides: s
-                .overrides
-                .iter()
-                .map(|(k, v)| format!("{k}={v}"))
-                .collect::<Vec<_>>()
-                .join(" "),
+            setting: job.label.clone(),
+            knob: job.group.clone(),
+            overrides: job.value.clone(),
             status: r.status.clone(),
             wall_time_s: Some(r.wall_time_s).filter(|w| w.is_finite()),
             err_peak_deceleration: e_peak,
@@ -527,9 +648,25 @@ pub fn study_command(
             rebound_velocity_m_s: r.metric("rebound_velocity_m_s"),
             impact_duration_s: r.metric("impact_duration_s"),
             error: r.error.clone(),
+            statistics: seeds
+                .then(|| crate::variant_stats::statistics_json(r, &STUDY_METRICS))
+                .flatten(),
+            seeds_completed: seeds
+                .then(|| crate::variant_stats::seeds_completed(r))
+                .flatten(),
+            resolved_from_reference: seeds
+                .then(|| crate::variant_stats::resolved_list(rr, r, &STUDY_METRICS)),
+            spread_cells: if seeds {
+                STUDY_METRICS
+                    .iter()
+                    .map(|m| crate::variant_stats::cells(r, m))
+                    .collect()
+            } else {
+                Vec::new()
+            },
         });
     }
-    if let Err(e) = write_tables(&dir, &rows) {
+    if let Err(e) = write_tables(dir, &rows, seeds) {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }
@@ -548,22 +685,36 @@ pub fn study_command(
         eprintln!("warning: study.png: {e}");
     }
     println!(
-        "study: {}/{total} settings completed; table {} and plot {}",
+        "study: {}/{} settings completed; table {} and plot {}",
         rows.iter().filter(|r| r.status == "completed").count(),
+        rows.len(),
         dir.join("study.csv").display(),
         dir.join("study.png").display()
     );
     ExitCode::SUCCESS
 }
 
-fn write_tables(dir: &Path, rows: &[Row]) -> Result<(), crate::output::WriteError> {
+fn write_tables(dir: &Path, rows: &[Row], seeds: bool) -> Result<(), crate::output::WriteError> {
     let mut csv = String::from(
         "setting,knob,overrides,status,wall_time_s,err_peak_deceleration,err_waveform,\
-         err_rebound_velocity,err_impact_duration,max_error,peak_deceleration_g,\
-         rebound_velocity_m_s,impact_duration_s,error\n",
+         err_rebound_velocity,err_impact_duration,max_error",
     );
+    for m in STUDY_METRICS {
+        csv.push(',');
+        csv.push_str(m);
+        if seeds {
+            for h in crate::variant_stats::header(m) {
+                csv.push(',');
+                csv.push_str(&h);
+            }
+        }
+    }
+    if seeds {
+        csv.push_str(",seeds_completed,resolved_from_reference");
+    }
+    csv.push_str(",error\n");
     for r in rows {
-        let cells = [
+        let mut cells = vec![
             csv_field(&r.setting),
             csv_field(&r.knob),
             csv_field(&r.overrides),
@@ -574,11 +725,25 @@ fn write_tables(dir: &Path, rows: &[Row]) -> Result<(), crate::output::WriteErro
             csv_number(r.err_rebound_velocity),
             csv_number(r.err_impact_duration),
             csv_number(r.max_error),
-            csv_number(r.peak_deceleration_g),
-            csv_number(r.rebound_velocity_m_s),
-            csv_number(r.impact_duration_s),
-            csv_field(r.error.as_deref().unwrap_or("")),
         ];
+        let means = [
+            r.peak_deceleration_g,
+            r.rebound_velocity_m_s,
+            r.impact_duration_s,
+        ];
+        for (k, mean) in means.iter().enumerate() {
+            cells.push(csv_number(*mean));
+            if let Some(spread) = r.spread_cells.get(k) {
+                cells.extend(spread.iter().cloned());
+            }
+        }
+        if seeds {
+            cells.push(r.seeds_completed.map(|n| n.to_string()).unwrap_or_default());
+            cells.push(csv_field(
+                r.resolved_from_reference.as_deref().unwrap_or(""),
+            ));
+        }
+        cells.push(csv_field(r.error.as_deref().unwrap_or("")));
         csv.push_str(&cells.join(","));
         csv.push('\n');
     }

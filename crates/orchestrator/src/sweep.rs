@@ -115,18 +115,44 @@ pub struct VariantResult {
 }
 
 impl VariantResult {
-    /// A metric from the summary, when present.
+    /// A metric from the summary, when present: a run's value, or an
+    /// ensemble's mean over its completed seeds.
     pub fn metric(&self, name: &str) -> Option<f64> {
-        self.summary.as_ref()?.get(name)?.as_f64()
+        match self.estimate(name) {
+            Some(e) => e["mean"].as_f64(),
+            None => self.summary.as_ref()?.get(name)?.as_f64(),
+        }
+    }
+
+    /// An ensemble's statistics of a metric or bed figure (n, mean, sd,
+    /// 95 % interval, as its `summary.json` gives them); none for one run.
+    pub fn estimate(&self, name: &str) -> Option<&serde_json::Value> {
+        let s = self.summary.as_ref()?;
+        s.get("seeds_completed")?;
+        s["metrics"].get(name).or_else(|| s["bed"].get(name))
     }
 }
 
 /// Runs `cosim run SCENE -o DIR --overwrite --single --set k=v ...` as a
-/// child process (the current executable; one run even when the scene has
-/// an `[ensemble]`), its console output in the capped log `DIR/console.log`:
-/// a variant's folder left by an earlier sweep or study into the same folder
-/// is cleared.
+/// child process: see [`run_child_as`].
 pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> VariantResult {
+    run_child_as(scene, overrides, dir, None)
+}
+
+/// Runs `cosim run SCENE -o DIR --overwrite --single --set k=v ...` as a
+/// child process (the current executable; one run even when the scene has
+/// an `[ensemble]`), or with `seeds` an ensemble over those bed seeds
+/// (`--seeds` instead of `--single`), its console output in the capped log
+/// `DIR/console.log`: a variant's folder left by an earlier sweep or study
+/// into the same folder is cleared. The child leads its own process group;
+/// a stop request ([`crate::interrupt`]) reaches it as SIGINT, and it stops
+/// by itself when this process dies.
+pub fn run_child_as(
+    scene: &Path,
+    overrides: &[(String, String)],
+    dir: &Path,
+    seeds: Option<&str>,
+) -> VariantResult {
     let refused = |e: String| VariantResult {
         dir: dir.to_path_buf(),
         status: "refused".into(),
@@ -149,13 +175,41 @@ pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> Va
         .arg("-o")
         .arg(dir)
         .arg("--overwrite")
-        .arg("--single")
-        .env(crate::output_folder::CONSOLE_LOG_ENV, &log);
+        .env(crate::output_folder::CONSOLE_LOG_ENV, &log)
+        .env(
+            crate::interrupt::PARENT_PID_ENV,
+            std::process::id().to_string(),
+        )
+        .process_group(0);
+    match seeds {
+        Some(s) => cmd.arg("--seeds").arg(s),
+        None => cmd.arg("--single"),
+    };
     for (k, v) in overrides {
         cmd.arg("--set").arg(format!("{k}={v}"));
     }
     let clock = Instant::now();
-    let status = cmd.stdin(Stdio::null()).stdout(out).stderr(err).status();
+    let status = cmd
+        .stdin(Stdio::null())
+        .stdout(out)
+        .stderr(err)
+        .spawn()
+        .and_then(|mut child| {
+            let mut told = false;
+            loop {
+                if let Some(s) = child.try_wait()? {
+                    return Ok(s);
+                }
+                if !told && crate::interrupt::requested() {
+                    told = true;
+                    if let Some(pid) = rustix::process::Pid::from_raw(child.id() as i32) {
+                        let _ =
+                            rustix::process::kill_process_group(pid, rustix::process::Signal::INT);
+                    }
+                }
+                std::thread::sleep(CHILD_POLL);
+            }
+        });
     let elapsed = clock.elapsed().as_secs_f64();
     // The command holds the pipe's write ends until dropped; the pump ends
     // once they are all closed.
@@ -168,17 +222,8 @@ pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> Va
     let summary: Option<serde_json::Value> = std::fs::read_to_string(dir.join("summary.json"))
         .ok()
         .and_then(|t| serde_json::from_str(&t).ok());
-    let last_error = || {
-        std::fs::read_to_string(&log)
-            .ok()
-            .and_then(|t| {
-                t.lines()
-                    .rev()
-                    .find(|l| l.starts_with("error: "))
-                    .map(|l| l.trim_start_matches("error: ").to_string())
-            })
-            .unwrap_or_else(|| format!("cosim run exited with {status}"))
-    };
+    let last_error =
+        || last_console_error(&log).unwrap_or_else(|| format!("cosim run exited with {status}"));
     match (status.success(), summary) {
         (true, Some(s)) => VariantResult {
             dir: dir.to_path_buf(),
@@ -202,6 +247,66 @@ pub fn run_child(scene: &Path, overrides: &[(String, String)], dir: &Path) -> Va
             status: "failed".into(),
             ..refused(last_error())
         },
+    }
+}
+
+/// How often a waiting sweep looks at its child and at a stop request.
+const CHILD_POLL: std::time::Duration = std::time::Duration::from_millis(20);
+
+/// The last `error: ` line of a console log, without the prefix.
+fn last_console_error(log: &Path) -> Option<String> {
+    std::fs::read_to_string(log).ok().and_then(|t| {
+        t.lines()
+            .rev()
+            .find(|l| l.starts_with("error: "))
+            .map(|l| l.trim_start_matches("error: ").to_string())
+    })
+}
+
+impl VariantResult {
+    /// A finished run read back from its folder, as [`run_child_as`] would
+    /// have returned it (for `cosim collect`): `completed` or `failed` as
+    /// its `summary.json` says; `running` while a process holds the
+    /// folder's lock; `missing` when it has no summary (never run, or
+    /// killed before it wrote one), with the console's last error if any.
+    pub fn from_folder(dir: &Path) -> VariantResult {
+        let missing = |status: &str, e: String| VariantResult {
+            dir: dir.to_path_buf(),
+            status: status.into(),
+            error: Some(e),
+            wall_time_s: f64::NAN,
+            summary: None,
+        };
+        if let Err(e @ crate::output_folder::FolderError::Busy { .. }) =
+            crate::output_folder::check(dir, crate::output_folder::Contents::Keep)
+        {
+            return missing("running", e.to_string());
+        }
+        let path = dir.join("summary.json");
+        let Some(s) = std::fs::read_to_string(&path)
+            .ok()
+            .and_then(|t| serde_json::from_str::<serde_json::Value>(&t).ok())
+        else {
+            let why = last_console_error(&dir.join("console.log")).map_or_else(
+                || format!("no {}: not run, or not finished", path.display()),
+                |e| format!("no {}: {e}", path.display()),
+            );
+            return missing("missing", why);
+        };
+        let completed = s["status"] == "completed";
+        VariantResult {
+            dir: dir.to_path_buf(),
+            status: if completed { "completed" } else { "failed" }.into(),
+            error: (!completed).then(|| {
+                s["error"]
+                    .as_str()
+                    .map(String::from)
+                    .or_else(|| last_console_error(&dir.join("console.log")))
+                    .unwrap_or_else(|| format!("{}: status {}", path.display(), s["status"]))
+            }),
+            wall_time_s: s["wall_time_s"].as_f64().unwrap_or(f64::NAN),
+            summary: Some(s),
+        }
     }
 }
 
@@ -239,11 +344,30 @@ struct Row {
     status: String,
     error: Option<String>,
     dir: String,
+    /// With `--seeds`: per metric the ensemble's n, mean, sd and interval.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    statistics: Option<serde_json::Map<String, serde_json::Value>>,
+    /// With `--seeds`: seeds completed.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    seeds_completed: Option<usize>,
+    /// With `--seeds`: the metrics whose interval does not overlap that of
+    /// the previous value of the same parameter.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    resolved_from_previous: Option<String>,
+    /// With `--seeds`: the sd and interval cells of each metric.
+    #[serde(skip)]
+    spread_cells: Vec<[String; 3]>,
+}
+
+/// The metric names of [`METRICS`].
+fn metric_names() -> Vec<&'static str> {
+    METRICS.iter().map(|(m, _)| *m).collect()
 }
 
 /// `cosim sweep`: exit 0 when the table was written (failed variants are
-/// rows), 2 when a parameter is refused for every value (a bad key) or the
-/// arguments are wrong.
+/// rows), 1 when stopped by Ctrl-C (after writing the table), 2 when a
+/// parameter is refused for every value (a bad key) or the arguments are
+/// wrong. With `--emit-slurm` it writes the job array and runs nothing.
 ///
 /// `base` overrides (a preset's) apply to the scene and every variant.
 pub fn sweep_command(
@@ -251,6 +375,7 @@ pub fn sweep_command(
     base: &[(String, String)],
     params: &[String],
     output: Option<PathBuf>,
+    exec: &crate::variant_jobs::Execution,
 ) -> ExitCode {
     let params: Vec<Param> = match params.iter().map(|p| parse_param(p)).collect() {
         Ok(p) => p,
@@ -271,9 +396,14 @@ pub fn sweep_command(
             return ExitCode::from(2);
         }
     };
+    let seeds = match crate::variant_jobs::seeds_for(&base_scene, scene_path, exec) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let threads = crate::variant_jobs::threads_for(exec);
     // Load every variant before running any: a key that exists for no value
     // is an error in the command, a value refused alone is a recorded row.
-    let mut variants: Vec<(String, String, Result<Scene, String>)> = Vec::new();
+    let mut jobs: Vec<crate::plan::Job> = Vec::new();
     for p in &params {
         let loaded: Vec<Result<Scene, String>> = p
             .values
@@ -290,51 +420,106 @@ pub fn sweep_command(
             }
         }
         for (v, s) in p.values.iter().zip(loaded) {
-            variants.push((p.key.clone(), v.clone(), s));
+            let mut overrides = with(&p.key, v);
+            overrides.extend(crate::variant_jobs::dem_threads(
+                scene_path, &overrides, threads,
+            ));
+            jobs.push(crate::plan::Job {
+                label: format!("{}={v}", p.key),
+                group: p.key.clone(),
+                value: v.clone(),
+                folder: variant_dir_name(&p.key, v),
+                overrides,
+                refused: s.err(),
+            });
         }
     }
+    let plan = crate::plan::Plan {
+        command: "sweep".into(),
+        scene: crate::plan::absolute(scene_path),
+        base: base.to_vec(),
+        params: params
+            .iter()
+            .map(|p| (p.key.clone(), p.values.clone()))
+            .collect(),
+        seeds,
+        jobs,
+    };
+    let folder = exec.emit_slurm.clone().or(output);
     let (dir, _lock) = match crate::output_folder::take_for_children(
-        output,
+        folder,
         &format!("{}-sweep", base_scene.name),
     ) {
         Ok(taken) => taken,
         Err(code) => return code,
     };
-    let total = variants.len();
-    let mut rows = Vec::new();
-    let mut curves: Vec<Curve> = Vec::new();
-    for (i, (key, value, scene)) in variants.iter().enumerate() {
-        let vdir = dir.join(variant_dir_name(key, value));
-        eprintln!("[{}/{total}] {key}={value} ...", i + 1);
-        let r = match scene {
-            Ok(_) => run_child(scene_path, &with(key, value), &vdir),
-            Err(e) => VariantResult {
-                dir: vdir.clone(),
-                status: "refused".into(),
-                error: Some(e.clone()),
-                wall_time_s: f64::NAN,
-                summary: None,
-            },
-        };
-        match &r.error {
-            None => eprintln!(
-                "    completed in {:.2} s: peak {:.2} g, rebound {:.4} m/s",
-                r.wall_time_s,
-                r.metric("peak_deceleration_g").unwrap_or(f64::NAN),
-                r.metric("rebound_velocity_m_s").unwrap_or(f64::NAN)
-            ),
-            Some(e) => eprintln!("    {}: {e}", r.status),
+    if exec.emit_slurm.is_some() {
+        return crate::slurm::emit_command(&dir, &plan, &base_scene.name, exec);
+    }
+    if let Err(e) = plan.write(&dir) {
+        eprintln!("error: {e}");
+        return ExitCode::FAILURE;
+    }
+    crate::interrupt::install();
+    let picked: Vec<usize> = (0..plan.jobs.len()).collect();
+    let results = crate::variant_jobs::run(
+        &plan,
+        &dir,
+        &picked,
+        exec.jobs,
+        &|i: usize, r: &VariantResult| crate::variant_jobs::report(&plan.jobs[i].label, r),
+    );
+    let code = tabulate(&dir, &plan, &results, &base_scene);
+    let stopped = crate::interrupt::requested();
+    let not_done = crate::variant_jobs::not_completed(&plan, &results);
+    if !not_done.is_empty() {
+        eprintln!("not completed: {}", not_done.join(", "));
+    }
+    if stopped {
+        eprintln!(
+            "error: interrupted (Ctrl-C or SIGTERM); the table holds the variants run so far, {}",
+            dir.display()
+        );
+        return ExitCode::FAILURE;
+    }
+    code
+}
+
+/// `cosim collect` of a sweep: the table and plots from the variant folders.
+pub fn collect(dir: &Path, plan: &crate::plan::Plan, results: &[VariantResult]) -> ExitCode {
+    match cosim_scene::load_with_overrides(&plan.scene, &plan.base) {
+        Ok(scene) => tabulate(dir, plan, results, &scene),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
         }
-        if let Ok(s) = scene {
-            if r.summary.is_some() {
-                if let Ok(Some(c)) = plot::deceleration_curve(s, &vdir) {
-                    curves.push((key.clone(), value.clone(), c));
+    }
+}
+
+/// Writes the sweep's table and plots from its variants' results (in the
+/// plan's order); exit 0 once the table is written.
+fn tabulate(
+    dir: &Path,
+    plan: &crate::plan::Plan,
+    results: &[VariantResult],
+    base_scene: &Scene,
+) -> ExitCode {
+    let seeds = plan.seeds.is_some();
+    let names = metric_names();
+    let mut rows: Vec<Row> = Vec::new();
+    let mut curves: Vec<Curve> = Vec::new();
+    for (i, (job, r)) in plan.jobs.iter().zip(results).enumerate() {
+        if job.refused.is_none() && r.summary.is_some() {
+            if let Ok(s) = cosim_scene::load_with_overrides(&plan.scene, &job.overrides) {
+                if let Some(c) = crate::variant_stats::curve(&s, r, seeds) {
+                    curves.push((job.group.clone(), job.value.clone(), c));
                 }
             }
         }
+        let previous = (i > 0 && plan.jobs[i - 1].group == job.group).then(|| &results[i - 1]);
         rows.push(Row {
-            parameter: key.clone(),
-            value: value.clone(),
+            parameter: job.group.clone(),
+            value: job.value.clone(),
             peak_deceleration_g: r.metric("peak_deceleration_g"),
             time_of_peak_s: r.metric("time_of_peak_s"),
             rebound_velocity_m_s: r.metric("rebound_velocity_m_s"),
@@ -348,59 +533,105 @@ pub fn sweep_command(
             status: r.status.clone(),
             error: r.error.clone(),
             dir: r.dir.display().to_string(),
+            statistics: seeds
+                .then(|| crate::variant_stats::statistics_json(r, &names))
+                .flatten(),
+            seeds_completed: seeds
+                .then(|| crate::variant_stats::seeds_completed(r))
+                .flatten(),
+            resolved_from_previous: seeds.then(|| {
+                previous.map_or_else(String::new, |p| {
+                    crate::variant_stats::resolved_list(p, r, &names)
+                })
+            }),
+            spread_cells: if seeds {
+                names
+                    .iter()
+                    .map(|m| crate::variant_stats::cells(r, m))
+                    .collect()
+            } else {
+                Vec::new()
+            },
         });
     }
-    if let Err(e) = write_tables(&dir, &rows) {
+    if let Err(e) = write_tables(dir, &rows, seeds) {
         eprintln!("error: {e}");
         return ExitCode::FAILURE;
     }
-    for p in &params {
-        let prefix = if params.len() == 1 {
+    for (key, values) in &plan.params {
+        let p = Param {
+            key: key.clone(),
+            values: values.clone(),
+        };
+        let prefix = if plan.params.len() == 1 {
             String::new()
         } else {
             format!("{}.", variant_dir_name(&p.key, "").trim_end_matches('='))
         };
-        if let Err(e) = plot_param(&dir, &prefix, p, &rows, &curves, &base_scene) {
+        if let Err(e) = plot_param(dir, &prefix, &p, &rows, &curves, base_scene) {
             eprintln!("warning: plots of {}: {e}", p.key);
         }
     }
     let done = rows.iter().filter(|r| r.status == "completed").count();
     println!(
-        "sweep: {done}/{total} variants completed; table {} and plots in {}",
+        "sweep: {done}/{} variants completed; table {} and plots in {}",
+        rows.len(),
         dir.join("sweep.csv").display(),
         dir.display()
     );
     ExitCode::SUCCESS
 }
 
-fn write_tables(dir: &Path, rows: &[Row]) -> Result<(), crate::output::WriteError> {
+fn write_tables(dir: &Path, rows: &[Row], seeds: bool) -> Result<(), crate::output::WriteError> {
     let mut csv = String::from("parameter,value");
     for (m, _) in METRICS {
         csv.push(',');
         csv.push_str(m);
+        if seeds {
+            for h in crate::variant_stats::header(m) {
+                csv.push(',');
+                csv.push_str(&h);
+            }
+        }
     }
     for c in BED_COLUMNS {
         csv.push(',');
         csv.push_str(c);
     }
+    if seeds {
+        csv.push_str(",seeds_completed,resolved_from_previous");
+    }
     csv.push_str(",wall_time_s,status,error\n");
     for r in rows {
-        let cells = [
-            csv_field(&r.parameter),
-            csv_field(&r.value),
-            csv_number(r.peak_deceleration_g),
-            csv_number(r.time_of_peak_s),
-            csv_number(r.rebound_velocity_m_s),
-            csv_number(r.impact_duration_s),
-            csv_number(r.max_penetration_m),
+        let means = [
+            r.peak_deceleration_g,
+            r.time_of_peak_s,
+            r.rebound_velocity_m_s,
+            r.impact_duration_s,
+            r.max_penetration_m,
+        ];
+        let mut cells = vec![csv_field(&r.parameter), csv_field(&r.value)];
+        for (k, mean) in means.iter().enumerate() {
+            cells.push(csv_number(*mean));
+            if let Some(spread) = r.spread_cells.get(k) {
+                cells.extend(spread.iter().cloned());
+            }
+        }
+        cells.extend([
             csv_number(r.particles),
             csv_number(r.bed_interior_packing_fraction),
             csv_number(r.bed_impact_zone_packing_fraction),
             csv_number(r.bed_settle_friction),
+        ]);
+        if seeds {
+            cells.push(r.seeds_completed.map(|n| n.to_string()).unwrap_or_default());
+            cells.push(csv_field(r.resolved_from_previous.as_deref().unwrap_or("")));
+        }
+        cells.extend([
             csv_number(r.wall_time_s),
             csv_field(&r.status),
             csv_field(r.error.as_deref().unwrap_or("")),
-        ];
+        ]);
         csv.push_str(&cells.join(","));
         csv.push('\n');
     }
@@ -445,12 +676,25 @@ fn plot_param(
                 Some((x_of(&r.value), y))
             })
             .collect();
+        // With --seeds: each mean's 95 % interval as an error bar.
+        let bars: Vec<(f64, f64, f64)> = mine
+            .iter()
+            .filter_map(|r| {
+                let s = r.statistics.as_ref()?.get(m)?;
+                Some((
+                    x_of(&r.value),
+                    s["ci95_low"].as_f64()?,
+                    s["ci95_high"].as_f64()?,
+                ))
+            })
+            .collect();
         plot::metric_png(
             &dir.join(format!("{prefix}{m}.png")),
             &format!("{}: {desc} against {}", base.name, p.key),
             &p.key,
             desc,
             &points,
+            &bars,
             ticks,
         )?;
     }
