@@ -342,7 +342,7 @@ fn seeds_make_each_row_an_ensemble_mean_with_its_interval() {
     let scene = short_scene("seeds-scene");
     let dir = out_dir("seeds");
     let d = dir.to_str().unwrap();
-    let speeds = "bodies[0].velocity=[0.0, 0.0, -2.0],[0.0, 0.0, -2.4]";
+    let speeds = "bodies[0].velocity=[0.0, 0.0, -1.6],[0.0, 0.0, -2.0]";
     ok(
         "sweep --seeds",
         &cosim(&[
