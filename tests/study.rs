@@ -143,3 +143,59 @@ fn a_study_emits_one_slurm_task_per_setting_and_runs_nothing() {
     }
     let _ = std::fs::remove_dir_all(dir);
 }
+
+/// `--seeds`: the reference and each setting are ensembles; a row gives the
+/// means with their intervals, the errors of the means, and the metrics
+/// resolved from the reference; `cosim collect` rebuilds the same table.
+#[test]
+fn a_study_over_seeds_gives_means_with_intervals() {
+    let plain = scene_copy();
+    let text = std::fs::read_to_string(&plain)
+        .unwrap()
+        .replace("duration = 0.15", "duration = 0.06");
+    std::fs::write(
+        &plain,
+        format!("{text}\n[presets.coarse]\n\"coupling.interval\" = 4e-4\n"),
+    )
+    .unwrap();
+    let dir = out_dir("study-seeds");
+    let d = dir.to_str().unwrap();
+    run_ok(&[
+        "study",
+        plain.to_str().unwrap(),
+        "--quick",
+        "--presets-only",
+        "--seeds",
+        "1,2",
+        "--jobs",
+        "2",
+        "-o",
+        d,
+    ]);
+    let rows = rows(&dir);
+    assert_eq!(rows.len(), 2);
+    for r in &rows {
+        assert_eq!(r["status"], "completed", "{r}");
+        assert_eq!(r["seeds_completed"], 2, "{r}");
+        let s = &r["statistics"]["peak_deceleration_g"];
+        assert_eq!(s["mean"], r["peak_deceleration_g"], "{r}");
+        assert!(s["ci95_low"].as_f64() < s["ci95_high"].as_f64(), "{r}");
+    }
+    assert_eq!(rows[0]["max_error"].as_f64(), Some(0.0));
+    assert_eq!(rows[0]["resolved_from_reference"], "");
+    assert!(rows[1]["max_error"].as_f64().is_some_and(f64::is_finite));
+    let csv = std::fs::read_to_string(dir.join("study.csv")).unwrap();
+    let header = csv.lines().next().unwrap();
+    for col in [
+        "peak_deceleration_g_sd",
+        "impact_duration_s_ci95_high",
+        "seeds_completed",
+        "resolved_from_reference",
+    ] {
+        assert!(header.split(',').any(|h| h == col), "no {col}: {header}");
+    }
+    run_ok(&["collect", d]);
+    assert_eq!(std::fs::read_to_string(dir.join("study.csv")).unwrap(), csv);
+    let _ = std::fs::remove_dir_all(dir);
+    let _ = std::fs::remove_dir_all(plain.parent().unwrap());
+}
