@@ -1,5 +1,5 @@
 //! Exudyn as the multibody process (`solvers/exudyn/exudyn_solver.py`): it
-//! passes `cosim conformance` except the two checks its integrator cannot
+//! passes `cosim conformance` except the one check its integrator cannot
 //! meet (named and bounded below), and on the small scene it agrees with our
 //! Rust multibody server on the same bed, for a plain sphere and for a body
 //! whose reference point is not its centre of mass and which spins (the
@@ -159,37 +159,33 @@ fn exudyn_matches_the_rust_solver_on_sphere_drop_small() {
         assert!((z - z0).abs() < 1e-9, "t = {t}: z {z} vs {z0}");
         assert!((vz - vz0).abs() < 1e-9, "t = {t}: vz {vz} vs {vz0}");
     }
-    // In contact Exudyn evaluates the held wrench at the step's time points,
-    // so each change of the wrench at an interval boundary is integrated as
-    // a ramp over the first step: the load acts half a step late. With one
-    // step per interval that is 5e-5 s of lag on a ~3 ms contact, measured:
-    // peak 0.3 %, rebound 1.6 %, penetration 0.14 %. The bounds catch a
-    // wrong mass, lag, sign or unit, which move these figures by far more.
-    let one = impact_agrees(
+    // Each interval's wrench acts from the interval's start: when it
+    // changes, the adapter restarts the integrator with accelerations under
+    // the new wrench. Through the impact what is left is generalized-alpha
+    // against RK4, measured: peak 0.020 %, rebound 0.090 %, penetration
+    // 0.0039 %. Without the restart the wrench acted half a step late
+    // (0.28 %, 1.6 %, 0.14 %), beyond these bounds, as are a wrong mass,
+    // sign or unit.
+    impact_agrees(
         &ex_dirs[0],
         &rs_dir,
         &[
-            ("peak_deceleration_g", 0.01),
-            ("rebound_velocity_m_s", 0.04),
-            ("max_penetration_m", 0.01),
+            ("peak_deceleration_g", 0.001),
+            ("rebound_velocity_m_s", 0.004),
+            ("max_penetration_m", 0.0005),
         ],
     );
-    // Four steps per interval cut that lag by four, and the gap with it
-    // (measured 0.06 %, 0.3 %, 0.05 %): the difference is the load ramp.
-    let four = impact_agrees(
+    // Four steps per interval, restarted at each interval's start as one
+    // step is: measured 0.039 %, 0.10 %, 0.0045 % (the integrators' own
+    // difference, amplified by the granular contact, not a lag).
+    impact_agrees(
         &ex_dirs[1],
         &rs_dir,
         &[
-            ("peak_deceleration_g", 0.005),
-            ("rebound_velocity_m_s", 0.01),
-            ("max_penetration_m", 0.005),
+            ("peak_deceleration_g", 0.002),
+            ("rebound_velocity_m_s", 0.004),
+            ("max_penetration_m", 0.0005),
         ],
-    );
-    assert!(
-        four[1] < one[1] / 2.0,
-        "rebound gap with 4 substeps {} not below half that with 1, {}",
-        four[1],
-        one[1]
     );
 }
 
@@ -234,19 +230,20 @@ fn an_offset_spinning_body_follows_the_rust_solver() {
     // angular velocity, a centre-of-mass position or a swapped quaternion
     // order would differ by the size of the quantity itself.
     free_flight_agrees(&ex_dirs[0], &rs_dir, 1e-5);
-    // The contact torque about the centre of mass: the same load ramp as on
-    // the plain sphere, measured 0.24 % and 0.7 %.
+    // The contact torque about the centre of mass, held from each
+    // interval's start: measured 0.072 % (peak) and 0.030 % (rebound);
+    // with the wrench acting half a step late, 0.24 % and 0.7 %.
     impact_agrees(
         &ex_dirs[0],
         &rs_dir,
         &[
-            ("peak_deceleration_g", 0.01),
-            ("rebound_velocity_m_s", 0.03),
+            ("peak_deceleration_g", 0.002),
+            ("rebound_velocity_m_s", 0.003),
         ],
     );
-    // The spin left after the impact: measured within 17 % (the chaotic
-    // contact); a wrong torque sign leaves it spinning the other way
-    // (measured: a gap of 2.7).
+    // The spin left after the impact: measured within 4.5 % (17 % with the
+    // late wrench; the contact is chaotic); a wrong torque sign leaves it
+    // spinning the other way (measured: a gap of 2.7).
     let w = ["sphere_wx", "sphere_wy", "sphere_wz"];
     let last = |dir: &Path| -> [f64; 3] {
         let c = csv_columns(&dir.join("bodies.csv"), &w);
@@ -257,7 +254,7 @@ fn an_offset_spinning_body_follows_the_rust_solver() {
     let gap = norm(std::array::from_fn(|k| we[k] - wr[k])) / norm(wr);
     eprintln!("final angular velocity: Exudyn {we:?}, Rust {wr:?}, relative gap {gap:.3}");
     assert!(
-        gap < 0.5,
+        gap < 0.1,
         "final angular velocity Exudyn {we:?} vs Rust {wr:?}"
     );
 }
@@ -281,7 +278,7 @@ fn measured(row: &str) -> f64 {
 }
 
 #[test]
-fn exudyn_adapter_passes_multibody_conformance_but_the_load_step_checks() {
+fn exudyn_adapter_passes_multibody_conformance_but_constant_torque() {
     let python = exudyn_env();
     let out = Command::new(COSIM)
         .args(["conformance", "multibody", "--"])
@@ -292,13 +289,18 @@ fn exudyn_adapter_passes_multibody_conformance_but_the_load_step_checks() {
         .expect("start cosim conformance");
     let what = "cosim conformance multibody -- <Exudyn adapter>";
     let report = String::from_utf8_lossy(&out.stdout).into_owned();
-    // The two checks Exudyn cannot meet: the kit switches a force and a
-    // torque on at t = dt and holds them, and expects the motion of a
-    // zero-order hold. Generalized-alpha integrates the switch as a ramp
-    // over the first step (the load is evaluated at time points), so half a
-    // step's impulse is missing for good: measured 1.29e-3 (force) and
-    // 5.9e-3 (torque) relative, against the kit's 1e-6 and 1e-9.
-    let unmet = [("constant_force", 3e-3), ("constant_torque", 1e-2)];
+    // The force switched on at t = dt acts from the interval's start: the
+    // adapter restarts the integrator with accelerations under the new
+    // wrench (measured 3.3e-13, the kit's bound 1e-6; without the restart
+    // half a step's impulse was lost, 1.29e-3).
+    let row = report_row(&report, "constant_force");
+    assert!(row.contains("PASS"), "{row}");
+    // The check Exudyn cannot meet: generalized-alpha is second order, and
+    // on Euler parameters the angular velocity follows from the quaternion
+    // and its rate, so it carries their truncation error while the rotation
+    // axis turns. Measured 6.1e-6 against the kit's 1e-9 (1.5e-6, 3.8e-7,
+    // 9.9e-8 with 2, 4, 8 substeps); the lost half-step impulse gave 5.9e-3.
+    let unmet = [("constant_torque", 2e-5)];
     for (check, bound) in unmet {
         let row = report_row(&report, check);
         assert!(row.contains("FAIL"), "{row}");
@@ -317,7 +319,7 @@ fn exudyn_adapter_passes_multibody_conformance_but_the_load_step_checks() {
         assert_eq!(result, "PASS", "{check}: {}", describe(what, &out));
     }
     assert!(
-        report.contains("11 checks, 9 passed, 2 failed"),
+        report.contains("11 checks, 10 passed, 1 failed"),
         "{}",
         describe(what, &out)
     );
@@ -428,8 +430,9 @@ fn the_exudyn_lander_agrees_with_ours_on_soil() {
         no_run_files(dir);
     }
     // The same legs on the same bed, both with generalized-alpha at 1e-4 s
-    // and joints as constraints. Measured: peak 0.44 %, penetration 0.96 %,
-    // impulse 0.23 %.
+    // and joints as constraints. Measured: peak 0.19 %, penetration 0.85 %,
+    // impulse 0.17 % (0.44 %, 0.96 %, 0.23 % while the wrench acted half a
+    // step late).
     impact_agrees(
         &ex_dir,
         &rs_dir,
@@ -440,7 +443,8 @@ fn the_exudyn_lander_agrees_with_ours_on_soil() {
         ],
     );
     // Our strut force is positive in compression, Exudyn's in tension.
-    // Measured within 0.5 % (impulse), 0.23 % (peak) and 2.2 % (stroke).
+    // Measured within 0.37 % (impulse), 0.058 % (peak) and 0.74 % (stroke);
+    // with the late wrench 0.5 %, 0.23 % and 2.2 %.
     lander_struts_agree(
         &rs_dir,
         &ex_dir,

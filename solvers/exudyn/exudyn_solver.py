@@ -213,6 +213,10 @@ class ExudynSystem(Model):
         self.solver = exu.MainSolverImplicitSecondOrder()
         if not self.solver.InitializeSolver(mbs, self.settings):
             raise ModelError(f"Exudyn's solver cannot start on the model of {script}: {self.solver.GetErrorString()}")
+        # The solver's own step, kept across restarts (see `_restart_at`).
+        self.step_size = self.solver.it.maxStepSize
+        # The wrench the solver's accelerations were last computed with.
+        self.held = [([0.0] * 3, [0.0] * 3)] * len(self.bodies)
         self.work_external = 0.0
         if mb.get("integrator", "rk4").replace("_", "").lower() != "generalizedalpha":
             log(
@@ -375,6 +379,26 @@ class ExudynSystem(Model):
             np.asarray(mbs.GetNodeOutput(node, out.AngularVelocity), dtype=float),
         )
 
+    def _restart_at(self, t, dt):
+        """Starts the integrator afresh from the current state at time `t`
+        [s], with accelerations computed under the loads set now.
+
+        Generalized-alpha carries the accelerations of the last step's end
+        into the next step, and those were computed under the previous
+        interval's wrench: continuing with them would ramp a changed wrench
+        in over the first step (half a step's impulse lost) instead of
+        holding it from the interval's start. Exudyn computes consistent
+        initial accelerations (with the constraint forces) when it sets up
+        initial conditions, so the current state becomes the initial one."""
+        data = self.mbs.systemData
+        configuration = exu.ConfigurationType
+        data.SetSystemState(data.GetSystemState(configuration.Current), configuration.Initial)
+        ti = self.settings.timeIntegration
+        ti.startTime = t
+        ti.endTime = t + dt
+        self.solver.InitializeSolverInitialConditions(self.mbs, self.settings)
+        self.solver.it.maxStepSize = self.step_size
+
     def advance(self, t, dt, wrenches):
         mbs = self.mbs
         if wrenches is None:
@@ -384,6 +408,9 @@ class ExudynSystem(Model):
         for (force, torque), (f, m) in zip(self.loads, values):
             mbs.SetLoadParameter(force, "loadVector", f)
             mbs.SetLoadParameter(torque, "loadVector", m)
+        if values != self.held:
+            self._restart_at(t, dt)
+            self.held = values
         before = [self._node_state(node) for _, node in self.bodies]
         it = self.solver.it
         it.currentTime = t
