@@ -6,8 +6,9 @@ script named by `--model`, maps each scene body to the Exudyn object of the
 same name, applies the DEM wrench of every coupling interval as a force and a
 torque load on a marker at the body's reference point, and steps Exudyn's
 implicit generalized-alpha solver (`MainSolverImplicitSecondOrder`, set up
-once and continued interval after interval) with `multibody.substeps` steps
-per interval. The protocol itself is `../python/cosim_protocol.py`.
+once and continued interval after interval, restarted from the current
+state when the wrench changes so that it acts from the interval's start)
+with `multibody.substeps` steps per interval. The protocol itself is `../python/cosim_protocol.py`.
 
 The model script (docs/SOLVERS.md, "Exudyn"): a Python file that defines
 `build(mbs)`, which adds nodes, bodies, joints and springs to the empty
