@@ -1,9 +1,11 @@
 //! The FMU adapter (`cosim-fmu`, crates/fmu-adapter) hosting a co-simulation
-//! FMU built here from C (tests/fixtures/fmu/rigid_body.c, by
-//! solvers/fmu/build_rigid_body_fmu.py against the FMI 2.0 headers of the
-//! pinned fmpy wheel): it passes `cosim conformance multibody`, runs
-//! sphere_drop_small in agreement with our Rust multibody server, and
-//! refuses a bad FMU with a clear error, a non-zero exit and nothing left.
+//! FMU built here from C (tests/fixtures/fmu/rigid_body_model.h, wrapped for
+//! FMI 2.0 by rigid_body.c and for FMI 3.0 by rigid_body_fmi3.c, built by
+//! solvers/fmu/build_rigid_body_fmu.py against the FMI headers of the pinned
+//! fmpy wheel): both pass `cosim conformance multibody`, run
+//! sphere_drop_small in agreement with our Rust multibody server (and with
+//! each other, bitwise), and a bad FMU is refused with a clear error, a
+//! non-zero exit and nothing left; a killed adapter leaves no unpacked FMU.
 //!
 //! Building the FMU needs python3 with pip (PyPI, or pip's own
 //! `PIP_FIND_LINKS`/`PIP_NO_INDEX` for a local wheel) and a C compiler;
@@ -20,14 +22,21 @@ use common::{
 
 const COSIM_FMU: &str = env!("CARGO_BIN_EXE_cosim-fmu");
 
-/// Builds `target/fmu/<file>` with one body per name. One build at a time:
-/// the first one fetches the headers into target/fmi2-headers/.
+/// Builds `target/fmu/<file>` (FMI 2.0) with one body per name.
 fn build_fmu(file: &str, bodies: &[&str]) -> PathBuf {
+    build_fmu_for("2", file, bodies)
+}
+
+/// Builds `target/fmu/<file>` for FMI version `fmi` ("2" or "3") with one
+/// body per name. One build at a time: the first one of a version fetches
+/// its headers into target/fmi<version>-headers/.
+fn build_fmu_for(fmi: &str, file: &str, bodies: &[&str]) -> PathBuf {
     static ONE_AT_A_TIME: Mutex<()> = Mutex::new(());
     let _guard = ONE_AT_A_TIME.lock().unwrap_or_else(|e| e.into_inner());
     let out = repo().join("target/fmu").join(file);
     let run = Command::new("python3")
         .arg(repo().join("solvers/fmu/build_rigid_body_fmu.py"))
+        .args(["--fmi", fmi])
         .arg("--out")
         .arg(&out)
         .args(bodies)
@@ -82,9 +91,11 @@ fn scene_with_fmu_args(dir: &Path, args: &[String]) -> PathBuf {
     scene
 }
 
-#[test]
-fn fmu_adapter_passes_multibody_conformance() {
-    let fmu = build_fmu("conformance.fmu", &["free", "pushed", "spun", "tumbler"]);
+/// `cosim conformance multibody -- cosim-fmu --fmu <the conformance
+/// bodies' FMU for FMI version `fmi`>`: all checks pass, the restart one
+/// restoring the FMU's state for real.
+fn fmu_passes_multibody_conformance(fmi: &str, file: &str) {
+    let fmu = build_fmu_for(fmi, file, &["free", "pushed", "spun", "tumbler"]);
     let out = Command::new(COSIM)
         .args(["conformance", "multibody", "--", COSIM_FMU, "--fmu"])
         .arg(&fmu)
@@ -97,11 +108,73 @@ fn fmu_adapter_passes_multibody_conformance() {
         "{}",
         describe("cosim conformance multibody -- cosim-fmu", &out)
     );
+    assert!(text.contains("11 checks, 11 passed"), "{text}");
     // The example FMU serializes its state, so the restart check ran for real.
     assert!(
         text.contains("20 steps bitwise equal"),
         "checkpoint_restart did not restore:\n{text}"
     );
+}
+
+#[test]
+fn fmu_adapter_passes_multibody_conformance() {
+    fmu_passes_multibody_conformance("2", "conformance.fmu");
+}
+
+#[test]
+fn fmi3_fmu_passes_multibody_conformance() {
+    fmu_passes_multibody_conformance("3", "conformance3.fmu");
+}
+
+/// The FMI 3.0 build of the example FMU runs sphere_drop_small exactly as
+/// the FMI 2.0 build does: the same model behind the other interface
+/// (fmi3SetFloat64, fmi3DoStep, fmi3GetFloat64 instead of fmi2SetReal,
+/// fmi2DoStep, fmi2GetReal), so every state column is bitwise equal.
+#[test]
+fn an_fmi3_fmu_runs_sphere_drop_small_as_the_fmi2_one() {
+    let fmu2 = sphere_fmu().to_path_buf();
+    let fmu3 = build_fmu_for("3", "sphere3.fmu", &["sphere"]);
+    let dirs = [out_dir("fmi2"), out_dir("fmi3")];
+    let scenes = [
+        scene_with_fmu_args(&dirs[0], &["--fmu".into(), fmu2.display().to_string()]),
+        scene_with_fmu_args(&dirs[1], &["--fmu".into(), fmu3.display().to_string()]),
+    ];
+    let outs: Vec<Output> = std::thread::scope(|s| {
+        let runs: Vec<_> = scenes
+            .iter()
+            .zip(&dirs)
+            .map(|(scene, dir)| s.spawn(move || cosim_run(scene, dir, &[])))
+            .collect();
+        runs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for ((out, dir), version) in outs.iter().zip(&dirs).zip(["2.0", "3.0"]) {
+        assert!(out.status.success(), "{}", describe("FMU run", out));
+        let s = summary(dir);
+        assert_eq!(s["status"], "completed", "{s}");
+        assert_eq!(s["steps_completed"], 1500, "{s}");
+        let log = std::fs::read_to_string(dir.join("run.log")).unwrap();
+        assert!(
+            log.contains(&format!(
+                "solver=cosim-fmu 0.1.0 (FMU \"rigid_body\", FMI {version},"
+            )),
+            "not the FMI {version} FMU:\n{log}"
+        );
+        assert_nothing_unpacked_left(dir);
+        no_run_files(dir);
+    }
+    let mut names: Vec<&str> = common::SPHERE_STATE.to_vec();
+    names.extend(["t", "sphere_fz"]);
+    let two = csv_columns(&dirs[0].join("bodies.csv"), &names);
+    let three = csv_columns(&dirs[1].join("bodies.csv"), &names);
+    let contact = two[names.len() - 1].iter().filter(|f| **f != 0.0).count();
+    assert!(contact > 100, "only {contact} rows in contact");
+    for (c, name) in names.iter().enumerate() {
+        let differing = two[c]
+            .iter()
+            .zip(&three[c])
+            .position(|(a, b)| a.to_bits() != b.to_bits());
+        assert_eq!(differing, None, "{name}: FMI 3.0 differs from FMI 2.0");
+    }
 }
 
 #[test]
@@ -187,6 +260,92 @@ fn fmu_matches_the_rust_solver_on_sphere_drop_small() {
     assert_nothing_unpacked_left(&fmu_dir);
     no_run_files(&fmu_dir);
     no_run_files(&rs_dir);
+}
+
+/// A run of the FMU scene whose multibody server is killed with SIGKILL
+/// once it has unpacked its FMU: the run fails, and neither the unpacked
+/// FMU nor the scratch folder it was unpacked into is left. (The adapter
+/// cannot clean up after SIGKILL; `cosim` removes the server's scratch
+/// folder, named to it by COSIM_SCRATCH_DIR, after the server's exit.)
+#[test]
+fn a_killed_fmu_adapter_leaves_no_unpacked_fmu() {
+    let fmu = sphere_fmu();
+    let dir = out_dir("fmu-killed");
+    let scene = scene_with_fmu_args(&dir, &["--fmu".into(), fmu.display().to_string()]);
+    let child = Command::new(COSIM)
+        .arg("run")
+        .arg(&scene)
+        .arg("-o")
+        .arg(&dir)
+        .args(["--set", "duration=30"])
+        .current_dir(repo())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("start cosim");
+    // Wait for the server, and for the FMU it unpacked.
+    let until = std::time::Instant::now() + std::time::Duration::from_secs(120);
+    let (pid, unpacked) = loop {
+        assert!(
+            std::time::Instant::now() < until,
+            "the FMU was not unpacked"
+        );
+        std::thread::sleep(std::time::Duration::from_millis(20));
+        let Some(pid) = spawned_pid(&dir, "multibody") else {
+            continue;
+        };
+        let scratch = std::fs::read(format!("/proc/{pid}/environ"))
+            .unwrap_or_default()
+            .split(|b| *b == 0)
+            .find_map(|v| v.strip_prefix(b"COSIM_SCRATCH_DIR=").map(|p| p.to_vec()))
+            .map(|p| PathBuf::from(String::from_utf8(p).unwrap()));
+        let places = [Some(dir.clone()), scratch.clone()];
+        if let Some(found) = places.iter().flatten().find_map(|d| unpacked_in(d).pop()) {
+            break (pid, (found, scratch));
+        }
+    };
+    // SAFETY: kill(2) touches no memory; the pid is the server this run
+    // spawned, alive (its environment was just read).
+    let killed = unsafe { libc_kill(pid as i32, 9) };
+    assert_eq!(killed, 0, "kill the multibody server");
+    let out = child.wait_with_output().unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        describe("killed run", &out)
+    );
+    let (folder, scratch) = unpacked;
+    assert!(
+        !folder.exists(),
+        "the unpacked FMU {} is left",
+        folder.display()
+    );
+    if let Some(scratch) = scratch {
+        assert!(
+            !scratch.exists(),
+            "the scratch folder {} is left",
+            scratch.display()
+        );
+    }
+    assert_nothing_unpacked_left(&dir);
+    no_run_files(&dir);
+}
+
+extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, sig: i32) -> i32;
+}
+
+/// The `fmu-*` folders (an adapter's unpacked FMU) directly in `dir`.
+fn unpacked_in(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .filter_map(|e| e.ok())
+        .filter(|e| e.file_name().to_string_lossy().starts_with("fmu-"))
+        .map(|e| e.path())
+        .collect()
 }
 
 /// No `fmu-*` folder (the adapter's unpacked FMU) is left in `dir`.

@@ -1,21 +1,33 @@
 //! Unpacking an `.fmu` (a zip archive) into a private folder that is removed
-//! when the adapter exits.
+//! when the adapter exits (and, when the adapter is killed, by the process
+//! that started it: [`crate::SCRATCH_DIR_ENV`]).
 
 use std::path::{Path, PathBuf};
 
 use crate::error::LoadError;
-use crate::model_description::ModelDescription;
+use crate::model_description::{FmiVersion, ModelDescription};
 
 /// The platform folder of `binaries/` (FMI 2.0, section 2.1: 64-bit Linux).
 pub const PLATFORM: &str = "linux64";
 
+/// The platform folder of `binaries/` for an FMU of `version`: FMI 3.0's
+/// (section 2.5.1.1) names the architecture, then the operating system.
+fn platform(version: FmiVersion) -> String {
+    match version {
+        FmiVersion::V2 => PLATFORM.to_string(),
+        FmiVersion::V3 => format!("{}-linux", std::env::consts::ARCH),
+    }
+}
+
 /// An FMU unpacked into a temporary folder.
 pub struct Unpacked {
     pub description: ModelDescription,
-    /// The shared library `binaries/linux64/<modelIdentifier>.so`.
+    /// The shared library `binaries/<platform>/<modelIdentifier>.so`.
     pub library: PathBuf,
-    /// `resources/` as a `file://` URI (it need not exist).
+    /// `resources/` as a `file://` URI (it need not exist; FMI 2.0).
     pub resource_uri: String,
+    /// `resources/` as a path with a trailing `/` (FMI 3.0).
+    pub resource_path: String,
     /// The folder; removed on drop (after the library is unloaded, since
     /// the owner drops its instance first).
     pub folder: tempfile::TempDir,
@@ -67,7 +79,11 @@ pub fn unpack(fmu: &Path, parent: &Path) -> Result<Unpacked, LoadError> {
         path: fmu.to_path_buf(),
         source,
     })?;
-    let relative = format!("binaries/{PLATFORM}/{}.so", description.model_identifier);
+    let relative = format!(
+        "binaries/{}/{}.so",
+        platform(description.version),
+        description.model_identifier
+    );
     let library = folder.path().join(&relative);
     if !library.is_file() {
         return Err(LoadError::NoBinary {
@@ -76,10 +92,13 @@ pub fn unpack(fmu: &Path, parent: &Path) -> Result<Unpacked, LoadError> {
         });
     }
     let resources = folder.path().join("resources");
+    let mut resource_path = resources.display().to_string();
+    resource_path.push('/');
     Ok(Unpacked {
         description,
         library,
         resource_uri: file_uri(&resources),
+        resource_path,
         folder,
     })
 }

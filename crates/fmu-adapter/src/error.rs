@@ -5,6 +5,7 @@
 use std::path::PathBuf;
 
 use crate::fmi2::Status;
+use crate::fmi3;
 use crate::model_description::DescriptionError;
 
 /// Why an FMU could not be opened.
@@ -51,9 +52,11 @@ pub enum LoadError {
         library: PathBuf,
         source: libloading::Error,
     },
-    #[error("{library}: lacks the FMI 2.0 function {function}: {source}")]
+    #[error("{library}: lacks the FMI {version} function {function}: {source}")]
     Symbol {
         library: PathBuf,
+        /// "2.0" or "3.0".
+        version: &'static str,
         function: &'static str,
         source: libloading::Error,
     },
@@ -74,18 +77,24 @@ pub struct CallError {
 pub enum CallOutcome {
     /// It returned this status.
     Status(Status),
+    /// It returned this FMI 3.0 status.
+    Status3(fmi3::Status),
     /// `fmi2Instantiate` returned no instance.
     NoInstance,
     /// The host refused before calling (the reason).
     Refused(String),
+    /// It succeeded but ended the simulation (how).
+    Ended(String),
 }
 
 impl std::fmt::Display for CallOutcome {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             Self::Status(s) => write!(f, "returned {s}"),
+            Self::Status3(s) => write!(f, "returned {s}"),
             Self::NoInstance => f.write_str("returned no instance (NULL)"),
             Self::Refused(why) => write!(f, "not called: {why}"),
+            Self::Ended(how) => f.write_str(how),
         }
     }
 }

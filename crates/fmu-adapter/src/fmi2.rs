@@ -146,6 +146,7 @@ impl Api {
                     unsafe { library.get(concat!($name, "\0").as_bytes()) };
                 f.map(|s| *s).map_err(|source| LoadError::Symbol {
                     library: path.to_path_buf(),
+                    version: "2.0",
                     function: $name,
                     source,
                 })

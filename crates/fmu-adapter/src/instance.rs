@@ -5,14 +5,29 @@
 use std::ffi::{c_char, c_int, c_void, CStr, CString};
 use std::sync::Mutex;
 
+use crate::co_simulation::CoSimulation;
 use crate::error::{CallError, CallOutcome};
 use crate::fmi2::{self, Api, CallbackFunctions, Component, FmuState, Status};
 
 /// What the logger callback writes to: the last message of a warning or
 /// worse, for the error that follows it.
 #[derive(Default)]
-struct LogSink {
+pub(crate) struct LogSink {
     last_problem: Mutex<Option<String>>,
+}
+
+impl LogSink {
+    /// Keeps `message` as the last problem.
+    pub(crate) fn keep(&self, message: String) {
+        if let Ok(mut last) = self.last_problem.lock() {
+            *last = Some(message);
+        }
+    }
+
+    /// The last problem kept, if any, taken out.
+    pub(crate) fn take(&self) -> Option<String> {
+        self.last_problem.lock().ok().and_then(|mut m| m.take())
+    }
 }
 
 /// `fmi2CallbackLogger`: prints each message on stderr (the solver log),
@@ -292,6 +307,36 @@ impl Instance {
         let freed = unsafe { (f.free)(self.component, &mut state) };
         self.check("fmi2SetFMUstate", set)?;
         self.check("fmi2FreeFMUstate", freed)
+    }
+}
+
+impl CoSimulation for Instance {
+    fn initialise(&mut self, start_time: f64, parameters: &[(u32, f64)]) -> Result<(), CallError> {
+        Instance::initialise(self, start_time, parameters)
+    }
+
+    fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<(), CallError> {
+        Instance::set_real(self, vrs, values)
+    }
+
+    fn get_real(&self, vrs: &[u32], values: &mut [f64]) -> Result<(), CallError> {
+        Instance::get_real(self, vrs, values)
+    }
+
+    fn do_step(&mut self, t: f64, h: f64) -> Result<(), CallError> {
+        Instance::do_step(self, t, h)
+    }
+
+    fn can_serialize_state(&self) -> bool {
+        Instance::can_serialize_state(self)
+    }
+
+    fn serialize_state(&self) -> Result<Vec<u8>, CallError> {
+        Instance::serialize_state(self)
+    }
+
+    fn restore_state(&mut self, bytes: &[u8]) -> Result<(), CallError> {
+        Instance::restore_state(self, bytes)
     }
 }
 

@@ -354,6 +354,7 @@ mod tests {
         add("k".to_string(), Causality::Parameter);
         ModelDescription {
             fmi_version: "2.0".into(),
+            version: crate::model_description::FmiVersion::V2,
             model_name: "m".into(),
             guid: "{g}".into(),
             generation_tool: None,

@@ -1,7 +1,8 @@
 //! The multibody role over an FMU: each coupling interval sets the DEM
 //! wrench of the previous interval (zero on the first, or with no DEM side)
-//! as the FMU's inputs, calls `fmi2DoStep` once over the interval, and
-//! publishes the FMU's outputs as the poses at the interval's end.
+//! as the FMU's inputs, calls `fmi2DoStep` (FMI 3.0: `fmi3DoStep`) once over
+//! the interval, and publishes the FMU's outputs as the poses at the
+//! interval's end.
 
 use std::path::Path;
 
@@ -14,9 +15,12 @@ use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
 use crate::archive::{unpack, Unpacked};
-use crate::fmi2::Api;
+use crate::co_simulation::CoSimulation;
 use crate::instance::Instance;
+use crate::instance3::Instance3;
 use crate::mapping::{resolve, Axes, MappingFile, Resolved, OUTPUTS};
+use crate::model_description::FmiVersion;
+use crate::{fmi2, fmi3};
 
 /// How far the FMU's initial outputs may be from the scene's initial state
 /// (absolute, in the quantity's SI unit, plus the same relative).
@@ -43,7 +47,7 @@ struct MassProperties {
 pub struct FmuSolver {
     /// Declared first: the instance (and with it the library) goes before
     /// the folder it was unpacked into.
-    instance: Instance,
+    instance: Box<dyn CoSimulation>,
     variables: Resolved,
     input_values: Vec<f64>,
     output_values: Vec<f64>,
@@ -74,13 +78,28 @@ impl FmuSolver {
             description,
             library,
             resource_uri,
+            resource_path,
             folder,
         } = unpack(fmu, scratch).map_err(build_error)?;
         let variables = resolve(&description, scene, mapping, params)
             .map_err(|e| build_error(format!("FMU {}: {e}", fmu.display())))?;
-        let api = Api::load(&library, description.can_serialize_state).map_err(build_error)?;
-        let mut instance = Instance::new(api, &scene.name, &description.guid, &resource_uri)
-            .map_err(build_error)?;
+        let with_state = description.can_serialize_state;
+        let mut instance: Box<dyn CoSimulation> = match description.version {
+            FmiVersion::V2 => {
+                let api = fmi2::Api::load(&library, with_state).map_err(build_error)?;
+                Box::new(
+                    Instance::new(api, &scene.name, &description.guid, &resource_uri)
+                        .map_err(build_error)?,
+                )
+            }
+            FmiVersion::V3 => {
+                let api = fmi3::Api::load(&library, with_state).map_err(build_error)?;
+                Box::new(
+                    Instance3::new(api, &scene.name, &description.guid, &resource_path)
+                        .map_err(build_error)?,
+                )
+            }
+        };
         instance
             .initialise(0.0, &variables.parameters)
             .map_err(build_error)?;
@@ -130,7 +149,8 @@ impl FmuSolver {
         Ok(solver)
     }
 
-    /// `fmi2GetReal` of every output, refusing a non-finite one by name.
+    /// Every output (`fmi2GetReal`, `fmi3GetFloat64`), refusing a non-finite
+    /// one by name.
     fn read_outputs(&mut self) -> Result<(), cosim_protocol::solver::Source> {
         self.instance
             .get_real(&self.variables.outputs, &mut self.output_values)?;

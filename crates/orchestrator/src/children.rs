@@ -1,13 +1,15 @@
 //! The server processes of a run: spawned with an argument vector (never a
 //! shell), in their own process group (Ctrl-C reaches only the orchestrator),
 //! with stdout and stderr captured in a capped log in the output folder
-//! (see [`crate::capped_log`]).
+//! (see [`crate::capped_log`]), each with a scratch folder of its own (in
+//! the system's temporary folder) that is removed once it has exited.
 
 use std::os::unix::process::{CommandExt, ExitStatusExt};
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
 
+use cosim_fmu_adapter::SCRATCH_DIR_ENV;
 use cosim_protocol::Role;
 
 use crate::capped_log::{LogPump, PUMP_GRACE};
@@ -23,6 +25,10 @@ pub struct ServerProcess {
     log: LogPump,
     /// The log file its stdout and stderr go to.
     log_path: PathBuf,
+    /// Its scratch folder (named to it by [`SCRATCH_DIR_ENV`]), removed
+    /// once it has exited, however it ended: what it unpacked there (an
+    /// FMU) does not outlive a killed server.
+    scratch: Option<tempfile::TempDir>,
 }
 
 /// Describes an exit status the way a user reads it.
@@ -70,6 +76,9 @@ impl ServerProcess {
         cwd: Option<&Path>,
     ) -> std::io::Result<Self> {
         let log_path = log.to_path_buf();
+        let scratch = tempfile::Builder::new()
+            .prefix(&format!("cosim-{role}-scratch-"))
+            .tempdir()?;
         let (log, out, err) = LogPump::start(log, append)?;
         let program = if argv[0] == SELF_EXE {
             self_name()
@@ -96,6 +105,7 @@ impl ServerProcess {
                 cosim_protocol::server::ORCHESTRATOR_PID_ENV,
                 std::process::id().to_string(),
             )
+            .env(SCRATCH_DIR_ENV, scratch.path())
             .stdin(Stdio::null())
             .stdout(out)
             .stderr(err)
@@ -108,6 +118,7 @@ impl ServerProcess {
             exited: None,
             log,
             log_path,
+            scratch: Some(scratch),
         })
     }
 
@@ -144,6 +155,7 @@ impl ServerProcess {
             if let Some(s) = self.poll() {
                 self.kill_group();
                 self.log.finish(PUMP_GRACE);
+                self.scratch = None;
                 return Some(s);
             }
             std::thread::sleep(Duration::from_millis(5));
@@ -153,6 +165,7 @@ impl ServerProcess {
         self.exited = s;
         self.kill_group();
         self.log.finish(PUMP_GRACE);
+        self.scratch = None;
         s
     }
 
@@ -174,5 +187,7 @@ impl Drop for ServerProcess {
         if running {
             let _ = self.child.wait();
         }
+        // The server is gone: its scratch folder goes after it.
+        self.scratch = None;
     }
 }
