@@ -6,8 +6,9 @@ script named by `--model`, maps each scene body to the Exudyn object of the
 same name, applies the DEM wrench of every coupling interval as a force and a
 torque load on a marker at the body's reference point, and steps Exudyn's
 implicit generalized-alpha solver (`MainSolverImplicitSecondOrder`, set up
-once and continued interval after interval) with `multibody.substeps` steps
-per interval. The protocol itself is `../python/cosim_protocol.py`.
+once and continued interval after interval, restarted from the current
+state when the wrench changes so that it acts from the interval's start)
+with `multibody.substeps` steps per interval. The protocol itself is `../python/cosim_protocol.py`.
 
 The model script (docs/SOLVERS.md, "Exudyn"): a Python file that defines
 `build(mbs)`, which adds nodes, bodies, joints and springs to the empty
@@ -213,6 +214,10 @@ class ExudynSystem(Model):
         self.solver = exu.MainSolverImplicitSecondOrder()
         if not self.solver.InitializeSolver(mbs, self.settings):
             raise ModelError(f"Exudyn's solver cannot start on the model of {script}: {self.solver.GetErrorString()}")
+        # The solver's own step, kept across restarts (see `_restart_at`).
+        self.step_size = self.solver.it.maxStepSize
+        # The wrench the solver's accelerations were last computed with.
+        self.held = [([0.0] * 3, [0.0] * 3)] * len(self.bodies)
         self.work_external = 0.0
         if mb.get("integrator", "rk4").replace("_", "").lower() != "generalizedalpha":
             log(
@@ -375,6 +380,26 @@ class ExudynSystem(Model):
             np.asarray(mbs.GetNodeOutput(node, out.AngularVelocity), dtype=float),
         )
 
+    def _restart_at(self, t, dt):
+        """Starts the integrator afresh from the current state at time `t`
+        [s], with accelerations computed under the loads set now.
+
+        Generalized-alpha carries the accelerations of the last step's end
+        into the next step, and those were computed under the previous
+        interval's wrench: continuing with them would ramp a changed wrench
+        in over the first step (half a step's impulse lost) instead of
+        holding it from the interval's start. Exudyn computes consistent
+        initial accelerations (with the constraint forces) when it sets up
+        initial conditions, so the current state becomes the initial one."""
+        data = self.mbs.systemData
+        configuration = exu.ConfigurationType
+        data.SetSystemState(data.GetSystemState(configuration.Current), configuration.Initial)
+        ti = self.settings.timeIntegration
+        ti.startTime = t
+        ti.endTime = t + dt
+        self.solver.InitializeSolverInitialConditions(self.mbs, self.settings)
+        self.solver.it.maxStepSize = self.step_size
+
     def advance(self, t, dt, wrenches):
         mbs = self.mbs
         if wrenches is None:
@@ -384,6 +409,9 @@ class ExudynSystem(Model):
         for (force, torque), (f, m) in zip(self.loads, values):
             mbs.SetLoadParameter(force, "loadVector", f)
             mbs.SetLoadParameter(torque, "loadVector", m)
+        if values != self.held:
+            self._restart_at(t, dt)
+            self.held = values
         before = [self._node_state(node) for _, node in self.bodies]
         it = self.solver.it
         it.currentTime = t
