@@ -4,14 +4,27 @@
 The dynamics are Exudyn's (PyPI `exudyn`, 1.13.6): the adapter runs the model
 script named by `--model`, maps each scene body to the Exudyn object of the
 same name, applies the DEM wrench of every coupling interval as a force and a
-torque load on a marker at the body's reference point, and steps Exudyn's
-implicit generalized-alpha solver (`MainSolverImplicitSecondOrder`, set up
-once and continued interval after interval, restarted from the current
-state when the wrench changes so that it acts from the interval's start)
-with `multibody.substeps` steps per interval. The protocol itself is `../python/cosim_protocol.py`.
+torque load on a marker at the body's reference point, and steps one of
+Exudyn's integrators with `multibody.substeps` steps per interval
+(`--integrator`):
+
+* `generalized-alpha` (the default): the implicit solver
+  (`MainSolverImplicitSecondOrder`) on Euler-parameter nodes, with joints as
+  constraints; set up once and continued interval after interval, restarted
+  from the current state when the wrench changes so that it acts from the
+  interval's start.
+* `rk4-lie-group`: the explicit solver (`MainSolverExplicit`, RK44) with
+  Lie-group integration on rotation-vector nodes (`NodeRigidBodyRotVecLG`),
+  for models without constraints (free bodies, spring-dampers). It holds
+  no state between steps besides the coordinates, so a changed wrench needs
+  no restart, and a constant torque on a body with isotropic inertia gives
+  an angular velocity linear in time to round-off.
+
+The protocol itself is `../python/cosim_protocol.py`.
 
 The model script (docs/SOLVERS.md, "Exudyn"): a Python file that defines
-`build(mbs)`, which adds nodes, bodies, joints and springs to the empty
+`build(mbs)` (or `build(mbs, integrator)`, which receives the `--integrator`
+name so that one script can pick the node type for either), which adds nodes, bodies, joints and springs to the empty
 Exudyn `MainSystem` `mbs` and gives every coupled body its scene name
 (`ObjectRigidBody(name=...)`, or `mbs.CreateRigidBody(name=...)`). The
 script adds no gravity and no solver settings; the adapter assembles.
@@ -19,7 +32,8 @@ script adds no gravity and no solver settings; the adapter assembles.
 Conventions:
 
 * A scene body is an `ObjectRigidBody` on a `NodeRigidBodyEP` (Euler
-  parameters). Its reference point and axes are the node's position and
+  parameters; generalized-alpha) or a `NodeRigidBodyRotVecLG` (rotation
+  vector; rk4-lie-group). Its reference point and axes are the node's position and
   orientation; `com_offset` is the body's centre of mass (local axes). Mass,
   centre of mass and inertia must agree with the scene's (0.1 %; Exudyn's
   inertia is about the reference point, the scene's about the centre of
@@ -33,8 +47,9 @@ Conventions:
   from the scene's state; a body that a connector holds (to the ground or
   to another body) starts where and as the script puts it, which must be
   the scene's pose and velocity.
-* Published: the node's position, its Euler parameters (w, x, y, z) body ->
-  world, the node's velocity and its world angular velocity
+* Published: the node's position, its orientation as a unit quaternion
+  (w, x, y, z) body -> world (a rotation-vector node's from its rotation
+  matrix, its sign kept continuous from step to step), the node's velocity and its world angular velocity
   (`OutputVariableType.AngularVelocity`).
 * Gravity is the scene's, added by the adapter to every rigid body and mass
   point; the step is the coupling interval over `multibody.substeps`.
@@ -42,15 +57,17 @@ Conventions:
   tension (Exudyn's sign), as `connector:<name>:force`.
 * Checkpoints are unsupported: the generalized-alpha solver keeps algorithmic
   accelerations that its Python interface returns but cannot set, so a
-  restored run would not repeat the steps bitwise.
+  restored run would not repeat the steps bitwise; with rk4-lie-group the
+  adapter does not save Exudyn's state yet.
 
 Usage (the orchestrator appends the last three options):
 
-    python exudyn_solver.py --model FILE.py [--verbose] --run-id ID --scene FILE --out DIR
+    python exudyn_solver.py --model FILE.py [--integrator NAME] [--verbose] --run-id ID --scene FILE --out DIR
 
 Units are SI throughout: m, kg, s, N, N*m, rad.
 """
 
+import inspect
 import math
 import os
 import runpy
@@ -84,6 +101,13 @@ ORIENTATION_TOLERANCE = 1e-9
 VELOCITY_TOLERANCE = 1e-6
 # Object types that receive the scene's gravity as a mass-proportional load.
 MASSIVE_OBJECTS = ("RigidBody", "MassPoint")
+# `--integrator` choices and the node type each needs for a scene body.
+GENERALIZED_ALPHA = "generalized-alpha"
+RK4_LIE_GROUP = "rk4-lie-group"
+NODE_TYPES = {
+    GENERALIZED_ALPHA: ("RigidBodyEP", "exu.NodeType.RotationEulerParameters, NodeRigidBodyEP"),
+    RK4_LIE_GROUP: ("RigidBodyRotVecLG", "exu.NodeType.RotationRotationVector, NodeRigidBodyRotVecLG"),
+}
 
 # Bound in `prepare`; imported there so that a missing package is one line.
 exu = None
@@ -97,6 +121,7 @@ def prepare(args):
         import numpy
         import exudyn
         import exudyn.itemInterface
+        import exudyn.rigidBodyUtilities
     except ImportError as e:
         return (
             f"the Exudyn adapter's environment is missing: {sys.executable} cannot import "
@@ -149,7 +174,7 @@ def exudyn_inertia(six):
 class ExudynSystem(Model):
     """The Exudyn system, its solver, and the map from scene body to object."""
 
-    def __init__(self, scene, script):
+    def __init__(self, scene, script, integrator):
         mb = scene.get("multibody") or {}
         ours = [k for k in ("joints", "springs", "rotational_springs", "bushings", "drivers") if mb.get(k)]
         if ours:
@@ -161,6 +186,7 @@ class ExudynSystem(Model):
         if self.substeps < 1:
             raise ModelError(f"multibody.substeps must be at least 1, got {self.substeps}")
         self.path = script
+        self.integrator = integrator
         self.sc = exu.SystemContainer()
         self.mbs = self.sc.AddSystem()
         self._run_script()
@@ -199,6 +225,15 @@ class ExudynSystem(Model):
             mbs.Assemble()
         except Exception as e:
             raise ModelError(f"Exudyn cannot assemble the model of {script}: {' '.join(str(e).split())}") from None
+        constraints = len(mbs.systemData.GetAECoordinates())
+        if integrator == RK4_LIE_GROUP and constraints:
+            raise ModelError(
+                f"the model script {script} has constraints ({constraints} algebraic coordinates: "
+                f"joints); Exudyn's explicit rk4-lie-group integration does not enforce them, "
+                f"use --integrator {GENERALIZED_ALPHA}"
+            )
+        # The quaternion last published per body, for a continuous sign.
+        self.last_q = {}
         for spec, (obj, node), free in zip(specs, self.bodies, self.free):
             if not free:
                 self._check_initial_pose(spec, node)
@@ -211,7 +246,13 @@ class ExudynSystem(Model):
         ]
         self.interval = float(scene["coupling"]["interval"])
         self.settings = self._settings(self.interval)
-        self.solver = exu.MainSolverImplicitSecondOrder()
+        if integrator == RK4_LIE_GROUP:
+            self.solver = exu.MainSolverExplicit()
+            self.checkpoint_unsupported_reason = (
+                "the Exudyn adapter does not save the state of Exudyn's explicit solver yet"
+            )
+        else:
+            self.solver = exu.MainSolverImplicitSecondOrder()
         if not self.solver.InitializeSolver(mbs, self.settings):
             raise ModelError(f"Exudyn's solver cannot start on the model of {script}: {self.solver.GetErrorString()}")
         # The solver's own step, kept across restarts (see `_restart_at`).
@@ -219,9 +260,9 @@ class ExudynSystem(Model):
         # The wrench the solver's accelerations were last computed with.
         self.held = [([0.0] * 3, [0.0] * 3)] * len(self.bodies)
         self.work_external = 0.0
-        if mb.get("integrator", "rk4").replace("_", "").lower() != "generalizedalpha":
+        if mb.get("integrator") is not None:
             log(
-                f"note: Exudyn integrates with generalized-alpha; the scene's "
+                f"note: Exudyn integrates with {integrator} (--integrator); the scene's "
                 f"multibody.integrator '{mb.get('integrator')}' is our solver's setting"
             )
 
@@ -233,8 +274,12 @@ class ExudynSystem(Model):
         build = namespace.get("build")
         if not callable(build):
             raise ModelError(f"the model script {self.path} defines no function build(mbs)")
+        takes_integrator = "integrator" in inspect.signature(build).parameters
         try:
-            build(self.mbs)
+            if takes_integrator:
+                build(self.mbs, integrator=self.integrator)
+            else:
+                build(self.mbs)
         except Exception as e:
             raise ModelError(f"build(mbs) of the model script {self.path} failed: {e!r}") from None
 
@@ -278,10 +323,11 @@ class ExudynSystem(Model):
                 f"a scene body must be a RigidBody"
             )
         node = int(objects[obj]["nodeNumber"])
-        if mbs.GetNode(node)["nodeType"] != "RigidBodyEP":
+        node_type, how = NODE_TYPES[self.integrator]
+        if mbs.GetNode(node)["nodeType"] != node_type:
             raise ModelError(
-                f"body '{name}': its node is {mbs.GetNode(node)['nodeType']}; the Exudyn adapter "
-                f"needs Euler parameters (exu.NodeType.RotationEulerParameters, NodeRigidBodyEP)"
+                f"body '{name}': its node is {mbs.GetNode(node)['nodeType']}; the Exudyn adapter's "
+                f"--integrator {self.integrator} needs {how}"
             )
 
         def differ(what, scene_value, model_value, unit, scale):
@@ -314,6 +360,15 @@ class ExudynSystem(Model):
         q_t = 0.5 * quaternion_product(np.concatenate(([0.0], omega)), q)
         p = [float(v) for v in spec["position"]]
         v = [float(x) for x in spec.get("velocity", [0.0, 0.0, 0.0])]
+        if self.integrator == RK4_LIE_GROUP:
+            # Rotation vector; its velocity coordinates are the body-frame
+            # angular velocity.
+            r = rotation(q)
+            rotation_vector = exu.rigidBodyUtilities.RotationMatrix2RotationVector(r)
+            self.mbs.SetNodeParameter(node, "referenceCoordinates", p + list(rotation_vector))
+            self.mbs.SetNodeParameter(node, "initialCoordinates", [0.0] * 6)
+            self.mbs.SetNodeParameter(node, "initialVelocities", v + (r.T @ omega).tolist())
+            return
         self.mbs.SetNodeParameter(node, "referenceCoordinates", p + q.tolist())
         self.mbs.SetNodeParameter(node, "initialCoordinates", [0.0] * 7)
         self.mbs.SetNodeParameter(node, "initialVelocities", v + q_t.tolist())
@@ -353,15 +408,21 @@ class ExudynSystem(Model):
         ti.endTime = interval
         ti.numberOfSteps = self.substeps
         ti.verboseMode = 0
+        if self.integrator == RK4_LIE_GROUP:
+            ti.solverType = exu.DynamicSolverType.RK44
+            ti.explicit.useLieGroupIntegration = True
         s.solution.file.write = False
         s.solution.sensors.active = False
         s.show.computationTime = False
         return s
 
     def description(self):
+        if self.integrator == RK4_LIE_GROUP:
+            method = "rk4-lie-group"
+        else:
+            method = f"generalized-alpha rho_inf {self.settings.timeIntegration.generalizedAlpha.spectralRadius}"
         return (
-            f"cosim-exudyn {ADAPTER_VERSION} (Exudyn {exu.__version__}, generalized-alpha "
-            f"rho_inf {self.settings.timeIntegration.generalizedAlpha.spectralRadius}, "
+            f"cosim-exudyn {ADAPTER_VERSION} (Exudyn {exu.__version__}, {method}, "
             f"{self.substeps} substeps, {self.path}, {len(self.bodies)} bodies, "
             f"iceoryx2 {ICEORYX2_VERSION})"
         )
@@ -372,7 +433,16 @@ class ExudynSystem(Model):
         out = exu.OutputVariableType
         mbs = self.mbs
         coordinates = mbs.GetNodeOutput(node, out.Coordinates) + mbs.GetNodeParameter(node, "referenceCoordinates")
-        q = coordinates[3:7] / np.linalg.norm(coordinates[3:7])
+        if self.integrator == RK4_LIE_GROUP:
+            r = np.asarray(mbs.GetNodeOutput(node, out.RotationMatrix), dtype=float).reshape(3, 3)
+            q = np.asarray(exu.rigidBodyUtilities.RotationMatrix2EulerParameters(r), dtype=float)
+            q /= np.linalg.norm(q)
+            last = self.last_q.get(node)
+            if last is not None and float(np.dot(q, last)) < 0.0:
+                q = -q
+            self.last_q[node] = q
+        else:
+            q = coordinates[3:7] / np.linalg.norm(coordinates[3:7])
         return (
             coordinates[:3].copy(),
             q,
@@ -409,9 +479,9 @@ class ExudynSystem(Model):
         for (force, torque), (f, m) in zip(self.loads, values):
             mbs.SetLoadParameter(force, "loadVector", f)
             mbs.SetLoadParameter(torque, "loadVector", m)
-        if values != self.held:
+        if values != self.held and self.integrator == GENERALIZED_ALPHA:
             self._restart_at(t, dt)
-            self.held = values
+        self.held = values
         before = [self._node_state(node) for _, node in self.bodies]
         it = self.solver.it
         it.currentTime = t
@@ -480,6 +550,13 @@ def add_arguments(parser):
         "--model",
         help="the model script defining build(mbs), required (relative paths: from the working directory of cosim)",
     )
+    parser.add_argument(
+        "--integrator",
+        choices=sorted(NODE_TYPES),
+        default=GENERALIZED_ALPHA,
+        help=f"Exudyn's time integration (default {GENERALIZED_ALPHA}; {RK4_LIE_GROUP} needs "
+        f"rotation-vector nodes and a model without joints)",
+    )
 
 
 def main(argv):
@@ -487,7 +564,7 @@ def main(argv):
     return run_multibody(
         argv,
         "Exudyn as the multibody process of the cosim protocol, version 3.",
-        lambda scene, args: ExudynSystem(scene, args.model),
+        lambda scene, args: ExudynSystem(scene, args.model, args.integrator),
         add_arguments=add_arguments,
         prepare=prepare,
     )
