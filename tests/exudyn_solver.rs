@@ -1,6 +1,7 @@
-//! Exudyn as the multibody process (`solvers/exudyn/exudyn_solver.py`): it
-//! passes `cosim conformance` except the one check its integrator cannot
-//! meet (named and bounded below), and on the small scene it agrees with our
+//! Exudyn as the multibody process (`solvers/exudyn/exudyn_solver.py`): with
+//! `--integrator rk4-lie-group` it passes all of `cosim conformance`, with
+//! its default generalized-alpha all but the one check that integrator cannot
+//! meet (named and bounded below), and on the small scene both agree with our
 //! Rust multibody server on the same bed, for a plain sphere and for a body
 //! whose reference point is not its centre of mass and which spins (the
 //! frame conversions: inertia about the reference point, reference-point
@@ -48,6 +49,20 @@ fn adapter_command(python: &str, python_args: &[&str], model: &str) -> String {
     common::adapter_command(python, python_args, ADAPTER, model)
 }
 
+/// `--set multibody.command=[...]`: the adapter on `model` with Exudyn's
+/// explicit Lie-group RK4.
+fn rk4_command(python: &str, model: &str) -> String {
+    let argv = [
+        python,
+        ADAPTER,
+        "--model",
+        model,
+        "--integrator",
+        "rk4-lie-group",
+    ];
+    format!("multibody.command={argv:?}")
+}
+
 const STATE: [&str; 13] = SPHERE_STATE;
 
 /// Runs each of `exudyn_sets` on the Exudyn scene and `common_sets` on our
@@ -80,11 +95,17 @@ fn exudyn_and_rust(
         assert!(out.status.success(), "{}", describe("Exudyn run", out));
     }
     assert!(rs.status.success(), "{}", describe("Rust run", &rs));
-    for dir in &ex_dirs {
+    for (dir, sets) in ex_dirs.iter().zip(exudyn_sets) {
         let log = std::fs::read_to_string(dir.join("multibody.log")).unwrap();
+        let method = if sets.iter().any(|s| s.contains("rk4-lie-group")) {
+            "rk4-lie-group"
+        } else {
+            "generalized-alpha"
+        };
         assert!(
-            log.contains("ready: cosim-exudyn") && log.contains("Exudyn 1.13.6, generalized-alpha"),
-            "Exudyn did not run:\n{log}"
+            log.contains("ready: cosim-exudyn")
+                && log.contains(&format!("Exudyn 1.13.6, {method}")),
+            "Exudyn did not run with {method}:\n{log}"
         );
     }
     for dir in ex_dirs.iter().chain([&rs_dir]) {
@@ -143,8 +164,10 @@ fn impact_agrees(ex_dir: &Path, rs_dir: &Path, pairs: &[(&str, f64)]) -> Vec<f64
 
 #[test]
 fn exudyn_matches_the_rust_solver_on_sphere_drop_small() {
+    let python = exudyn_env();
     let four = vec!["multibody.substeps=4".to_string()];
-    let (ex_dirs, rs_dir) = exudyn_and_rust("drop", &[vec![], four], &[]);
+    let rk4 = vec![rk4_command(python.to_str().unwrap(), MODEL)];
+    let (ex_dirs, rs_dir) = exudyn_and_rust("drop", &[vec![], four, rk4], &[]);
     // Free fall: generalized-alpha, started from consistent accelerations,
     // integrates a constant acceleration exactly, as RK4 does: equal to
     // round-off (measured below 1e-13), and to z0 + v0 t - g t^2/2.
@@ -187,6 +210,20 @@ fn exudyn_matches_the_rust_solver_on_sphere_drop_small() {
             ("max_penetration_m", 0.0005),
         ],
     );
+    // Exudyn's explicit Lie-group RK4 is our integrator's scheme: free
+    // flight equal to round-off (measured below 1e-13); through the impact
+    // measured 0.051 %, 0.080 %, 0.0070 %, the granular contact amplifying
+    // round-off, as large as generalized-alpha's difference.
+    free_flight_agrees(&ex_dirs[2], &rs_dir, 1e-9);
+    impact_agrees(
+        &ex_dirs[2],
+        &rs_dir,
+        &[
+            ("peak_deceleration_g", 0.002),
+            ("rebound_velocity_m_s", 0.004),
+            ("max_penetration_m", 0.0005),
+        ],
+    );
 }
 
 /// The offset body's model script: the scene's mass properties, centre of
@@ -196,12 +233,16 @@ import numpy as np
 from exudyn.utilities import RigidBodyInertia
 
 
-def build(mbs):
+def build(mbs, integrator):
+    nodes = {
+        "generalized-alpha": exu.NodeType.RotationEulerParameters,
+        "rk4-lie-group": exu.NodeType.RotationRotationVector,
+    }
     inertia = np.array([[1.1e-4, 4e-6, -3e-6], [4e-6, 1.276e-4, 2e-6], [-3e-6, 2e-6, 1.45e-4]])
     mbs.CreateRigidBody(
         name="sphere",
         inertia=RigidBodyInertia(mass=0.5105, inertiaTensor=inertia, com=[0.004, 0.0, -0.003], inertiaTensorAtCOM=True),
-        nodeType=exu.NodeType.RotationEulerParameters,
+        nodeType=nodes[integrator],
     )
 "#;
 
@@ -221,8 +262,10 @@ fn an_offset_spinning_body_follows_the_rust_solver() {
         "bodies[0].angular_velocity=[0.0, 30.0, 10.0]",
     ]
     .map(String::from);
-    let command = adapter_command(python.to_str().unwrap(), &[], model.to_str().unwrap());
-    let (ex_dirs, rs_dir) = exudyn_and_rust("offset", &[vec![command]], &body);
+    let (python, model) = (python.to_str().unwrap(), model.to_str().unwrap());
+    let command = adapter_command(python, &[], model);
+    let rk4 = rk4_command(python, model);
+    let (ex_dirs, rs_dir) = exudyn_and_rust("offset", &[vec![command], vec![rk4]], &body);
     // Free flight with gyroscopic precession: the reference point circles
     // the centre of mass and the world angular velocity changes. A
     // second-order integrator against RK4 at 1e-4 s: measured 1.5e-6 rad/s
@@ -257,6 +300,20 @@ fn an_offset_spinning_body_follows_the_rust_solver() {
         gap < 0.1,
         "final angular velocity Exudyn {we:?} vs Rust {wr:?}"
     );
+    // Lie-group RK4 on the rotation vector, body-frame angular velocity as
+    // its velocity coordinates: the precessing free flight equals ours to
+    // round-off (measured 2.5e-13 rad/s, 5e-15 on the quaternion), through
+    // the impact 0.018 % (peak) and 0.0012 % (rebound). The spin left
+    // after the chaotic contact is not compared here (measured 12 %).
+    free_flight_agrees(&ex_dirs[1], &rs_dir, 1e-9);
+    impact_agrees(
+        &ex_dirs[1],
+        &rs_dir,
+        &[
+            ("peak_deceleration_g", 0.002),
+            ("rebound_velocity_m_s", 0.003),
+        ],
+    );
 }
 
 /// The result and measured value of one row of a conformance report.
@@ -277,18 +334,57 @@ fn measured(row: &str) -> f64 {
         .unwrap_or_else(|| panic!("no measured value in {row}"))
 }
 
-#[test]
-fn exudyn_adapter_passes_multibody_conformance_but_constant_torque() {
+/// `cosim conformance multibody` on the adapter with these extra options:
+/// its output and report.
+fn conformance(options: &[&str]) -> (Output, String) {
     let python = exudyn_env();
     let out = Command::new(COSIM)
         .args(["conformance", "multibody", "--"])
         .arg(&python)
         .args([ADAPTER, "--model", "solvers/exudyn/conformance.py"])
+        .args(options)
         .current_dir(repo())
         .output()
         .expect("start cosim conformance");
-    let what = "cosim conformance multibody -- <Exudyn adapter>";
     let report = String::from_utf8_lossy(&out.stdout).into_owned();
+    (out, report)
+}
+
+#[test]
+fn exudyn_rk4_lie_group_passes_all_of_multibody_conformance() {
+    let (out, report) = conformance(&["--integrator", "rk4-lie-group"]);
+    let what = "cosim conformance multibody -- <Exudyn adapter> --integrator rk4-lie-group";
+    assert!(
+        out.status.success() && report.contains("11 checks, 11 passed, 0 failed"),
+        "{}",
+        describe(what, &out)
+    );
+    // RK4 with Lie-group updates of the rotation vector, the body-frame
+    // angular velocity a velocity coordinate of its own: a constant torque
+    // on the isotropic body makes it linear in time, integrated exactly
+    // (measured 7.9e-13 against the kit's 1e-9; generalized-alpha gives
+    // 6.1e-6), and the torque-free tumbler keeps energy and momentum to
+    // 1.4e-14 and 8.7e-14.
+    for (check, bound) in [
+        ("constant_torque", 1e-11),
+        ("torque_free_energy", 1e-12),
+        ("torque_free_momentum", 1e-12),
+    ] {
+        let value = measured(report_row(&report, check));
+        eprintln!("{check}: {value:e}");
+        assert!(value < bound, "{check}: {value} >= {bound}:\n{report}");
+    }
+    let row = report_row(&report, "checkpoint_restart");
+    assert!(
+        row.contains("PASS") && row.contains("CheckpointUnsupported"),
+        "{row}"
+    );
+}
+
+#[test]
+fn generalized_alpha_passes_multibody_conformance_but_constant_torque() {
+    let (out, report) = conformance(&[]);
+    let what = "cosim conformance multibody -- <Exudyn adapter>";
     // The force switched on at t = dt acts from the interval's start: the
     // adapter restarts the integrator with accelerations under the new
     // wrench (measured 3.3e-13, the kit's bound 1e-6; without the restart
@@ -402,8 +498,8 @@ fn model_script_mistakes_are_refused_naming_the_body() {
     // puts it (the origin), which is not the scene's pose.
     let held = write(
         "held",
-        "        nodeType=exu.NodeType.RotationEulerParameters,\n    )\n",
-        "        nodeType=exu.NodeType.RotationEulerParameters,\n    )\n    \
+        "        nodeType=NODE_TYPES[integrator],\n    )\n",
+        "        nodeType=NODE_TYPES[integrator],\n    )\n    \
          mbs.CreateCartesianSpringDamper(itemNumbers=[mbs.CreateGround(), \
          mbs.GetObjectNumber('sphere')], stiffness=[1e3] * 3, damping=[0.0] * 3)\n",
     );
@@ -411,6 +507,30 @@ fn model_script_mistakes_are_refused_naming_the_body() {
     assert!(
         err.contains(&format!("body 'sphere' is held by a connector, so the model script {held} sets its initial pose: position [0.0, 0.0, 0.0]"))
             && err.contains("the scene says [0.0, 0.0, 0.13]"),
+        "{err}"
+    );
+    // A body on Euler parameters under the Lie-group integrator.
+    let euler = write(
+        "euler-rk4",
+        "nodeType=NODE_TYPES[integrator]",
+        "nodeType=exu.NodeType.RotationEulerParameters",
+    );
+    let (err, _) = failed_start("euler-rk4", rk4_command(python, &euler));
+    assert!(
+        err.contains("body 'sphere': its node is RigidBodyEP; the Exudyn adapter's --integrator rk4-lie-group needs exu.NodeType.RotationRotationVector, NodeRigidBodyRotVecLG"),
+        "{err}"
+    );
+    // Explicit integration would ignore a joint: refused, not run.
+    let joint = write(
+        "joint-rk4",
+        "        nodeType=NODE_TYPES[integrator],\n    )\n",
+        "        nodeType=NODE_TYPES[integrator],\n    )\n    \
+         mbs.CreateSphericalJoint(itemNumbers=[mbs.CreateGround(), \
+         mbs.GetObjectNumber('sphere')], position=[0.0, 0.0, 0.13])\n",
+    );
+    let (err, _) = failed_start("joint-rk4", rk4_command(python, &joint));
+    assert!(
+        err.contains(&format!("the model script {joint} has 3 algebraic equations (joints, or the unit norm of Euler-parameter nodes), which Exudyn's explicit --integrator rk4-lie-group does not enforce; use --integrator generalized-alpha")),
         "{err}"
     );
 }

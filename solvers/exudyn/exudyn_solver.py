@@ -191,8 +191,6 @@ class ExudynSystem(Model):
         self.mbs = self.sc.AddSystem()
         self._run_script()
         mbs = self.mbs
-        if integrator == RK4_LIE_GROUP:
-            self._refuse_constraints()
         for i in range(mbs.systemData.NumberOfLoads()):
             if mbs.GetLoad(i)["loadType"] == "MassProportional":
                 raise ModelError(
@@ -227,6 +225,13 @@ class ExudynSystem(Model):
             mbs.Assemble()
         except Exception as e:
             raise ModelError(f"Exudyn cannot assemble the model of {script}: {' '.join(str(e).split())}") from None
+        constraints = len(mbs.systemData.GetAECoordinates())
+        if integrator == RK4_LIE_GROUP and constraints:
+            raise ModelError(
+                f"the model script {script} has {constraints} algebraic equations (joints, or the "
+                f"unit norm of Euler-parameter nodes), which Exudyn's explicit --integrator "
+                f"{RK4_LIE_GROUP} does not enforce; use --integrator {GENERALIZED_ALPHA}"
+            )
         # The quaternion last published per body, for a continuous sign.
         self.last_q = {}
         for spec, (obj, node), free in zip(specs, self.bodies, self.free):
@@ -277,21 +282,6 @@ class ExudynSystem(Model):
                 build(self.mbs)
         except Exception as e:
             raise ModelError(f"build(mbs) of the model script {self.path} failed: {e!r}") from None
-
-    def _refuse_constraints(self):
-        """Explicit integration does not enforce joints: a model with
-        algebraic coordinates (after a trial assembly) is refused."""
-        try:
-            self.mbs.Assemble()
-        except Exception as e:
-            raise ModelError(f"Exudyn cannot assemble the model of {self.path}: {' '.join(str(e).split())}") from None
-        constraints = len(self.mbs.systemData.GetAECoordinates())
-        if constraints:
-            raise ModelError(
-                f"the model script {self.path} has constraints ({constraints} algebraic coordinates: "
-                f"joints), which Exudyn's explicit --integrator {RK4_LIE_GROUP} does not enforce; "
-                f"use --integrator {GENERALIZED_ALPHA}"
-            )
 
     def _held_bodies(self):
         """Objects that a connector (joint, spring) uses through a marker on
