@@ -22,6 +22,7 @@ pub mod geometry;
 pub mod integrate;
 pub mod material;
 pub mod memory;
+pub mod mesh_bench;
 pub mod neighbour;
 pub mod output;
 pub mod rng;

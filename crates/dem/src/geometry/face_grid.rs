@@ -1,11 +1,14 @@
-//! Uniform grid over triangle bounding boxes for allocation-free box queries.
+//! Uniform grid over triangle bounding boxes that fixes the order in which
+//! a mesh reports the contacts of one sphere.
 //!
-//! Every face is listed in each cell its axis-aligned bounding box overlaps
-//! (compressed rows: `cell_start[i]..cell_start[i + 1]` indexes
-//! `cell_faces`). A query box visits the cells it overlaps; a face listed in
-//! several of them is reported only from the lowest cell of the overlap of its
-//! own cell range with the query's, so each face is reported at most once
-//! without a visited set.
+//! Every face covers the cells its axis-aligned bounding box overlaps, and a
+//! query box covers a range of cells. A face is a candidate of the query when
+//! the two ranges overlap; candidates are ordered by the lowest cell of the
+//! overlap (cells numbered x fastest, then y, then z), then by face index.
+//! The mesh finds its candidates with a [`super::face_bvh::FaceBvh`] and
+//! reports their contacts in this order, so the order (and with it every
+//! floating-point sum of contact forces) does not depend on how candidates
+//! were found.
 
 use nalgebra::Vector3;
 
@@ -17,9 +20,15 @@ pub(crate) struct FaceGrid {
     hi: Vector3<f64>,
     inv_cell: f64,
     dims: [usize; 3],
-    cell_start: Vec<u32>,
-    cell_faces: Vec<u32>,
-    face_first_cell: Vec<[usize; 3]>,
+    /// Lowest and highest cell of each face's box, per axis.
+    face_cells: Vec<[[u32; 3]; 2]>,
+}
+
+/// The cells a query box covers, lowest and highest per axis.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub(crate) struct CellRange {
+    a: [usize; 3],
+    b: [usize; 3],
 }
 
 impl FaceGrid {
@@ -48,34 +57,72 @@ impl FaceGrid {
             hi,
             inv_cell: 1.0 / cell,
             dims: [dims.x, dims.y, dims.z],
-            cell_start: Vec::new(),
-            cell_faces: Vec::new(),
-            face_first_cell: Vec::with_capacity(boxes.len()),
+            face_cells: Vec::new(),
         };
-        let ranges: Vec<([usize; 3], [usize; 3])> = boxes
+        // Cell counts per axis are at most the budget, which fits in u32
+        // for any mesh whose face indices do.
+        let narrow = |c: [usize; 3]| c.map(|i| i as u32);
+        grid.face_cells = boxes
             .iter()
-            .map(|(a, b)| (grid.cell_of(a), grid.cell_of(b)))
+            .map(|(a, b)| [narrow(grid.cell_of(a)), narrow(grid.cell_of(b))])
             .collect();
-        let n_cells = grid.dims.iter().product::<usize>();
-        let mut counts = vec![0u32; n_cells + 1];
-        for (a, b) in &ranges {
-            grid.for_cells(*a, *b, |i, _| counts[i + 1] += 1);
-        }
-        for i in 0..n_cells {
-            counts[i + 1] += counts[i];
-        }
-        let mut fill = counts.clone();
-        let mut faces = vec![0u32; counts[n_cells] as usize];
-        for (f, (a, b)) in ranges.iter().enumerate() {
-            grid.for_cells(*a, *b, |i, _| {
-                faces[fill[i] as usize] = f as u32;
-                fill[i] += 1;
-            });
-            grid.face_first_cell.push(*a);
-        }
-        grid.cell_start = counts;
-        grid.cell_faces = faces;
         grid
+    }
+
+    /// Heap memory held by the grid \[B\].
+    pub(crate) fn memory_bytes(&self) -> usize {
+        std::mem::size_of_val(self.face_cells.as_slice())
+    }
+
+    /// The cells the box [`lo`, `hi`] covers; `None` when it misses the
+    /// grid's bounds (then no face is a candidate).
+    pub(crate) fn query(&self, lo: &Vector3<f64>, hi: &Vector3<f64>) -> Option<CellRange> {
+        if (0..3).any(|k| lo[k] > self.hi[k] || hi[k] < self.lo[k]) {
+            return None;
+        }
+        Some(CellRange {
+            a: self.cell_of(lo),
+            b: self.cell_of(hi),
+        })
+    }
+
+    /// Rank of `face` among the candidates of `q`: the number of the lowest
+    /// cell of the overlap of their ranges (ties broken by face index);
+    /// `None` if the face is not a candidate.
+    #[inline]
+    pub(crate) fn rank(&self, face: u32, q: &CellRange) -> Option<usize> {
+        let [first, last] = &self.face_cells[face as usize];
+        let mut cell = [0usize; 3];
+        for k in 0..3 {
+            if first[k] as usize > q.b[k] || (last[k] as usize) < q.a[k] {
+                return None;
+            }
+            cell[k] = (first[k] as usize).max(q.a[k]);
+        }
+        Some(cell[0] + self.dims[0] * (cell[1] + self.dims[1] * cell[2]))
+    }
+
+    /// Calls `f` for the candidates of `q` in rank order, found the slow
+    /// way: every cell of the query range in number order and, in each,
+    /// every face in index order, a face taken in the first cell of its
+    /// range that the walk reaches. The reference the ranks are tested on.
+    #[cfg(test)]
+    pub(crate) fn walk_candidates(&self, q: &CellRange, mut f: impl FnMut(u32)) {
+        for z in q.a[2]..=q.b[2] {
+            for y in q.a[1]..=q.b[1] {
+                for x in q.a[0]..=q.b[0] {
+                    let cell = [x, y, z];
+                    for (face, [first, last]) in self.face_cells.iter().enumerate() {
+                        let inside = (0..3)
+                            .all(|k| first[k] as usize <= cell[k] && cell[k] <= last[k] as usize);
+                        let lowest = (0..3).all(|k| (first[k] as usize).max(q.a[k]) == cell[k]);
+                        if inside && lowest {
+                            f(face as u32);
+                        }
+                    }
+                }
+            }
+        }
     }
 
     fn cell_of(&self, p: &Vector3<f64>) -> [usize; 3] {
@@ -86,40 +133,6 @@ impl FaceGrid {
         }
         c
     }
-
-    fn for_cells(&self, a: [usize; 3], b: [usize; 3], mut f: impl FnMut(usize, [usize; 3])) {
-        for z in a[2]..=b[2] {
-            for y in a[1]..=b[1] {
-                for x in a[0]..=b[0] {
-                    f(x + self.dims[0] * (y + self.dims[1] * z), [x, y, z]);
-                }
-            }
-        }
-    }
-
-    /// Calls `f` once for every face whose box may overlap [`lo`, `hi`].
-    /// Does not allocate.
-    pub(crate) fn for_each_candidate(
-        &self,
-        lo: &Vector3<f64>,
-        hi: &Vector3<f64>,
-        mut f: impl FnMut(u32),
-    ) {
-        if (0..3).any(|k| lo[k] > self.hi[k] || hi[k] < self.lo[k]) {
-            return;
-        }
-        let (a, b) = (self.cell_of(lo), self.cell_of(hi));
-        self.for_cells(a, b, |i, cell| {
-            let list =
-                &self.cell_faces[self.cell_start[i] as usize..self.cell_start[i + 1] as usize];
-            for &face in list {
-                let first = self.face_first_cell[face as usize];
-                if (0..3).all(|k| first[k].max(a[k]) == cell[k]) {
-                    f(face);
-                }
-            }
-        });
-    }
 }
 
 #[cfg(test)]
@@ -127,7 +140,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn each_overlapping_face_reported_once() {
+    fn rank_orders_candidates_like_a_cell_walk() {
         // A 10 × 10 strip of unit boxes plus one box spanning everything.
         let mut boxes: Vec<_> = (0..100)
             .map(|i| {
@@ -137,24 +150,29 @@ mod tests {
             .collect();
         boxes.push((Vector3::zeros(), Vector3::new(10.0, 10.0, 0.0)));
         let grid = FaceGrid::build(&boxes);
-        let (lo, hi) = (Vector3::new(2.5, 3.5, -1.0), Vector3::new(4.2, 5.1, 1.0));
-        let mut seen = Vec::new();
-        grid.for_each_candidate(&lo, &hi, |f| seen.push(f));
-        seen.sort_unstable();
-        let mut dedup = seen.clone();
-        dedup.dedup();
-        assert_eq!(seen, dedup, "a face was reported twice");
-        for (f, (a, b)) in boxes.iter().enumerate() {
-            let overlaps = (0..3).all(|k| a[k] <= hi[k] && b[k] >= lo[k]);
-            if overlaps {
-                assert!(seen.contains(&(f as u32)), "face {f} missed");
+        for (lo, hi) in [
+            (Vector3::new(2.5, 3.5, -1.0), Vector3::new(4.2, 5.1, 1.0)),
+            (Vector3::new(-3.0, -3.0, -1.0), Vector3::new(0.5, 0.5, 1.0)),
+            (Vector3::new(8.9, 0.1, 0.0), Vector3::new(12.0, 9.7, 0.0)),
+        ] {
+            let q = grid.query(&lo, &hi).unwrap();
+            let mut ranked: Vec<(usize, u32)> = (0..boxes.len() as u32)
+                .filter_map(|f| grid.rank(f, &q).map(|r| (r, f)))
+                .collect();
+            ranked.sort_unstable();
+            let ranked: Vec<u32> = ranked.into_iter().map(|(_, f)| f).collect();
+            let mut walked = Vec::new();
+            grid.walk_candidates(&q, |f| walked.push(f));
+            assert_eq!(ranked, walked);
+            for (f, (a, b)) in boxes.iter().enumerate() {
+                if (0..3).all(|k| a[k] <= hi[k] && b[k] >= lo[k]) {
+                    assert!(ranked.contains(&(f as u32)), "face {f} missed");
+                }
             }
         }
-        assert!(seen.len() < 40, "query is not local: {} faces", seen.len());
-        let mut none = 0;
-        grid.for_each_candidate(&Vector3::repeat(20.0), &Vector3::repeat(21.0), |_| {
-            none += 1
-        });
-        assert_eq!(none, 0);
+        assert_eq!(
+            grid.query(&Vector3::repeat(20.0), &Vector3::repeat(21.0)),
+            None
+        );
     }
 }

@@ -25,6 +25,7 @@ use nalgebra::Vector3;
 
 mod box_container;
 mod cylinder;
+mod face_bvh;
 mod face_grid;
 mod hemisphere;
 mod plane;
@@ -38,7 +39,7 @@ pub use cylinder::Cylinder;
 pub use hemisphere::HemisphericalShell;
 pub use plane::Plane;
 pub use sphere::SphereShape;
-pub use stl::{read_stl, StlError};
+pub use stl::{read_stl, write_stl, StlError};
 pub use trimesh::{MeshError, MeshFeature, TriMesh, DEFAULT_RELATIVE_WELD_TOLERANCE};
 
 /// One contact between a sphere and a rigid surface, in the body frame.

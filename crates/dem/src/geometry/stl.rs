@@ -95,6 +95,14 @@ pub enum StlError {
         /// File that was being read.
         path: PathBuf,
     },
+    /// An STL file could not be written.
+    #[error("cannot write STL file {path}: {source}")]
+    Write {
+        /// File that was being written.
+        path: PathBuf,
+        /// Underlying error.
+        source: std::io::Error,
+    },
 }
 
 /// Reads the triangles of an STL file, detecting binary or ASCII.
@@ -105,6 +113,34 @@ pub fn read_stl(path: impl AsRef<Path>) -> Result<Vec<[Vector3<f64>; 3]>, StlErr
         source,
     })?;
     parse_stl(&bytes, path)
+}
+
+/// Writes `triangles` \[file units\] as a binary STL file (coordinates
+/// rounded to `f32`, facet normals from the vertex order).
+pub fn write_stl(path: impl AsRef<Path>, triangles: &[[Vector3<f64>; 3]]) -> Result<(), StlError> {
+    let path = path.as_ref();
+    let mut bytes =
+        Vec::with_capacity(BINARY_PREAMBLE as usize + BINARY_RECORD as usize * triangles.len());
+    let mut header = [b' '; 80];
+    header[..20].copy_from_slice(b"binary STL by cosim ");
+    bytes.extend_from_slice(&header);
+    bytes.extend_from_slice(&(triangles.len() as u32).to_le_bytes());
+    for [a, b, c] in triangles {
+        let normal = (b - a)
+            .cross(&(c - a))
+            .try_normalize(0.0)
+            .unwrap_or_default();
+        for v in [&normal, a, b, c] {
+            for x in v.iter() {
+                bytes.extend_from_slice(&(*x as f32).to_le_bytes());
+            }
+        }
+        bytes.extend_from_slice(&[0u8; 2]);
+    }
+    std::fs::write(path, bytes).map_err(|source| StlError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
 }
 
 /// Parses STL bytes; `path` only labels errors.
@@ -361,6 +397,23 @@ pub(crate) mod tests {
         expect_two(&read_stl(&bin).unwrap());
         let asc = write(&dir, "square_ascii.stl", ASCII.as_bytes());
         expect_two(&read_stl(&asc).unwrap());
+    }
+
+    #[test]
+    fn written_binary_reads_back() {
+        let dir = temp_dir("stl-write");
+        let tris: Vec<[Vector3<f64>; 3]> = TWO_TRIANGLES
+            .iter()
+            .map(|t| t.map(|v| Vector3::new(f64::from(v[0]), f64::from(v[1]), f64::from(v[2]))))
+            .collect();
+        let p = dir.join("written.stl");
+        write_stl(&p, &tris).unwrap();
+        assert_eq!(std::fs::read(&p).unwrap().len(), 84 + 2 * 50);
+        expect_two(&read_stl(&p).unwrap());
+        let missing = dir.join("no_such_dir").join("x.stl");
+        let err = write_stl(&missing, &tris).unwrap_err();
+        assert!(matches!(err, StlError::Write { .. }), "{err}");
+        assert!(err.to_string().contains("x.stl"), "{err}");
     }
 
     #[test]

@@ -38,18 +38,22 @@
 //! face contacts are then reported, as they are for the walls of a box.
 //!
 //! Each edge and each vertex is evaluated only by one owner face, so nothing
-//! is reported twice. Candidate faces come from a uniform grid
-//! ([`FaceGrid`]); a query touches only nearby faces and allocates nothing.
+//! is reported twice. Candidate faces come from a bounding-volume hierarchy
+//! ([`FaceBvh`]), so a query touches only faces near the sphere, whatever the
+//! mesh's size, and allocates nothing. Contacts are reported in the order a
+//! uniform grid ([`FaceGrid`]) ranks their faces, so the order does not
+//! depend on the tree.
 //!
 //! # Feature ids
 //! With F faces, E edges and V vertices: face i is `i`, edge j is `F + j`,
 //! vertex k is `F + E + k` (see [`TriMesh::feature`]).
 
-use super::face_grid::FaceGrid;
+use super::face_bvh::FaceBvh;
+use super::face_grid::{CellRange, FaceGrid};
 use super::stl::{read_stl, StlError};
 use super::{Surface, SurfaceContact};
 use nalgebra::Vector3;
-use std::collections::HashMap;
+use rustc_hash::FxHashMap as HashMap;
 use std::path::Path;
 
 /// Default weld tolerance for STL input, relative to the bounding-box
@@ -71,6 +75,14 @@ const COPLANAR_TOLERANCE: f64 = 1e-12;
 /// so thin that the vertex normal there differs from the face normal by at
 /// most τ / distance. Edges and faces yield that sliver to the vertex.
 const VERTEX_REGION_SLACK: f64 = 1e-12;
+
+/// Contacts of one sphere held for ordering before they are reported; a
+/// sphere with more (deep in a concave fan) is served in several passes.
+const ORDER_BATCH: usize = 4;
+
+/// Where a contact comes in the report order: the grid rank of its face,
+/// the face, and its place among that face's contacts.
+type ReportKey = (usize, u32, u8);
 
 /// Why a mesh could not be built.
 #[derive(Debug, thiserror::Error)]
@@ -149,6 +161,7 @@ pub struct TriMesh {
     side_t: Vec<Vector3<f64>>,
     side_face: Vec<u32>,
     grid: FaceGrid,
+    bvh: FaceBvh,
     bounding_radius: f64,
 }
 
@@ -264,7 +277,8 @@ impl TriMesh {
             })
             .collect();
 
-        let mut edge_of: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut edge_of: HashMap<(u32, u32), u32> = HashMap::default();
+        edge_of.reserve(faces.len() * 3 / 2);
         let mut edge_ends: Vec<[u32; 2]> = Vec::new();
         let face_edges: Vec<[u32; 3]> = faces
             .iter()
@@ -374,6 +388,7 @@ impl TriMesh {
             })
             .collect();
         let grid = FaceGrid::build(&boxes);
+        let bvh = FaceBvh::build(&boxes);
         let bounding_radius = vertices.iter().map(|v| v.norm()).fold(0.0, f64::max);
 
         Ok(Self {
@@ -390,8 +405,30 @@ impl TriMesh {
             side_t,
             side_face,
             grid,
+            bvh,
             bounding_radius,
         })
+    }
+
+    /// Heap memory held by the mesh and its face index \[B\].
+    pub fn memory_bytes(&self) -> usize {
+        fn bytes<T>(v: &[T]) -> usize {
+            std::mem::size_of_val(v)
+        }
+        bytes(&self.vertices)
+            + bytes(&self.vertex_normals)
+            + bytes(&self.vertex_owner)
+            + bytes(&self.vertex_edge_start)
+            + bytes(&self.vertex_edges)
+            + bytes(&self.faces)
+            + bytes(&self.face_normals)
+            + bytes(&self.face_edges)
+            + bytes(&self.face_sides)
+            + bytes(&self.edges)
+            + bytes(&self.side_t)
+            + bytes(&self.side_face)
+            + self.grid.memory_bytes()
+            + self.bvh.memory_bytes()
     }
 
     /// Vertex positions \[m\] after welding and scaling.
@@ -588,6 +625,93 @@ impl TriMesh {
     }
 }
 
+impl TriMesh {
+    /// The first [`ORDER_BATCH`] contacts of the sphere in report order that
+    /// come after `after`.
+    fn ordered_batch(
+        &self,
+        c: &Vector3<f64>,
+        r: f64,
+        reach: f64,
+        cells: &CellRange,
+        after: Option<ReportKey>,
+    ) -> OrderedBatch {
+        let mut batch = OrderedBatch::default();
+        let far = (reach + self.bvh.pad()).powi(2);
+        self.bvh.for_each_near(c, reach, |f| {
+            // Every contact point of a face lies on it, so a face farther
+            // than reach (plus a pad far above rounding) reports nothing;
+            // this skips most boxes that come near without the face.
+            if self.distance_squared_at_least(f as usize, c) > far {
+                return;
+            }
+            let Some(rank) = self.grid.rank(f, cells) else {
+                return;
+            };
+            let mut place = 0u8;
+            self.face_contact(f as usize, c, r, reach, &mut |contact| {
+                let key = (rank, f, place);
+                place += 1;
+                if after.is_none_or(|a| key > a) {
+                    batch.insert(key, contact);
+                }
+            });
+        });
+        batch
+    }
+}
+
+impl TriMesh {
+    /// A lower bound on the squared distance \[m²\] from **c** to face `f`:
+    /// its plane distance squared plus the square of how far the projection
+    /// of **c** lies outside the farthest of the face's edge lines.
+    #[inline]
+    fn distance_squared_at_least(&self, f: usize, c: &Vector3<f64>) -> f64 {
+        let [a, b, d] = self.faces[f].map(|i| self.vertices[i as usize]);
+        let n = self.face_normals[f];
+        let h = (c - a).dot(&n);
+        let mut outside = 0.0f64;
+        for (p, q) in [(a, b), (b, d), (d, a)] {
+            // In-plane perpendicular of edge p → q, pointing into the face.
+            let t = n.cross(&(q - p));
+            outside = outside.max(-(c - p).dot(&t) / t.norm());
+        }
+        h * h + outside * outside
+    }
+}
+
+/// Up to [`ORDER_BATCH`] contacts with the smallest keys offered, sorted.
+#[derive(Default)]
+struct OrderedBatch {
+    held: [Option<(ReportKey, SurfaceContact)>; ORDER_BATCH],
+    len: usize,
+    /// Whether a contact was offered that is not held.
+    overflowed: bool,
+}
+
+impl OrderedBatch {
+    fn insert(&mut self, key: ReportKey, contact: SurfaceContact) {
+        let at = self.held[..self.len]
+            .iter()
+            .position(|h| h.is_some_and(|(k, _)| k > key))
+            .unwrap_or(self.len);
+        if self.len == ORDER_BATCH {
+            self.overflowed = true;
+            if at == ORDER_BATCH {
+                return;
+            }
+        } else {
+            self.len += 1;
+        }
+        self.held[at..self.len].rotate_right(1);
+        self.held[at] = Some((key, contact));
+    }
+
+    fn held(&self) -> impl Iterator<Item = &(ReportKey, SurfaceContact)> {
+        self.held[..self.len].iter().flatten()
+    }
+}
+
 /// True if `f` repeats a vertex or has (near) zero area.
 fn is_degenerate(vertices: &[Vector3<f64>], f: &[u32; 3]) -> bool {
     if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
@@ -602,15 +726,22 @@ fn is_degenerate(vertices: &[Vector3<f64>], f: &[u32; 3]) -> bool {
 }
 
 /// Merges points closer than `tol`; returns the merged points and, for every
-/// input point, its index among them.
+/// input point, its index among them. A point merges with the first merged
+/// point within `tol` found in the 27 cells of side `tol` around it (cells
+/// in z, y, x order, each in the order its points were merged).
 fn weld(points: &[Vector3<f64>], tol: f64) -> (Vec<Vector3<f64>>, Vec<u32>) {
     let mut merged: Vec<Vector3<f64>> = Vec::new();
     let mut map = Vec::with_capacity(points.len());
+    let bits = |p: &Vector3<f64>| [p.x, p.y, p.z].map(|x| (x + 0.0).to_bits());
+    // Merged points lie more than `tol` apart, so a point equal to one of
+    // them is within `tol` of no other: the cell search would find it and
+    // only it. That is the usual case (an STL file repeats a vertex for
+    // every triangle around it), and one lookup settles it.
+    let mut exact: HashMap<[u64; 3], u32> = HashMap::default();
+    exact.reserve(points.len() / 4);
     if tol == 0.0 {
-        let mut seen: HashMap<[u64; 3], u32> = HashMap::new();
         for p in points {
-            let key = [p.x, p.y, p.z].map(|x| (x + 0.0).to_bits());
-            let id = *seen.entry(key).or_insert_with(|| {
+            let id = *exact.entry(bits(p)).or_insert_with(|| {
                 merged.push(*p);
                 (merged.len() - 1) as u32
             });
@@ -619,8 +750,12 @@ fn weld(points: &[Vector3<f64>], tol: f64) -> (Vec<Vector3<f64>>, Vec<u32>) {
         return (merged, map);
     }
     let cell = |p: &Vector3<f64>| p.map(|x| (x / tol).floor() as i64);
-    let mut buckets: HashMap<Vector3<i64>, Vec<u32>> = HashMap::new();
+    let mut buckets: HashMap<Vector3<i64>, Vec<u32>> = HashMap::default();
     for p in points {
+        if let Some(&id) = exact.get(&bits(p)) {
+            map.push(id);
+            continue;
+        }
         let key = cell(p);
         let mut found = None;
         'search: for dz in -1..=1 {
@@ -643,6 +778,7 @@ fn weld(points: &[Vector3<f64>], tol: f64) -> (Vec<Vector3<f64>>, Vec<u32>) {
             merged.push(*p);
             let id = (merged.len() - 1) as u32;
             buckets.entry(key).or_default().push(id);
+            exact.insert(bits(p), id);
             id
         });
         map.push(id);
@@ -668,10 +804,26 @@ impl Surface for TriMesh {
         if reach.is_nan() || reach <= 0.0 {
             return;
         }
+        // A centre that is not finite touches nothing (every region test
+        // fails); the tree would visit every face to find that out.
+        if !c.iter().all(|x| x.is_finite()) {
+            return;
+        }
         let ext = Vector3::repeat(reach);
-        self.grid.for_each_candidate(&(c - ext), &(c + ext), |f| {
-            self.face_contact(f as usize, c, r, reach, emit);
-        });
+        let Some(cells) = self.grid.query(&(c - ext), &(c + ext)) else {
+            return;
+        };
+        let mut after = None;
+        loop {
+            let batch = self.ordered_batch(c, r, reach, &cells, after);
+            for (_, contact) in batch.held() {
+                emit(*contact);
+            }
+            if !batch.overflowed {
+                return;
+            }
+            after = batch.held().last().map(|(key, _)| *key);
+        }
     }
 
     fn display_triangles(&self, out: &mut Vec<[Vector3<f64>; 3]>) {

@@ -529,10 +529,8 @@ fn grid_query_is_local() {
         .collect();
     let m = TriMesh::new(v, f).unwrap();
     let c = Vector3::new(3.03, 2.51, 0.02);
-    let reach = Vector3::repeat(0.05);
     let mut candidates = 0;
-    m.grid
-        .for_each_candidate(&(c - reach), &(c + reach), |_| candidates += 1);
+    m.bvh.for_each_near(&c, 0.05, |_| candidates += 1);
     assert!((1..=32).contains(&candidates), "{candidates} candidates");
     let plane = Plane::new(Vector3::zeros(), Vector3::z());
     same_as_plane(&m, &plane, c, 0.05, 1e-16);
@@ -580,4 +578,62 @@ fn points_exactly_over_edges_and_vertices_of_tilted_meshes() {
             }
         }
     }
+}
+
+/// Contacts in the order of the grid walk: every face the grid makes a
+/// candidate, taken cell by cell in index order, with no tree.
+fn walked_contacts(m: &TriMesh, c: Vector3<f64>, r: f64, margin: f64) -> Vec<SurfaceContact> {
+    let reach = r + margin;
+    let ext = Vector3::repeat(reach);
+    let mut out = Vec::new();
+    if let Some(q) = m.grid.query(&(c - ext), &(c + ext)) {
+        m.grid.walk_candidates(&q, |f| {
+            m.face_contact(f as usize, &c, r, reach, &mut |k| out.push(k));
+        });
+    }
+    out
+}
+
+#[test]
+fn tree_query_reports_what_the_grid_walk_does_in_its_order() {
+    // A concave fan (a sphere in its cone touches every face), the cube, a
+    // coarse and a fine sphere, each moved off the axes: contacts, their
+    // bits and their order must equal those of the plain grid walk.
+    let around = 24u32;
+    let cone_v: Vec<Vector3<f64>> = (0..around)
+        .map(|k| {
+            let phi = std::f64::consts::TAU * f64::from(k) / f64::from(around);
+            Vector3::new(phi.cos(), phi.sin(), 0.6)
+        })
+        .chain([Vector3::zeros()])
+        .collect();
+    let cone_f = (0..around).map(|k| [around, k, (k + 1) % around]).collect();
+    let mut fine = Vec::new();
+    crate::geometry::tessellate::cube_sphere(0.4, 12, &mut fine);
+    let mut coarse = Vec::new();
+    crate::geometry::tessellate::cube_sphere(0.4, 2, &mut coarse);
+    let (rot, shift) = motion();
+    let meshes = [
+        TriMesh::new(cone_v, cone_f).unwrap(),
+        cube_mesh(),
+        TriMesh::from_triangles(&coarse, 0.0).unwrap(),
+        TriMesh::from_triangles(&fine, 0.0).unwrap(),
+    ];
+    let mut rng = Lcg(7);
+    let mut multiple = 0;
+    for m in &meshes {
+        let moved_v: Vec<Vector3<f64>> = m.vertices().iter().map(|p| rot * p + shift).collect();
+        let m = TriMesh::new(moved_v, m.faces().to_vec()).unwrap();
+        for _ in 0..3000 {
+            let c = shift
+                + rot
+                    * (Vector3::new(rng.next(), rng.next(), rng.next()) * 2.4
+                        - Vector3::repeat(1.2));
+            let (r, margin) = (0.05 + 0.3 * rng.next(), 0.02 * rng.next());
+            let got = contacts(&m, c, r, margin);
+            assert_eq!(got, walked_contacts(&m, c, r, margin), "at {c:?}, r {r}");
+            multiple += usize::from(got.len() > ORDER_BATCH);
+        }
+    }
+    assert!(multiple > 0, "no query needed more than one ordered batch");
 }
