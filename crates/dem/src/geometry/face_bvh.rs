@@ -118,7 +118,8 @@ impl FaceBvh {
 
     /// Calls `f` for every face whose padded box comes within `reach` of
     /// `c` (and possibly a few more), each once, in no particular order.
-    /// Does not allocate.
+    /// `c` and `reach` must be finite (a NaN would visit every face). Does
+    /// not allocate.
     pub(crate) fn for_each_near(&self, c: &Vector3<f64>, reach: f64, mut f: impl FnMut(u32)) {
         let reach2 = reach * reach;
         let mut stack = [0u32; STACK];
@@ -131,7 +132,7 @@ impl FaceBvh {
                 let d = (node.lo[k] - c[k]).max(c[k] - node.hi[k]).max(0.0);
                 d2 += d * d;
             }
-            if !(d2 <= reach2) {
+            if d2 > reach2 {
                 continue;
             }
             if node.count > 0 {
