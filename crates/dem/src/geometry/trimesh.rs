@@ -659,9 +659,7 @@ impl TriMesh {
         });
         batch
     }
-}
 
-impl TriMesh {
     /// A lower bound on the squared distance \[m²\] from **c** to face `f`:
     /// its plane distance squared plus the square of how far the projection
     /// of **c** lies outside the farthest of the face's edge lines.
