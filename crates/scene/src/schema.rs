@@ -531,6 +531,12 @@ pub struct Body {
     /// Products of inertia (Ixy, Ixz, Iyz) about the centre of mass [kg·m²].
     #[serde(default)]
     pub inertia_products: [f64; 3],
+    /// The inertia is that of a lumped model carrying mass beyond the
+    /// contact shape and the points the body is attached at (e.g. a footpad
+    /// carrying its strut), so it is not bounded by them
+    /// ([`crate::validate::mass_properties::MAX_INERTIA_RATIO`]).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub lumped_inertia: bool,
     /// Centre of mass relative to the reference point, body frame \[m\].
     #[serde(default)]
     pub com_offset: [f64; 3],

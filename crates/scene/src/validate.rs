@@ -102,6 +102,14 @@ const MAX_PARTICLES: usize = 100_000_000;
 /// 0.16 kg/m³ (graphene aerogel); below this a density is a unit mistake.
 pub const MIN_DENSITY_KG_M3: f64 = 0.1;
 
+/// Smallest Poisson ratio accepted: the Rayleigh-time fit the DEM's
+/// time-step check uses holds for 0 ≤ ν < 0.5 (auxetic particles are outside
+/// it, and at a given shear modulus their contacts are softer).
+pub const MIN_POISSON: f64 = 0.0;
+
+/// Largest Poisson ratio accepted (0.5 is incompressible: E* unbounded).
+pub const MAX_POISSON: f64 = 0.4999;
+
 /// Checks every rule; an empty list means the scene can run. `base` is the
 /// folder relative paths in the scene are resolved against.
 pub fn validate(scene: &Scene, base: &Path) -> Vec<Issue> {
@@ -255,7 +263,18 @@ fn check_materials(c: &mut Checker, scene: &Scene) {
         }
         c.positive(&key("shear_modulus"), m.shear_modulus);
         c.below(&key("shear_modulus"), m.shear_modulus, 1e13, "Pa");
-        c.range(&key("poisson"), m.poisson, -0.99, 0.4999, "in (-1, 0.5)");
+        c.range(
+            &key("poisson"),
+            m.poisson,
+            MIN_POISSON,
+            MAX_POISSON,
+            &format!(
+                "in [{MIN_POISSON}, {MAX_POISSON}] (the DEM's time-step check rests on the \
+                 Rayleigh time πR√(ρ/G)/(0.1631ν + 0.8766), a fit for 0 ≤ ν < 0.5; below 0 a \
+                 contact at the same shear modulus softens, E* = G/(1 − ν), and -0.99 stopped \
+                 the small scene at step 1750 with overlap 0.502)"
+            ),
+        );
     }
     for (i, it) in scene.interactions.iter().enumerate() {
         let key = |f: &str| format!("interactions[{i}].{f}");

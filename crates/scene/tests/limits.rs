@@ -190,6 +190,49 @@ fn an_inertia_too_small_for_the_bodys_lever_arm_is_refused() {
 }
 
 #[test]
+fn an_inertia_beyond_what_the_bodys_shape_can_hold_is_refused_unless_lumped() {
+    // The steel sphere: m R² = 0.5105 kg × (25 mm)² = 3.19e-4 kg·m².
+    let moments = "inertia = [1.276e-4, 1.276e-4, 1.276e-4]";
+    let issues = issues_with(
+        "sphere_drop_small.toml",
+        moments,
+        "inertia = [1.276e-4, 1.276e-4, 1.276e-1]",
+    );
+    assert_refused(&issues, "bodies[0].inertia", "exceeds m R² = 3.19");
+    assert_refused(
+        &issues,
+        "bodies[0].inertia",
+        "bodies[0].lumped_inertia = true",
+    );
+    let issues = issues_with(
+        "sphere_drop_small.toml",
+        moments,
+        "inertia = [1.276e-4, 1.276e-4, 3.1e-4]",
+    );
+    assert_no_issue_for(&issues, "bodies[0].inertia");
+    let issues = issues_with(
+        "sphere_drop_small.toml",
+        moments,
+        "lumped_inertia = true\ninertia = [1.276e-4, 1.276e-4, 1.276e-1]",
+    );
+    assert_no_issue_for(&issues, "bodies[0].inertia");
+    // A leg of the lander is a 6 cm footpad carrying its strut (2e-3 kg·m²
+    // > m r² = 1.8e-3): its joint 15 cm above the footpad bounds it instead.
+    let issues = issues_with(
+        "lander_legs.toml",
+        "inertia = [2e-3, 2e-3, 1e-3]",
+        "inertia = [1.2e-2, 2e-3, 1e-3]",
+    );
+    assert_refused(&issues, "bodies[1].inertia", "R = 0.1500 m");
+    let issues = issues_with(
+        "lander_legs.toml",
+        "inertia = [2e-3, 2e-3, 1e-3]",
+        "inertia = [1.1e-2, 2e-3, 1e-3]",
+    );
+    assert_no_issue_for(&issues, "bodies[1].inertia");
+}
+
+#[test]
 fn products_of_inertia_must_leave_a_rigid_bodys_tensor() {
     let moments = "inertia = [1.276e-4, 1.276e-4, 1.276e-4]   # kg·m²: 2/5 m r²";
     let with = |products: &str| {

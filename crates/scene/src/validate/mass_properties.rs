@@ -11,6 +11,14 @@
 //! On `configs/pendulum.toml` (m = 1 kg, L = 1 m) a bob of 3e-11 kg·m² still
 //! swings; one of 1e-11 stops at step 264 ("constraint projection failed").
 //! [`MIN_INERTIA_RATIO`] keeps a factor of 100 from the drop.
+//!
+//! From above, no mass distribution within a distance R of its centre of
+//! mass has a moment larger than m R² about an axis through it (all of the
+//! mass on a ring of radius R): a larger principal moment of a body with an
+//! analytic contact shape is a typo (a factor of 1000, a moment given about
+//! another point), unless the body is a lumped model whose mass lies beyond
+//! its shape and its attachment points, which the scene says with
+//! `lumped_inertia = true`.
 
 use super::{shape_radius, Checker};
 use crate::schema::{Body, Scene, Shape};
@@ -26,6 +34,11 @@ pub const MIN_MASS_FRACTION_OF_SOLID: f64 = 1e-6;
 /// size or lever arm (a thin rod about its own axis is some 1e-4; the
 /// solver loses joint rows near 1e-10, see the module notes).
 pub const MIN_INERTIA_RATIO: f64 = 1e-8;
+
+/// Largest principal moment of inertia relative to `m R²`, `R` the body's
+/// farthest extent from its centre of mass ([`farthest_extent`]): a ring of
+/// radius R reaches 1.
+pub const MAX_INERTIA_RATIO: f64 = 1.0;
 
 /// Eigenvalues of a symmetric 3 × 3 matrix, ascending (closed form).
 pub fn symmetric_eigenvalues(a: [[f64; 3]; 3]) -> [f64; 3] {
@@ -105,6 +118,20 @@ pub fn length_scale(scene: &Scene, b: &Body) -> Option<f64> {
     (l.is_finite() && l > 0.0).then_some(l)
 }
 
+/// The farthest a point of the body can be from its centre of mass \[m\]:
+/// its analytic contact shape's bounding radius plus the centre of mass's
+/// offset from the shape's centre, or farther where the body is attached
+/// (joints, springs, bushings); none for a body without an analytic shape.
+pub fn farthest_extent(scene: &Scene, b: &Body) -> Option<f64> {
+    let shape = match b.shape.as_ref()? {
+        Shape::Mesh { .. } => return None,
+        s => shape_radius(s)?,
+    };
+    let offset = b.com_offset.iter().map(|x| x * x).sum::<f64>().sqrt();
+    let r = length_scale(scene, b).map_or(shape + offset, |l| l.max(shape + offset));
+    (r.is_finite() && r > 0.0).then_some(r)
+}
+
 /// Checks body `i`'s mass and inertia against the floors above and the
 /// rigid-body conditions on its full inertia tensor.
 pub(super) fn check_mass_properties(c: &mut Checker, scene: &Scene, i: usize, b: &Body) {
@@ -172,6 +199,20 @@ pub(super) fn check_mass_properties(c: &mut Checker, scene: &Scene, i: usize, b:
                 format!(
                     "give principal moments {principal:?} kg·m² that violate the triangle inequality \
                      (each moment <= sum of the other two)"
+                ),
+            );
+        }
+    }
+    if let Some(r) = farthest_extent(scene, b).filter(|_| !b.lumped_inertia) {
+        let most = MAX_INERTIA_RATIO * m * r * r;
+        if most.is_finite() && hi > most * (1.0 + 1e-9) {
+            c.push(
+                key("inertia"),
+                format!(
+                    "largest principal moment {hi:e} kg·m² exceeds m R² = {most:e} kg·m² (m = {m} \
+                     kg, R = {r:.4} m: the farthest point of its shape or of its attachments \
+                     from its centre of mass), which no mass distribution within R reaches; \
+                     set bodies[{i}].lumped_inertia = true if the body carries mass beyond them"
                 ),
             );
         }
