@@ -2,8 +2,10 @@
 //! refuses the same scenes before it spawns anything or writes output: each
 //! malformed mesh, a bed the container or the machine cannot hold, a
 //! fixed-size array of the wrong length, a step too small to finish, masses
-//! and inertias below their floors and names that break CSV headers. Both
-//! exit 2 and name the key. Every shipped scene still validates.
+//! and inertias below their floors, a gravity the bed cannot settle under
+//! and names that break CSV headers. Both exit 2 and name the key.
+//! `validate` takes `run`'s `--set` and `--preset`. Every shipped scene
+//! still validates.
 
 mod common;
 
@@ -223,6 +225,89 @@ fn physical_values_the_solvers_cannot_integrate_are_refused_with_the_limit() {
     let scene = dir.join("pendulum.toml");
     std::fs::write(&scene, text).unwrap();
     assert_both_refuse("inertia", &scene, &["bodies[0].inertia", "below 1e-8 m L²"]);
+}
+
+#[test]
+fn a_gravity_the_bed_cannot_settle_under_is_refused_with_the_limit() {
+    // Before: |g| = 1000 m/s² validated, then bed settling stopped at step
+    // 620 with "overlap 0.504 × radius exceeds 0.5" (particles falling from
+    // the insertion slab meet the bed at some 9 m/s).
+    // The bed alone (a body without a contact shape): only its settling
+    // limits the gravity.
+    let shapeless = (SPHERE_SHAPE, "");
+    let dir = case_dir("gravity-1000");
+    let scene = scene_with(
+        &dir,
+        &[
+            (
+                "gravity = [0.0, 0.0, -9.81]",
+                "gravity = [0.0, 0.0, -1000.0]",
+            ),
+            shapeless,
+        ],
+    );
+    assert_both_refuse(
+        "gravity-1000",
+        &scene,
+        &[
+            "gravity = [0.0, 0.0, -1000.0]",
+            "bed settling",
+            "exceeds the settling overlap limit 0.5",
+        ],
+    );
+    // At 700 m/s² the estimate is 0.47 × r, and settling meets no overlap stop.
+    let dir = case_dir("gravity-700");
+    let scene = scene_with(
+        &dir,
+        &[
+            (
+                "gravity = [0.0, 0.0, -9.81]",
+                "gravity = [0.0, 0.0, -700.0]",
+            ),
+            shapeless,
+        ],
+    );
+    run_ok(&["validate", scene.to_str().unwrap()]);
+}
+
+#[test]
+fn validate_takes_the_overrides_run_takes() {
+    let scene = repo().join("configs/sphere_drop_small.toml");
+    let scene = scene.to_str().unwrap();
+    // 0.01 s of 1e-4 s steps: the override reaches what is checked.
+    let out = run_ok(&["validate", scene, "--set", "duration=0.01"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        text.contains("valid (1 bodies, 100 coupling steps"),
+        "{text}"
+    );
+    let out = cosim(&["validate", scene, "--preset", "fast"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{err}");
+    assert!(err.contains("no preset \"fast\""), "{err}");
+    for (set, words) in [
+        (
+            "gravity=[0,0,-1000]",
+            &["gravity = [0.0, 0.0, -1000.0]", "settling overlap limit"][..],
+        ),
+        (
+            "materials[0].poisson=-0.99",
+            &["materials[0].poisson", "in [0, 0.4999]"][..],
+        ),
+        ("dem.dt=1e-300", &["dem.dt", "at least duration / 1e9"][..]),
+        ("no_such_key=1", &["no_such_key"][..]),
+        ("gravity", &["--set"][..]),
+    ] {
+        let out = cosim(&["validate", scene, "--set", set]).output().unwrap();
+        let what = describe(&format!("validate --set {set}"), &out);
+        assert_eq!(out.status.code(), Some(2), "{what}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        for w in words {
+            assert!(err.contains(w), "{what}\n(no {w:?})");
+        }
+    }
 }
 
 #[test]

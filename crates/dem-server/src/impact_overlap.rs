@@ -20,14 +20,15 @@ use cosim_dem::Material;
 use cosim_scene::{ContactModel, Scene, Shape};
 
 /// Depth \[m\] at which a free head-on collision at `v` [m/s] stops.
-fn collision_depth(model: &Model, m_eff: f64, r_eff: f64, e_star: f64, v: f64) -> f64 {
+pub(crate) fn collision_depth(model: &Model, m_eff: f64, r_eff: f64, e_star: f64, v: f64) -> f64 {
     match model {
         Model::Hertz => (15.0 * m_eff * v * v / (16.0 * e_star * r_eff.sqrt())).powf(0.4),
         Model::Linear { kn } => v * (m_eff / kn).sqrt(),
     }
 }
 
-enum Model {
+/// The normal contact law a depth is computed for.
+pub(crate) enum Model {
     Hertz,
     Linear { kn: f64 },
 }

@@ -10,6 +10,7 @@
 
 mod impact_overlap;
 mod mesh_mass;
+mod settling_overlap;
 
 use std::path::{Path, PathBuf};
 
@@ -151,6 +152,13 @@ fn impact_speed(scene: &Scene) -> f64 {
 /// depth of a free head-on collision).
 pub fn check_impact_overlap(scene: &Scene) -> Result<(), String> {
     impact_overlap::check_impact_overlap(scene, impact_speed(scene))
+}
+
+/// Refuses a bed that overlaps past the DEM's limits under the scene's
+/// gravity, falling while it settles or resting (the `settling_overlap`
+/// module derives both depths).
+pub fn check_settling_overlap(scene: &Scene) -> Result<(), String> {
+    settling_overlap::check_settling_overlap(scene)
 }
 
 /// The time-step report of a scene, and the refusal of a step past the limit.

@@ -191,8 +191,19 @@ enum Command {
         #[arg(long)]
         preset: Option<String>,
     },
-    /// Check a scene without running it.
-    Validate { scene: PathBuf },
+    /// Check a scene without running it; with `--set` and `--preset`, the
+    /// scene exactly as `cosim run` with the same options would run it.
+    Validate {
+        scene: PathBuf,
+        /// Override a scene key before checking, as `cosim run --set` does
+        /// (repeatable).
+        #[arg(long = "set", value_name = "KEY=VALUE")]
+        set: Vec<String>,
+        /// Apply the scene's `[presets.NAME]` overrides first, as `cosim run
+        /// --preset` does; `--set` keys win over them.
+        #[arg(long)]
+        preset: Option<String>,
+    },
     /// Generate (or load from the cache) a scene's settled particle bed.
     Bed { scene: PathBuf },
     /// Benchmarks for users: `cosim bench dem --particles N --threads T`.
@@ -350,9 +361,19 @@ fn main() -> ExitCode {
                 ExitCode::from(2)
             }
         },
-        Command::Validate { scene } => match cosim_scene::load(&scene)
-            .map_err(|e| e.to_string())
-            .and_then(|s| {
+        Command::Validate { scene, set, preset } => match set
+            .iter()
+            .map(|s| cosim_scene::overrides::split_assignment(s).map_err(|e| format!("--set: {e}")))
+            .collect::<Result<Vec<_>, _>>()
+            .and_then(|set| {
+                command_overrides(&scene, preset.as_deref(), &set).map_err(|e| e.to_string())
+            })
+            .and_then(|overrides| {
+                cosim_scene::load_with_overrides(&scene, &overrides)
+                    .map_err(|e| e.to_string())
+                    .map(|s| (s, overrides.is_empty()))
+            })
+            .and_then(|(s, as_written)| {
                 if let Ok((report, _)) = cosim_dem_server::time_step_report(&s) {
                     println!("{}", cosim_dem_server::describe_report(&report));
                 }
@@ -365,7 +386,9 @@ fn main() -> ExitCode {
                         println!("{line}");
                     }
                 }
-                check_presets(&scene)?;
+                if as_written {
+                    check_presets(&scene)?;
+                }
                 Ok(s)
             }) {
             Ok(s) => {
