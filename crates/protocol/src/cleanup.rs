@@ -192,26 +192,49 @@ pub fn runs_with_resources() -> Vec<String> {
     ids
 }
 
-/// Removes the resources of earlier runs whose nodes are all dead (a killed
-/// run's leftovers); live runs are left alone. Returns the run ids cleaned.
+/// Whether the process that made the run id (see [`RunNames::creator_pid`])
+/// still exists; a recycled process id only delays a clean-up.
+fn creator_alive(names: &RunNames) -> bool {
+    names
+        .creator_pid()
+        .is_some_and(|pid| Path::new(&format!("/proc/{pid}")).exists())
+}
+
+/// Whether a node of the run is alive, or cannot be told dead: one that
+/// is still starting is listed as absent, so this alone does not make a
+/// run stale.
+fn any_node_alive(names: &RunNames) -> bool {
+    let mut alive = false;
+    let listed = Node::<ipc::Service>::list(&names.config(), |state| {
+        if matches!(
+            state,
+            NodeState::Alive(_) | NodeState::Inaccessible(_) | NodeState::Undefined(_)
+        ) {
+            alive = true;
+        }
+        CallbackProgression::Continue
+    });
+    alive || listed.is_err()
+}
+
+/// Removes the resources of earlier runs whose nodes are all dead and whose
+/// creating process is gone (a killed run's leftovers); live runs are left
+/// alone. Returns the run ids cleaned.
+///
+/// A run that is starting has files (its node counter, its first node's
+/// monitor) before iceoryx2 lists any of its nodes as alive; removing them
+/// then took the static files of services its node had opened meanwhile,
+/// and the node's next `open_or_create` of such a service created it anew
+/// and panicked inside iceoryx2 ("service … was already registered"). The
+/// creator's process id, part of every run id, tells such a run from a
+/// dead one.
 pub fn remove_stale_runs() -> Vec<String> {
     let mut cleaned = Vec::new();
     for id in runs_with_resources() {
         let Ok(names) = RunNames::from_run_id(&id) else {
             continue;
         };
-        let config = names.config();
-        let mut alive = false;
-        let _ = Node::<ipc::Service>::list(&config, |state| {
-            if matches!(
-                state,
-                NodeState::Alive(_) | NodeState::Inaccessible(_) | NodeState::Undefined(_)
-            ) {
-                alive = true;
-            }
-            CallbackProgression::Continue
-        });
-        if !alive {
+        if !creator_alive(&names) && !any_node_alive(&names) {
             remove_all(&names);
             cleaned.push(id);
         }

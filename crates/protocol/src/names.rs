@@ -63,6 +63,13 @@ impl RunNames {
         })
     }
 
+    /// The id of the process that made this run id with [`RunNames::unique`]
+    /// (its first field), if the id has that form.
+    pub fn creator_pid(&self) -> Option<u32> {
+        let (pid, rest) = self.run_id.split_once('x')?;
+        rest.contains('x').then(|| pid.parse().ok()).flatten()
+    }
+
     /// File-name prefix of every iceoryx2 resource of this run.
     pub fn prefix(&self) -> String {
         format!("{PREFIX_STEM}{}_", self.run_id)
