@@ -46,6 +46,40 @@ fn copy_into(dst: &mut [Vector3<f64>], src: &[[f64; 3]]) {
     }
 }
 
+impl SystemState {
+    /// The first value no run can have saved: a non-finite number, or an
+    /// orientation that is not a unit quaternion (to 1e-9 in its squared
+    /// norm; a saved one is unit to rounding).
+    fn first_unsound(&self) -> Option<String> {
+        let vectors = [
+            ("x", &self.x),
+            ("v", &self.v),
+            ("w", &self.w),
+            ("external_force", &self.external_force),
+            ("external_torque", &self.external_torque),
+        ];
+        for (name, list) in vectors {
+            if let Some(i) = list.iter().position(|a| !a.iter().all(|x| x.is_finite())) {
+                return Some(format!("{name}[{i}] = {:?} is not finite", list[i]));
+            }
+        }
+        if let Some(i) = self
+            .p
+            .iter()
+            .position(|q| !((q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() <= 1e-9))
+        {
+            return Some(format!("p[{i}] = {:?} is not a unit quaternion", self.p[i]));
+        }
+        if let Some(i) = self.alpha_acceleration.iter().position(|x| !x.is_finite()) {
+            return Some(format!(
+                "alpha_acceleration[{i}] = {} is not finite",
+                self.alpha_acceleration[i]
+            ));
+        }
+        (!self.time.is_finite()).then(|| format!("time = {} is not finite", self.time))
+    }
+}
+
 impl System {
     /// The system's exact state (reads only).
     pub fn save_state(&self) -> SystemState {
@@ -89,6 +123,9 @@ impl System {
             return Err(format!(
                 "saved multibody state does not fit this model of {n} bodies"
             ));
+        }
+        if let Some(what) = s.first_unsound() {
+            return Err(format!("saved multibody state is unsound: {what}"));
         }
         let st = &mut self.state;
         copy_into(&mut st.x, &s.x);
