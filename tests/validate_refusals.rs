@@ -422,6 +422,9 @@ fn degenerate_but_finite_materials_and_sizes_are_refused_naming_the_key_and_boun
     // particle shear modulus of 1e-300 Pa stopped bed settling at step 1
     // ("non-finite force"), of 1e3 Pa at step 70 (overlap 0.567); a steel
     // shear modulus of 1e-300 Pa stopped the run at step 165 (overlap 0.526).
+    // The tiny sphere's inertia now exceeds m R² of its radius (refused in
+    // the scene's checks, before the preflight's impact overlap); the soft
+    // soils are refused by the bed's settling check, which runs first.
     let cases: [(&str, &str, &str, &[&str]); 6] = [
         (
             "soil-density",
@@ -440,9 +443,9 @@ fn degenerate_but_finite_materials_and_sizes_are_refused_naming_the_key_and_boun
             SPHERE_SHAPE,
             "shape = { kind = \"sphere\", radius = 1e-300 }",
             &[
-                "bodies[0]",
-                "bodies[0].shape.radius = 1e-300 m",
-                "exceeds dem.overlap_limit_fraction",
+                "bodies[0].inertia",
+                "R = 1.0000e-300 m",
+                "the farthest point of bodies[0].shape",
             ],
         ),
         (
@@ -452,7 +455,7 @@ fn degenerate_but_finite_materials_and_sizes_are_refused_naming_the_key_and_boun
             &[
                 "materials[0].shear_modulus",
                 "\"soil\"",
-                "exceeds dem.overlap_limit_fraction = 0.5",
+                "exceeds the settling overlap limit 0.5",
             ],
         ),
         (
@@ -462,7 +465,7 @@ fn degenerate_but_finite_materials_and_sizes_are_refused_naming_the_key_and_boun
             &[
                 "materials[0].shear_modulus",
                 "\"soil\"",
-                "exceeds dem.overlap_limit_fraction = 0.5",
+                "exceeds the settling overlap limit 0.5",
             ],
         ),
         (

@@ -87,7 +87,8 @@ pub fn check_settling_overlap(scene: &Scene) -> Result<(), String> {
         .unwrap_or(0);
     let stiffness = match model {
         Model::Hertz => format!(
-            "materials[{index}] ({:?}: G = {:e} Pa, ν = {}, E* = {e_star:.3e} Pa)",
+            "materials[{index}].shear_modulus, materials[{index}].poisson ({:?}: G = {:e} Pa, \
+             ν = {}, E* = {e_star:.3e} Pa)",
             p.material, material.shear_modulus, material.poisson
         ),
         Model::Linear { kn } => format!("dem.linear.kn = {kn:e} N/m"),

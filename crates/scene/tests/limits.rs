@@ -196,7 +196,7 @@ fn an_inertia_beyond_what_the_bodys_shape_can_hold_is_refused_unless_lumped() {
     let issues = issues_with(
         "sphere_drop_small.toml",
         moments,
-        "inertia = [1.276e-4, 1.276e-4, 1.276e-1]",
+        "inertia = [1.276e-1, 1.276e-1, 1.276e-1]",
     );
     assert_refused(&issues, "bodies[0].inertia", "exceeds m R² = 3.19");
     assert_refused(
@@ -207,13 +207,13 @@ fn an_inertia_beyond_what_the_bodys_shape_can_hold_is_refused_unless_lumped() {
     let issues = issues_with(
         "sphere_drop_small.toml",
         moments,
-        "inertia = [1.276e-4, 1.276e-4, 3.1e-4]",
+        "inertia = [2.5e-4, 2.5e-4, 3.1e-4]",
     );
     assert_no_issue_for(&issues, "bodies[0].inertia");
     let issues = issues_with(
         "sphere_drop_small.toml",
         moments,
-        "lumped_inertia = true\ninertia = [1.276e-4, 1.276e-4, 1.276e-1]",
+        "lumped_inertia = true\ninertia = [1.276e-1, 1.276e-1, 1.276e-1]",
     );
     assert_no_issue_for(&issues, "bodies[0].inertia");
     // A leg of the lander is a 6 cm footpad carrying its strut (2e-3 kg·m²
@@ -221,13 +221,13 @@ fn an_inertia_beyond_what_the_bodys_shape_can_hold_is_refused_unless_lumped() {
     let issues = issues_with(
         "lander_legs.toml",
         "inertia = [2e-3, 2e-3, 1e-3]",
-        "inertia = [1.2e-2, 2e-3, 1e-3]",
+        "inertia = [1.2e-2, 1.2e-2, 1e-3]",
     );
-    assert_refused(&issues, "bodies[1].inertia", "R = 0.1500 m");
+    assert_refused(&issues, "bodies[1].inertia", "R = 1.5000e-1 m");
     let issues = issues_with(
         "lander_legs.toml",
         "inertia = [2e-3, 2e-3, 1e-3]",
-        "inertia = [1.1e-2, 2e-3, 1e-3]",
+        "inertia = [1.1e-2, 1.1e-2, 1e-3]",
     );
     assert_no_issue_for(&issues, "bodies[1].inertia");
 }

@@ -2,8 +2,9 @@
 //! a `[checkpoint]` section, an `[ensemble]` section, `bed.settle_friction`, `bed.wall_friction` and
 //! `bed.run_footprint`) is deleted, retyped, set to NaN/∞/huge/negative/
 //! zero/tiny values, arrays get one item more (refused for fixed-length
-//! vectors), names get a comma and a newline (refused), and unknown keys are
-//! added. Every mutation must either load or be refused with an error that
+//! vectors), names get a comma and a newline (refused), unknown keys are
+//! added, and values beyond a physical limit are set (a negative Poisson
+//! ratio, an inertia beyond m R²: refused). Every mutation must either load or be refused with an error that
 //! names the mutated key path; none may panic. The table of outcomes is
 //! printed (`cargo test -p cosim-scene --test mutations -- --nocapture`).
 
@@ -257,6 +258,20 @@ fn every_mutated_scene_loads_or_is_refused_naming_its_key() {
             slot => *slot = Value::String(bad.into()),
         }
         check("unknown_ref", key, &v, true, &mut tally, &mut table);
+        mutations += 1;
+    }
+    // Values of the right type and sign that no run can use (issue 23): a
+    // negative Poisson ratio (outside the Rayleigh-time fit; -0.99 stopped
+    // the small scene at step 1750), a moment of inertia 1000 times what
+    // the steel sphere's radius allows (m R² = 3.19e-4 kg·m²).
+    for (key, bad) in [
+        ("materials[0].poisson", "-0.5"),
+        ("materials[1].poisson", "-0.99"),
+        ("bodies[0].inertia", "[1.276e-1, 1.276e-1, 1.276e-1]"),
+    ] {
+        let mut v = scene.clone();
+        *at(&mut v, key) = toml::from_str::<Value>(&format!("x = {bad}")).unwrap()["x"].clone();
+        check("beyond_limit", key, &v, true, &mut tally, &mut table);
         mutations += 1;
     }
     println!("{}", table.join("\n"));

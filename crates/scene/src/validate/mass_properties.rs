@@ -210,9 +210,10 @@ pub(super) fn check_mass_properties(c: &mut Checker, scene: &Scene, i: usize, b:
                 key("inertia"),
                 format!(
                     "largest principal moment {hi:e} kg·m² exceeds m R² = {most:e} kg·m² (m = {m} \
-                     kg, R = {r:.4} m: the farthest point of its shape or of its attachments \
-                     from its centre of mass), which no mass distribution within R reaches; \
-                     set bodies[{i}].lumped_inertia = true if the body carries mass beyond them"
+                     kg, R = {r:.4e} m: the farthest point of bodies[{i}].shape or of its joints \
+                     and springs from its centre of mass), which no mass distribution within R \
+                     reaches; set bodies[{i}].lumped_inertia = true if the body carries mass \
+                     beyond them"
                 ),
             );
         }
