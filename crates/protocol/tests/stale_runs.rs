@@ -42,13 +42,15 @@ fn a_run_whose_creator_is_gone_and_has_no_node_is_removed() {
     let names = RunNames::from_run_id(&format!("{pid}x0x1")).unwrap();
     assert_eq!(names.creator_pid(), Some(pid));
     starting_run(&names);
-    let cleaned = remove_stale_runs();
+    // Another run on the machine may clean it first: what counts is that
+    // nothing of it is left.
+    remove_stale_runs();
     let left = remaining_files(&names);
     remove_all(&names);
-    assert!(
-        cleaned.contains(&names.run_id),
-        "the dead run {} was kept: {cleaned:?}",
+    assert_eq!(
+        left,
+        Vec::<std::path::PathBuf>::new(),
+        "the dead run {} was kept",
         names.run_id
     );
-    assert_eq!(left, Vec::<std::path::PathBuf>::new());
 }
