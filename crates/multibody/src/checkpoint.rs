@@ -63,11 +63,11 @@ impl SystemState {
                 return Some(format!("{name}[{i}] = {:?} is not finite", list[i]));
             }
         }
-        if let Some(i) = self
-            .p
-            .iter()
-            .position(|q| !((q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs() <= 1e-9))
-        {
+        let off_unit = |q: &[f64; 4]| (q.iter().map(|x| x * x).sum::<f64>() - 1.0).abs();
+        if let Some(i) = self.p.iter().position(|q| {
+            let e = off_unit(q);
+            e.is_nan() || e > 1e-9
+        }) {
             return Some(format!("p[{i}] = {:?} is not a unit quaternion", self.p[i]));
         }
         if let Some(i) = self.alpha_acceleration.iter().position(|x| !x.is_finite()) {
