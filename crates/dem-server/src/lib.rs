@@ -13,7 +13,9 @@ mod mesh_mass;
 
 use std::path::{Path, PathBuf};
 
-use cosim_dem::bed::{generate_or_load_with, Bed, BedProgress, BedSpec, Silent, SizeDistribution};
+use cosim_dem::bed::{
+    generate_or_load_with, Bed, BedProgress, BedSpec, SieveCurve, Silent, SizeDistribution,
+};
 use cosim_dem::geometry::{Cylinder, HemisphericalShell, SphereShape, Surface, TriMesh};
 use cosim_dem::output::vtp::{write_bodies_vtp, write_pvd, write_vtp};
 use cosim_dem::stability::{TimeStepLimits, TimeStepReport};
@@ -69,7 +71,27 @@ fn sizes(size: &cosim_scene::SizeDistribution) -> SizeDistribution {
                 weights: fractions.clone(),
             }
         }
+        cosim_scene::SizeDistribution::Sieve {
+            sizes,
+            passing,
+            cutoff,
+            scale_fines,
+        } => SizeDistribution::Sieve(SieveCurve {
+            sizes: sizes.clone(),
+            passing: passing.clone(),
+            cutoff: *cutoff,
+            scale_fines: *scale_fines,
+        }),
     }
+}
+
+/// The diameters \[m\] of a bed's particles.
+fn diameters(bed: &Bed) -> Vec<f64> {
+    bed.snapshot
+        .particles
+        .iter()
+        .map(|p| 2.0 * p.radius)
+        .collect()
 }
 
 fn models(scene: &Scene) -> (NormalModel, RollingModel) {
@@ -214,6 +236,16 @@ pub fn prepare_bed(scene: &Scene, progress: &mut dyn BedProgress) -> Result<(Bed
             beds.join(", ")
         ));
     }
+    if let SizeDistribution::Sieve(curve) = &spec.sizes {
+        text.push_str(&format!(
+            "\nbed: grading against the sieve curve: largest deviation {:.2} percentage points of mass passing over {} sieves \
+             (bed_grading.csv); {:.2} % of the mass, finer than the cutoff {} m, is not modelled",
+            curve.max_deviation(&diameters(&bed)),
+            curve.sizes.len(),
+            curve.unmodelled_percent(),
+            curve.cutoff
+        ));
+    }
     Ok((bed, text))
 }
 
@@ -323,6 +355,13 @@ impl DemSolver {
         let spec = bed.spec.clone();
         let s = bed.stats;
         let _ = bed.write_stats_csv(&out.join("bed_stats.csv"));
+        if let SizeDistribution::Sieve(curve) = &spec.sizes {
+            std::fs::write(
+                out.join("bed_grading.csv"),
+                curve.grading_csv(&diameters(&bed)),
+            )
+            .map_err(|e| format!("{}: {e}", out.join("bed_grading.csv").display()))?;
+        }
         let bed_zone_packing = scene
             .bodies
             .iter()

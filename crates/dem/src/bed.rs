@@ -60,10 +60,12 @@ pub mod calibrate;
 pub mod file;
 pub mod fingerprint;
 pub mod progress;
+pub mod sieve;
 pub use calibrate::{calibrate_settle_friction, calibration_column, Calibration};
 pub use file::SnapshotFileError;
 pub use fingerprint::{BedFingerprint, BED_GENERATOR_VERSION, DEM_NUMERICS_VERSION};
 pub use progress::{BedProgress, Preparing, Settling, Silent};
+pub use sieve::SieveCurve;
 
 type V3 = Vector3<f64>;
 
@@ -105,6 +107,8 @@ pub enum SizeDistribution {
         /// Relative number weights.
         weights: Vec<f64>,
     },
+    /// Diameters from a grading curve, sampled by mass ([`SieveCurve`]).
+    Sieve(SieveCurve),
 }
 
 impl SizeDistribution {
@@ -124,6 +128,7 @@ impl SizeDistribution {
                 }
                 *radii.last().expect("empty discrete size list")
             }
+            SizeDistribution::Sieve(curve) => 0.5 * curve.sample_diameter(rng),
         }
     }
 
@@ -133,6 +138,7 @@ impl SizeDistribution {
             SizeDistribution::Monodisperse { radius } => *radius,
             SizeDistribution::Uniform { max, .. } => *max,
             SizeDistribution::Discrete { radii, .. } => radii.iter().cloned().fold(0.0, f64::max),
+            SizeDistribution::Sieve(curve) => 0.5 * curve.max_diameter(),
         }
     }
 }

@@ -86,6 +86,9 @@ pub fn linear_stiffness(scene: &Scene, v: f64) -> Option<(f64, f64)> {
         SizeDistribution::Discrete { radii, fractions } => {
             radii.iter().zip(fractions).map(|(r, f)| r * f).sum()
         }
+        SizeDistribution::Sieve { .. } => {
+            0.5 * cosim_scene::validate::sieve_curve::number_mean_diameter_power(&p.size, 1.0)?
+        }
     };
     let nu = mat.poisson;
     let e = 2.0 * mat.shear_modulus * (1.0 + nu);

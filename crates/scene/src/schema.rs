@@ -425,6 +425,20 @@ pub enum SizeDistribution {
         radii: Vec<f64>,
         fractions: Vec<f64>,
     },
+    /// Diameters from a grading curve, sampled by mass
+    /// (`cosim_dem::bed::SieveCurve` says how).
+    Sieve {
+        /// Sieve openings = sphere diameters \[m\], increasing.
+        sizes: Vec<f64>,
+        /// Mass percent passing each sieve, non-decreasing, the last 100.
+        passing: Vec<f64>,
+        /// Material finer than this diameter \[m\] is not modelled.
+        cutoff: f64,
+        /// Diameter \[m\] to which the fines between `cutoff` and it are
+        /// scaled up (same mass, fewer spheres); absent: none are.
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        scale_fines: Option<f64>,
+    },
 }
 
 /// How the bed is made: poured into a box container and settled.

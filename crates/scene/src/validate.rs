@@ -9,6 +9,7 @@ pub mod bed_capacity;
 pub mod force_element_stability;
 pub mod mass_properties;
 pub mod names;
+pub mod sieve_curve;
 pub mod step_count;
 
 /// One broken rule: `key: rule, got value`.
@@ -518,6 +519,12 @@ fn check_size(c: &mut Checker, size: &SizeDistribution) {
                 );
             }
         }
+        SizeDistribution::Sieve {
+            sizes,
+            passing,
+            cutoff,
+            scale_fines,
+        } => sieve_curve::check_sieve_curve(c, sizes, passing, *cutoff, *scale_fines),
     }
 }
 
@@ -527,6 +534,11 @@ pub fn min_radius(size: &SizeDistribution) -> Option<f64> {
         SizeDistribution::Mono { radius } => *radius,
         SizeDistribution::Uniform { min, .. } => *min,
         SizeDistribution::Discrete { radii, .. } => radii.iter().copied().fold(f64::NAN, f64::min),
+        SizeDistribution::Sieve {
+            cutoff,
+            scale_fines,
+            ..
+        } => 0.5 * scale_fines.map_or(*cutoff, |s| s.max(*cutoff)),
     };
     (r.is_finite() && r > 0.0).then_some(r)
 }
@@ -537,6 +549,7 @@ pub fn max_radius(size: &SizeDistribution) -> Option<f64> {
         SizeDistribution::Mono { radius } => *radius,
         SizeDistribution::Uniform { max, .. } => *max,
         SizeDistribution::Discrete { radii, .. } => radii.iter().copied().fold(f64::NAN, f64::max),
+        SizeDistribution::Sieve { sizes, .. } => 0.5 * sizes.last().copied().unwrap_or(f64::NAN),
     };
     (r.is_finite() && r > 0.0).then_some(r)
 }

@@ -26,6 +26,9 @@ pub fn mean_particle_volume(size: &SizeDistribution) -> Option<f64> {
                 .sum::<f64>()
                 / total
         }
+        SizeDistribution::Sieve { .. } => {
+            super::sieve_curve::number_mean_diameter_power(size, 3.0)? / 8.0
+        }
     };
     let v = 4.0 / 3.0 * PI * mean_r3;
     (v.is_finite() && v > 0.0).then_some(v)

@@ -1,0 +1,57 @@
+//! A bed from a sieve curve generates and runs: `configs/sphere_drop_sieve.toml`
+//! from a fresh bed cache writes `bed_grading.csv` (the realised mass passing
+//! at each sieve against the target) and states the largest deviation.
+
+mod common;
+
+use common::{csv_columns, out_dir, run_ok, summary};
+
+#[test]
+fn a_sieve_curve_bed_generates_runs_and_reports_its_grading() {
+    let dir = out_dir("sieve-bed");
+    let cache = dir.with_extension("beds");
+    let _ = std::fs::remove_dir_all(&cache);
+    let cache_key = format!("bed.cache_dir=\"{}\"", cache.display());
+    let out = run_ok(&[
+        "run",
+        "configs/sphere_drop_sieve.toml",
+        "-o",
+        dir.to_str().unwrap(),
+        "--set",
+        &cache_key,
+    ]);
+    let console = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        console.contains("grading against the sieve curve: largest deviation"),
+        "{console}"
+    );
+    assert_eq!(summary(&dir)["status"], "completed");
+    let g = csv_columns(
+        &dir.join("bed_grading.csv"),
+        &[
+            "sieve_m",
+            "target_passing_percent",
+            "modelled_target_percent",
+            "realised_passing_percent",
+        ],
+    );
+    assert_eq!(g[0], [0.006, 0.008, 0.010, 0.012, 0.014]);
+    assert_eq!(g[1], [0.0, 10.0, 40.0, 75.0, 100.0]);
+    // Below the cutoff (8 mm) nothing is modelled; above it the target is
+    // the curve less its 10 % of fines, renormalised.
+    let expected = [0.0, 0.0, 100.0 / 3.0, 100.0 * 65.0 / 90.0, 100.0];
+    for (k, e) in expected.iter().enumerate() {
+        assert!((g[2][k] - e).abs() < 1e-9, "modelled target {:?}", g[2]);
+    }
+    // Some hundreds of spheres: each sieve within a few percentage points.
+    for k in 0..5 {
+        assert!(
+            (g[3][k] - g[2][k]).abs() < 6.0,
+            "realised {:?} against {:?}",
+            g[3],
+            g[2]
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&cache);
+}
