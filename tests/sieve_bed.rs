@@ -20,7 +20,7 @@ fn a_sieve_curve_bed_generates_runs_and_reports_its_grading() {
         "--set",
         &cache_key,
     ]);
-    let console = String::from_utf8_lossy(&out.stdout);
+    let console = String::from_utf8_lossy(&out.stderr);
     assert!(
         console.contains("grading against the sieve curve: largest deviation"),
         "{console}"

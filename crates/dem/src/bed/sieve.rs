@@ -186,8 +186,7 @@ impl SieveCurve {
                 let finer: f64 = diameters
                     .iter()
                     .filter(|&&d| d <= s * (1.0 + 1e-9))
-                    .map(|d| d.powi(3))
-                    .sum();
+                    .fold(0.0, |sum, d| sum + d.powi(3));
                 100.0 * finer / total
             })
             .collect()
