@@ -146,7 +146,7 @@ fn passing_at(sizes: &[f64], passing: &[f64], d: f64) -> f64 {
 
 /// Number mean of dᵏ \[mᵏ\] of the spheres a sieve curve gives: with the
 /// modelled mass split into pieces j of mass Mⱼ (uniform in ln d on [a, b],
-/// or lumped at s), E[dᵏ] = Σ Mⱼ Iⱼ(k) / Σ Mⱼ Iⱼ(0), where Iⱼ(k) is the
+/// or lumped at s), E\[dᵏ\] = Σ Mⱼ Iⱼ(k) / Σ Mⱼ Iⱼ(0), where Iⱼ(k) is the
 /// mean of d^(k−3) over the piece's mass (number ∝ mass / d³). None when
 /// `size` is not a valid sieve curve.
 pub fn number_mean_diameter_power(size: &SizeDistribution, k: f64) -> Option<f64> {
