@@ -87,6 +87,12 @@ impl HertzMindlin {
         c.st_factor * (r_eff * delta.max_zero()).sqrt()
     }
 
+    /// Normal tangent stiffness dFₙ,e/dδ = Sₙ = 2E* √(R* max(δ, 0)) [N/m].
+    #[inline(always)]
+    pub fn normal_stiffness<T: Real>(c: &HertzCoeffs<T>, r_eff: T, delta: T) -> T {
+        c.sn_factor * (r_eff * delta.max_zero()).sqrt()
+    }
+
     /// U = 8/15 E* √R* δ^{5/2} \[J\] for δ > 0.
     #[inline(always)]
     pub fn elastic_energy<T: Real>(c: &HertzCoeffs<T>, r_eff: T, delta: T) -> T {
@@ -117,6 +123,11 @@ impl NormalLaw for HertzMindlin {
     #[inline(always)]
     fn tangential_stiffness(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64 {
         HertzMindlin::stiffness(&HertzCoeffs::of(c), r_eff, delta)
+    }
+
+    #[inline(always)]
+    fn normal_stiffness(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64 {
+        HertzMindlin::normal_stiffness(&HertzCoeffs::of(c), r_eff, delta)
     }
 
     /// U = 8/15 E* √R* δ^{5/2} \[J\] (0 when apart).

@@ -105,6 +105,19 @@ impl NormalLaw for HertzMindlinJkr {
         c.st_factor * contact_radius(c, r_eff, delta)
     }
 
+    /// dFₙ/dδ = (dFₙ/da)/(dδ/da) along the JKR curve
+    /// = (8E*a^{5/2} − 6E*s a R*)/(4a^{3/2} − s R*) [N/m]; 0 where the
+    /// curve turns (dδ/da ≤ 0, at the pull-off point).
+    fn normal_stiffness(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64 {
+        let s = s_param(c);
+        let a = contact_radius(c, r_eff, delta);
+        let den = 4.0 * a * a.sqrt() - s * r_eff;
+        if den <= 0.0 {
+            return 0.0;
+        }
+        (8.0 * c.e_star * a * a * a.sqrt() - 6.0 * c.e_star * s * a * r_eff) / den
+    }
+
     /// U(a) = ∫F dδ along the JKR curve from a = 0:
     /// 8E*a⁵/(15R*²) − (4/3)(E*s/R*) a^{7/2} + E*s²a²/2 \[J\].
     fn stored_energy(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64 {

@@ -47,6 +47,16 @@ impl NormalLaw for LinearSpringDashpot {
         }
     }
 
+    /// dFₙ,e/dδ = kₙ [N/m] in contact.
+    #[inline(always)]
+    fn normal_stiffness(c: &PairCoeffs, _r_eff: f64, delta: f64) -> f64 {
+        if delta > 0.0 {
+            c.kn_linear
+        } else {
+            0.0
+        }
+    }
+
     /// U = ½ kₙ δ² \[J\].
     #[inline(always)]
     fn stored_energy(c: &PairCoeffs, _r_eff: f64, delta: f64) -> f64 {

@@ -138,6 +138,9 @@ pub trait NormalLaw: Copy + Send + Sync + 'static {
     fn stored_energy(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64;
     /// Tangential stiffness kₜ [N/m] at overlap `delta` (0 when apart).
     fn tangential_stiffness(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64;
+    /// Normal tangent stiffness dFₙ,e/dδ [N/m] of the elastic normal force at
+    /// overlap `delta` (0 when apart), as the interface Jacobian needs.
+    fn normal_stiffness(c: &PairCoeffs, r_eff: f64, delta: f64) -> f64;
 }
 
 /// A rolling resistance law.

@@ -92,6 +92,7 @@ macro_rules! dispatch {
 }
 
 mod body_culling;
+mod body_jacobian;
 mod checkpoint;
 mod config;
 mod energy;
@@ -107,6 +108,7 @@ mod step;
 mod step_group;
 mod wavefront;
 
+pub use body_jacobian::BodyJacobian;
 pub use checkpoint::{BodyRecord, BodyStateRecord, SlotState, WorldState};
 pub use config::{NormalModel, RollingModel, WorldConfig};
 pub use pair_records::PairRecord;
