@@ -29,7 +29,7 @@ import zlib
 # as it died notices at once.
 PARENT_PID = int(os.environ.get("COSIM_ORCHESTRATOR_PID", os.getppid()))
 
-PROTOCOL_VERSION = 3
+PROTOCOL_VERSION = 4
 ROLE_DEM = 0
 ROLE_MULTIBODY = 1
 ROLE_NAMES = {ROLE_DEM: "dem", ROLE_MULTIBODY: "multibody"}
@@ -298,6 +298,10 @@ class BodyWrench(ctypes.LittleEndianStructure):
         ("force", ctypes.c_double * 3),
         ("torque", ctypes.c_double * 3),
         ("peak_force", ctypes.c_double),
+        # Interface Jacobian at the interval's end (6x6 row-major over
+        # x, y, z, thx, thy, thz); zero when the DEM side sends none.
+        ("stiffness", (ctypes.c_double * 6) * 6),
+        ("damping", (ctypes.c_double * 6) * 6),
     ]
 
     @staticmethod
@@ -314,8 +318,9 @@ def _check_layout():
              "velocity": 64, "angular_velocity": 88},
         ),
         BodyWrench: (
-            64,
-            {"body_id": 0, "reserved": 4, "force": 8, "torque": 32, "peak_force": 56},
+            640,
+            {"body_id": 0, "reserved": 4, "force": 8, "torque": 32, "peak_force": 56,
+             "stiffness": 64, "damping": 352},
         ),
     }
     for t, (size, offsets) in expected.items():
@@ -359,6 +364,12 @@ def check_wrenches(header, items, expected_step, n_bodies):
                 f"wrench sample for step {header.step}: non-finite peak_force "
                 f"of body {index}"
             )
+        for field in ("stiffness", "damping"):
+            if not all(math.isfinite(x) for row in getattr(w, field) for x in row):
+                raise ProtocolFailure(
+                    f"wrench sample for step {header.step}: non-finite {field} "
+                    f"of body {index}"
+                )
 
 
 # --------------------------------------------------------------------------

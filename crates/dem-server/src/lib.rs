@@ -17,7 +17,7 @@ use cosim_dem::bed::{generate_or_load_with, Bed, BedProgress, BedSpec, Silent, S
 use cosim_dem::geometry::{Cylinder, HemisphericalShell, SphereShape, Surface, TriMesh};
 use cosim_dem::output::vtp::{write_bodies_vtp, write_pvd, write_vtp};
 use cosim_dem::stability::{TimeStepLimits, TimeStepReport};
-use cosim_dem::world::WorldState;
+use cosim_dem::world::{BodyJacobian, WorldState};
 use cosim_dem::{
     Body, BodyId, BodyMotion, BodyState, Material, NormalModel, PairProperties, Pose, RollingModel,
     World, WorldConfig,
@@ -291,6 +291,9 @@ pub struct DemSolver {
     steps_per_interval: usize,
     scheme: Scheme,
     multibody_present: bool,
+    /// Whether each wrench carries the interface Jacobian
+    /// (`coupling.interface_jacobian`).
+    interface_jacobian: bool,
     snapshot_every: Option<u64>,
     snapshots: Vec<(f64, String)>,
     out: PathBuf,
@@ -434,6 +437,7 @@ impl DemSolver {
             steps_per_interval,
             scheme: scene.coupling.scheme,
             multibody_present: scene.needs_multibody(),
+            interface_jacobian: scene.coupling.interface_jacobian,
             snapshot_every,
             snapshots: Vec::new(),
             out: out.to_owned(),
@@ -559,12 +563,18 @@ impl Solver for DemSolver {
         })?;
         for (i, id) in self.bodies.iter().enumerate() {
             let w = id.map(|id| self.world.body_wrench(id)).unwrap_or_default();
+            let jacobian = match id {
+                Some(id) if self.interface_jacobian => self.world.body_jacobian(*id),
+                _ => BodyJacobian::default(),
+            };
             output.push(BodyWrench {
                 body_id: i as u32,
                 reserved: 0,
                 force: w.force,
                 torque: w.torque,
                 peak_force: w.peak_force,
+                stiffness: jacobian.stiffness,
+                damping: jacobian.damping,
             });
         }
         if let Some(every) = self.snapshot_every {

@@ -2,20 +2,24 @@
 //! The multibody server: a thin adapter from the protocol's multibody role to
 //! the `cosim-multibody` engine. Each coupling interval it applies the DEM
 //! wrench of the previous interval (zero on the first, or when the scene has
-//! no DEM side) as a constant external wrench, advances, and publishes the
-//! pose at the end of the interval. Its checkpoints hold the engine's exact
-//! state ([`SystemState`]).
+//! no DEM side) as a constant external wrench — or, with
+//! `coupling.interface_jacobian`, linearised with the interface Jacobian
+//! that came with it ([`jacobian_about`]) — advances, and publishes the pose
+//! at the end of the interval. Its checkpoints hold the engine's exact
+//! state ([`SystemState`]) and the states the next linearisation needs.
 
 use cosim_multibody::{
     BodyDef, BodyId, Driver, ForceElement, FunctionValue, Integrator, JointCoordinate, JointDef,
     JointId, JointKind, JointLimit, System, SystemBuilder, SystemState, TimeFunction,
+    WrenchJacobian,
 };
 use cosim_protocol::checkpoint::{decode_payload, encode_payload};
 use cosim_protocol::scheme;
 use cosim_protocol::server::{load_scene, serve, ServerArgs, ServerSetup, Solver, SolverError};
 use cosim_protocol::{BodyPose, BodyWrench, Diagnostics, Role};
 use cosim_scene::{Scene, Scheme};
-use nalgebra::{Matrix3, Quaternion, UnitQuaternion, Vector3};
+use nalgebra::{Matrix3, Matrix6, Quaternion, UnitQuaternion, Vector3};
+use serde::{Deserialize, Serialize};
 
 mod audit;
 pub use audit::{audit_model, ModelAudit, ProjectedVelocity};
@@ -182,6 +186,11 @@ pub struct MultibodySolver {
     dem_present: bool,
     /// The coupling scheme: which wrench step each interval uses.
     scheme: Scheme,
+    /// Whether each interval integrates under the wrench linearised with
+    /// its interface Jacobian (`coupling.interface_jacobian`).
+    interface_jacobian: bool,
+    /// Each body's state at the start of the last interval advanced.
+    interval_start: Vec<cosim_multibody::BodyState>,
     /// Names of the figures reported each step: energies, then each strut's
     /// axial force `spring:<name>` \[N\] (positive pushes apart), then each
     /// joint's reaction `joint:<index>:fx..tz` [N, N·m] on its body.
@@ -211,8 +220,6 @@ impl MultibodySolver {
         }
         Ok(Self {
             value_names,
-            system,
-            ids,
             integrator: integrator(scene),
             substeps: scene
                 .multibody
@@ -221,6 +228,10 @@ impl MultibodySolver {
                 .unwrap_or(1),
             dem_present: scene.needs_dem(),
             scheme: scene.coupling.scheme,
+            interface_jacobian: scene.coupling.interface_jacobian,
+            interval_start: ids.iter().map(|id| system.body_state(*id)).collect(),
+            system,
+            ids,
         })
     }
 }
@@ -261,6 +272,15 @@ impl Solver for MultibodySolver {
             self.system
                 .set_external_wrench(*id, f, t)
                 .map_err(|e| SolverError::Step(e.into()))?;
+            if self.interface_jacobian {
+                let about = midpoint(&self.interval_start[i], &self.system.body_state(*id));
+                self.system
+                    .set_external_jacobian(*id, input.get(i).map(|w| jacobian_about(w, about)))
+                    .map_err(|e| SolverError::Step(e.into()))?;
+            }
+        }
+        for (start, id) in self.interval_start.iter_mut().zip(&self.ids) {
+            *start = self.system.body_state(*id);
         }
         let report = self
             .system
@@ -316,15 +336,67 @@ impl Solver for MultibodySolver {
     }
 
     fn save_state(&self) -> Result<Vec<u8>, SolverError> {
-        Ok(encode_payload(&self.system.save_state()))
+        Ok(encode_payload(&ServerState {
+            system: self.system.save_state(),
+            interval_start: self.interval_start.clone(),
+        }))
     }
 
     fn restore_state(&mut self, state: &[u8]) -> Result<(), SolverError> {
-        let state: SystemState = decode_payload(state)
+        let state: ServerState = decode_payload(state)
             .map_err(|e| SolverError::State(format!("multibody state: {e}").into()))?;
+        if state.interval_start.len() != self.ids.len() {
+            return Err(SolverError::State(
+                format!(
+                    "multibody state: {} interval start states for {} bodies",
+                    state.interval_start.len(),
+                    self.ids.len()
+                )
+                .into(),
+            ));
+        }
+        self.interval_start = state.interval_start;
         self.system
-            .restore_state(&state)
+            .restore_state(&state.system)
             .map_err(|e| SolverError::State(e.into()))
+    }
+}
+
+/// What the multibody server's checkpoint holds.
+#[derive(Serialize, Deserialize)]
+struct ServerState {
+    system: SystemState,
+    /// [`MultibodySolver::interval_start`].
+    interval_start: Vec<cosim_multibody::BodyState>,
+}
+
+/// The state halfway along an interval from `a` to `b`: mean position,
+/// velocity and angular velocity, orientation halfway by slerp. The DEM
+/// side moves a body linearly between the interval's ends, so its
+/// interval-mean wrench belongs to this state.
+pub fn midpoint(
+    a: &cosim_multibody::BodyState,
+    b: &cosim_multibody::BodyState,
+) -> cosim_multibody::BodyState {
+    cosim_multibody::BodyState {
+        position: (a.position + b.position) * 0.5,
+        orientation: a
+            .orientation
+            .try_slerp(&b.orientation, 0.5, 1e-12)
+            .unwrap_or(b.orientation),
+        velocity: (a.velocity + b.velocity) * 0.5,
+        angular_velocity: (a.angular_velocity + b.angular_velocity) * 0.5,
+    }
+}
+
+/// The interface Jacobian of a wrench sample, about the state its mean
+/// wrench belongs to: F(x, v) = F̄ + K (x − x̄) + C (v − v̄) over the next
+/// interval, with (x̄, v̄) = `about`, the previous interval's [`midpoint`].
+pub fn jacobian_about(w: &BodyWrench, about: cosim_multibody::BodyState) -> WrenchJacobian {
+    WrenchJacobian {
+        stiffness: Matrix6::from_fn(|r, c| w.stiffness[r][c]),
+        damping: Matrix6::from_fn(|r, c| w.damping[r][c]),
+        about,
     }
 }
 

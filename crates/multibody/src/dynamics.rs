@@ -12,7 +12,8 @@ use crate::force::joint_limit::eval_limits;
 use crate::force::{eval_elements, Element, ForceWork, SpringForce};
 use crate::joint::Joint;
 use crate::kinematics::{update_kin, Kin};
-use nalgebra::Vector3;
+use crate::linearized_wrench::WrenchJacobian;
+use nalgebra::{UnitQuaternion, Vector3};
 
 /// A driver's constraint rows: name, first row and number of rows.
 pub(crate) type DriverRows = (String, usize, usize);
@@ -45,11 +46,14 @@ impl Model {
 }
 
 /// External wrenches per body: force \[N\] and torque about the reference
-/// point [N·m], world frame.
+/// point [N·m], world frame, each held or linearised about a state.
 #[derive(Debug, Clone, Default)]
 pub(crate) struct Ext {
     pub f: Vec<Vector3<f64>>,
     pub t: Vec<Vector3<f64>>,
+    /// Where set, the wrench follows the body: (f, t) + the change
+    /// [`WrenchJacobian::change_at`] its state.
+    pub jacobian: Vec<Option<WrenchJacobian>>,
 }
 
 impl Ext {
@@ -58,6 +62,29 @@ impl Ext {
         Ext {
             f: vec![Vector3::zeros(); n],
             t: vec![Vector3::zeros(); n],
+            jacobian: vec![None; n],
+        }
+    }
+
+    /// Force \[N\] and torque about the reference point [N·m] on body `b`
+    /// at its COM state (`x`, `q`, `v`, `w`): the held wrench, plus the
+    /// linearised change where a Jacobian is set.
+    #[inline]
+    pub fn wrench_at(
+        &self,
+        b: usize,
+        body: &RigidBody,
+        x: &Vector3<f64>,
+        q: &UnitQuaternion<f64>,
+        v: &Vector3<f64>,
+        w: &Vector3<f64>,
+    ) -> (Vector3<f64>, Vector3<f64>) {
+        match &self.jacobian[b] {
+            None => (self.f[b], self.t[b]),
+            Some(j) => {
+                let (df, dt) = j.change_at(&body.reference_from_com(x, q, v, w));
+                (self.f[b] + df, self.t[b] + dt)
+            }
         }
     }
 }
@@ -119,8 +146,9 @@ impl Dynamics<'_> {
         fw.actuator_power = 0.0;
         for (b, body) in model.bodies.iter().enumerate() {
             let arm = ev.kin.rot[b] * body.com_offset;
-            fw.f[b] = model.gravity * body.mass + ext.f[b];
-            fw.tau[b] = ext.t[b] - arm.cross(&ext.f[b]);
+            let (f, t) = ext.wrench_at(b, body, &st.x[b], &st.p[b], &st.v[b], &st.w[b]);
+            fw.f[b] = model.gravity * body.mass + f;
+            fw.tau[b] = t - arm.cross(&f);
         }
         eval_elements(&model.elements, st, &ev.kin, t, fw);
         eval_limits(&model.joints, st, &ev.kin, fw);

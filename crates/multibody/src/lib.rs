@@ -68,6 +68,7 @@ pub mod integrate;
 pub mod joint;
 mod kinematics;
 mod linalg;
+pub mod linearized_wrench;
 pub mod system;
 pub mod time_function;
 
@@ -81,5 +82,6 @@ pub use error::{BuildError, StepError};
 pub use force::{ForceElement, SpringForce};
 pub use integrate::Integrator;
 pub use joint::{JointDef, JointFrame, JointId, JointKind, JointLimit, Marker};
+pub use linearized_wrench::WrenchJacobian;
 pub use system::{StepReport, System};
 pub use time_function::{FunctionValue, TimeFunction};

@@ -13,6 +13,7 @@ use crate::energy::{EnergyAudit, Powers};
 use crate::error::StepError;
 use crate::force::SpringForce;
 use crate::integrate::{self, Integrator, Scratch};
+use crate::linearized_wrench::WrenchJacobian;
 use nalgebra::Vector3;
 
 /// Result of one [`System::advance`] call.
@@ -129,6 +130,29 @@ impl System {
         }
         self.ext.f[body.0] = force_world;
         self.ext.t[body.0] = torque_world;
+        Ok(())
+    }
+
+    /// Makes the external wrench on `body` follow the body over the next
+    /// `advance` calls, linearised with `jacobian` (see
+    /// [`WrenchJacobian`]); `None` holds it constant again.
+    pub fn set_external_jacobian(
+        &mut self,
+        body: BodyId,
+        jacobian: Option<WrenchJacobian>,
+    ) -> Result<(), StepError> {
+        if body.0 >= self.model.bodies.len() {
+            return Err(StepError::UnknownBody { index: body.0 });
+        }
+        if jacobian.as_ref().is_some_and(|j| !j.is_finite()) {
+            return Err(StepError::NonFiniteInput {
+                what: format!(
+                    "external wrench Jacobian on body '{}'",
+                    self.model.bodies[body.0].name
+                ),
+            });
+        }
+        self.ext.jacobian[body.0] = jacobian;
         Ok(())
     }
 
@@ -298,7 +322,11 @@ impl System {
             pot -= body.mass * self.model.gravity.dot(&self.state.x[b]);
             let arm = r * body.com_offset;
             let v_ref = self.state.v[b] - self.state.w[b].cross(&arm);
-            p_ext += self.ext.f[b].dot(&v_ref) + self.ext.t[b].dot(&self.state.w[b]);
+            let st = &self.state;
+            let (f, t) = self
+                .ext
+                .wrench_at(b, body, &st.x[b], &st.p[b], &st.v[b], &st.w[b]);
+            p_ext += f.dot(&v_ref) + t.dot(&st.w[b]);
         }
         let mut p_drv = 0.0;
         for (_, r0, nr) in &self.model.drivers {

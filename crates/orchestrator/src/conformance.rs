@@ -787,6 +787,7 @@ fn mb_wrenches(bodies: &[MbBody]) -> Vec<BodyWrench> {
             force: b.force,
             torque: b.torque,
             peak_force: norm(b.force),
+            ..Default::default()
         })
         .collect()
 }

@@ -1,7 +1,8 @@
 //! A long fuzz run of the wire readers (benchmark-style, not part of the test
 //! suite): 1e6 control-plane inputs — random bytes, and valid messages with
 //! bytes flipped, truncated or extended — and 1e6 data-plane samples with
-//! random headers, lengths, body ids and values. Every input must be decoded
+//! random headers, lengths, body ids and values (poses, and wrenches with
+//! an interface Jacobian). Every input must be decoded
 //! or refused; a panic fails the run. Prints the counts.
 //!
 //! `cargo bench -p cosim-protocol --bench fuzz [-- N]`
@@ -53,7 +54,7 @@ fn seeds() -> Vec<Vec<u8>> {
             bed: None,
         },
         ControlMessage::Ready {
-            protocol_version: 3,
+            protocol_version: 4,
             role: Role::Dem,
             scene_digest: "00ff".into(),
             solver: "y".into(),
@@ -159,5 +160,44 @@ fn main() {
             Err(_) => bad += 1,
         }
     }
-    println!("data plane: {n} samples, {ok} accepted, {bad} refused, no panic");
+    println!("data plane: {n} pose samples, {ok} accepted, {bad} refused, no panic");
+    // Wrench samples from a seed with an interface Jacobian, one random
+    // entry of K or C (or a force) replaced per sample.
+    let seed = BodyWrench {
+        force: [0.0, 0.0, 120.0],
+        peak_force: 150.0,
+        stiffness: std::array::from_fn(|r| std::array::from_fn(|c| -1e5 * (r == c) as u8 as f64)),
+        damping: std::array::from_fn(|r| std::array::from_fn(|c| -40.0 * (r == c) as u8 as f64)),
+        ..Default::default()
+    };
+    let (mut ok, mut bad) = (0u64, 0u64);
+    let mut wrenches = vec![seed; 8];
+    for _ in 0..n {
+        let len = rng.below(9) as usize;
+        for (j, w) in wrenches.iter_mut().enumerate().take(len) {
+            *w = seed;
+            w.body_id = if rng.below(16) == 0 {
+                rng.next() as u32
+            } else {
+                j as u32
+            };
+            let (r, c) = (rng.below(6) as usize, rng.below(6) as usize);
+            match rng.below(3) {
+                0 => w.stiffness[r][c] = rng.f64(),
+                1 => w.damping[r][c] = rng.f64(),
+                _ => w.force[r % 3] = rng.f64(),
+            }
+        }
+        let header = StepHeader {
+            step: rng.below(4),
+            time: 0.0,
+            n_bodies: rng.below(9) as u32,
+            reserved: 0,
+        };
+        match check_sample(&header, &wrenches[..len], rng.below(4), 4) {
+            Ok(()) => ok += 1,
+            Err(_) => bad += 1,
+        }
+    }
+    println!("data plane: {n} wrench samples (with Jacobian), {ok} accepted, {bad} refused, no panic");
 }

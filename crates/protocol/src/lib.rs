@@ -40,8 +40,9 @@ pub mod wire;
 
 /// Version of the protocol. A peer announcing another version is refused.
 /// Version 2 added the checkpoint messages (`Checkpoint` … `Restored`);
-/// version 3 the bed report in `Ready` (it was named figures in every `Done`).
-pub const PROTOCOL_VERSION: u32 = 3;
+/// version 3 the bed report in `Ready` (it was named figures in every `Done`);
+/// version 4 the interface Jacobian (stiffness, damping) in `BodyWrench`.
+pub const PROTOCOL_VERSION: u32 = 4;
 
 pub use bed_report::BedReport;
 pub use control::{ControlMessage, DecodeError, Diagnostics, Role};

@@ -45,8 +45,12 @@ pub struct BodyPose {
 }
 
 /// DEM → multibody: contact load on one body over a coupling interval, world
-/// frame (64 bytes). Force and torque are interval averages (impulse ÷
-/// interval), so momentum crosses the interface exactly.
+/// frame (640 bytes). Force and torque are interval averages (impulse ÷
+/// interval), so momentum crosses the interface exactly. Stiffness and
+/// damping are the interface Jacobian at the interval's end state, 6×6
+/// row-major over (x, y, z, θx, θy, θz) of the reference point; all zero
+/// from a DEM solver that does not compute them (a multibody solver may
+/// ignore them).
 #[derive(Clone, Copy, Debug, Default, PartialEq, ZeroCopySend, Serialize, Deserialize)]
 #[type_name("cosim::BodyWrench")]
 #[repr(C)]
@@ -61,6 +65,11 @@ pub struct BodyWrench {
     pub torque: [f64; 3],
     /// Largest instantaneous contact-force magnitude within the interval \[N\].
     pub peak_force: f64,
+    /// K = ∂(force, torque)/∂(position, rotation) [N/m, N/rad; N·m/m, N·m/rad].
+    pub stiffness: [[f64; 6]; 6],
+    /// C = ∂(force, torque)/∂(velocity, angular velocity)
+    /// [N·s/m, N·s/rad; N·m·s/m, N·m·s/rad].
+    pub damping: [[f64; 6]; 6],
 }
 
 /// A data-plane sample that must be refused.
@@ -136,6 +145,8 @@ impl CheckedElement for BodyWrench {
             ("force", &self.force[..]),
             ("torque", &self.torque[..]),
             ("peak_force", std::slice::from_ref(&self.peak_force)),
+            ("stiffness", self.stiffness.as_flattened()),
+            ("damping", self.damping.as_flattened()),
         ]
         .into_iter()
         .find(|(_, v)| !all_finite(v))

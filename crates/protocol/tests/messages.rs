@@ -192,10 +192,22 @@ fn body_pose_layout_is_pinned() {
 
 #[test]
 fn body_wrench_and_header_layout_is_pinned() {
-    assert_eq!(std::mem::size_of::<BodyWrench>(), 64);
+    assert_eq!(std::mem::size_of::<BodyWrench>(), 640);
     assert_eq!(std::mem::offset_of!(BodyWrench, force), 8);
     assert_eq!(std::mem::offset_of!(BodyWrench, torque), 32);
     assert_eq!(std::mem::offset_of!(BodyWrench, peak_force), 56);
+    assert_eq!(std::mem::offset_of!(BodyWrench, stiffness), 64);
+    assert_eq!(std::mem::offset_of!(BodyWrench, damping), 352);
+    // Row-major: K[r][c] at 64 + 8 (6 r + c); serde writes the same bytes.
+    let mut w = BodyWrench::default();
+    w.stiffness[1][2] = -1.0;
+    w.damping[5][5] = 2.0;
+    let bytes = as_bytes(&w);
+    assert_eq!(&bytes[64 + 8 * 8..64 + 8 * 9], &(-1.0f64).to_le_bytes());
+    assert_eq!(&bytes[352 + 8 * 35..640], &2.0f64.to_le_bytes());
+    let encoded = bincode::serde::encode_to_vec(w, cosim_protocol::control::BINCODE_CONFIG)
+        .expect("a wrench encodes");
+    assert_eq!(&encoded[..], bytes);
     assert_eq!(std::mem::size_of::<StepHeader>(), 24);
     assert_eq!(std::mem::offset_of!(StepHeader, time), 8);
     assert_eq!(std::mem::offset_of!(StepHeader, n_bodies), 16);
@@ -328,6 +340,25 @@ fn data_samples_are_checked_for_step_length_order_and_finiteness() {
         err.to_string(),
         "wrench sample for step 4: non-finite torque of body 1: [0.0, 0.0, inf]"
     );
+    w[1].torque[2] = 0.0;
+    w[1].stiffness[3][4] = f64::NAN;
+    assert!(matches!(
+        check_sample(&h, &w, 4, 2),
+        Err(DataError::NonFinite {
+            field: "stiffness",
+            ..
+        })
+    ));
+    w[1].stiffness[3][4] = 0.0;
+    w[0].damping[0][0] = f64::NEG_INFINITY;
+    assert!(matches!(
+        check_sample(&h, &w, 4, 2),
+        Err(DataError::NonFinite {
+            body: 0,
+            field: "damping",
+            ..
+        })
+    ));
     w[1].torque[2] = 0.0;
     w[1].body_id = 7;
     assert!(matches!(

@@ -73,6 +73,12 @@ pub struct Coupling {
     /// Longest a server may take to start, build its model and answer the handshake \[s\].
     #[serde(default = "default_startup_deadline")]
     pub startup_deadline_s: f64,
+    /// The DEM side sends the interface Jacobian (contact stiffness and
+    /// damping about each body's reference point) with every wrench, and the
+    /// multibody side integrates each interval under the wrench linearised
+    /// with it instead of a constant one (scheme `serial` only).
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub interface_jacobian: bool,
 }
 
 fn default_spin_us() -> u64 {

@@ -214,6 +214,16 @@ fn check_coupling(c: &mut Checker, scene: &Scene) {
     c.positive("coupling.interval", k.interval);
     c.positive("coupling.step_deadline_s", k.step_deadline_s);
     c.positive("coupling.startup_deadline_s", k.startup_deadline_s);
+    if k.interface_jacobian && k.scheme != Scheme::Serial {
+        let scheme = format!("{:?}", k.scheme).to_lowercase();
+        c.push(
+            "coupling.interface_jacobian",
+            format!(
+                "needs scheme \"serial\" (the multibody side linearises the wrench about the \
+                 interval the DEM side has just stepped), got \"{scheme}\""
+            ),
+        );
+    }
     if k.spin_us > 1_000_000 {
         c.push(
             "coupling.spin_us",
