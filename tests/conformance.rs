@@ -47,8 +47,9 @@ fn result_of(stdout: &str, check: &str) -> Option<String> {
     })
 }
 
-/// Every check of the catalogue in `cosim_protocol::conformance` passes.
-fn all_pass(role: &str, checks: &[CheckSpec]) {
+/// Every check of the catalogue in `cosim_protocol::conformance` passes;
+/// returns the kit's table.
+fn all_pass(role: &str, checks: &[CheckSpec]) -> String {
     let tmp = temp(role);
     let server = format!("{role}-server");
     let out = kit(role, &[COSIM, &server], &tmp);
@@ -71,6 +72,7 @@ fn all_pass(role: &str, checks: &[CheckSpec]) {
         );
     }
     let _ = std::fs::remove_dir_all(&tmp);
+    stdout.into_owned()
 }
 
 #[test]
@@ -80,7 +82,13 @@ fn our_multibody_server_passes_every_check() {
 
 #[test]
 fn our_dem_server_passes_every_check() {
-    all_pass("dem", &conformance::DEM);
+    let table = all_pass("dem", &conformance::DEM);
+    // Ours sends the interface Jacobian: the check measured it.
+    let row = table
+        .lines()
+        .find(|l| l.starts_with("interface_stiffness"))
+        .expect("an interface_stiffness row");
+    assert!(row.contains("K_zz"), "{row}");
 }
 
 fn fails_naming(role: &str, solver: &[&str], check: &str) {

@@ -7,6 +7,8 @@
 //! generalized-α algorithmic acceleration aₙ (with whether it is set; the
 //! explicit integrators carry nothing). Orientations are stored as the four
 //! quaternion components, not renormalised, so they come back bit for bit.
+//! An external wrench's Jacobian ([`crate::WrenchJacobian`]) is not part of
+//! it: a caller that uses one sets it again before the next `advance`.
 
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};

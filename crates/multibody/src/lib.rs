@@ -39,7 +39,9 @@
 //!   [`SystemBuilder::add_driver`]`(Driver) -> usize`,
 //!   [`SystemBuilder::build`]`() -> Result<System, BuildError>`; [`System::dof`].
 //! * [`System::set_external_wrench`]`(body, force_world, torque_world_about_reference_point)`:
-//!   held constant over the following `advance` calls (Adams GFORCE equivalent).
+//!   held constant over the following `advance` calls (Adams GFORCE equivalent);
+//!   [`System::set_external_jacobian`]`(body, Some(WrenchJacobian))` makes it
+//!   follow the body, linearised with a partner's stiffness and damping.
 //! * [`System::advance`]`(dt_total, substeps, Integrator) -> Result<StepReport, StepError>`:
 //!   the report carries the constraint violation norm and the [`EnergyAudit`].
 //! * [`System::body_state`]`(body) -> BodyState` (reference point, world frame),
@@ -51,7 +53,7 @@
 //!
 //! ## Modules
 //! Model: [`body`], [`joint`], [`constraint`], [`force`], [`driver`],
-//! [`time_function`]. Assembly: [`build`]. Equations of motion: `kinematics`
+//! [`time_function`], [`linearized_wrench`]. Assembly: [`build`]. Equations of motion: `kinematics`
 //! (body-fixed points), `dynamics` (`u̇ = f(q, u, t)`). Time stepping:
 //! [`integrate`], [`system`], [`energy`], [`checkpoint`]. Errors: [`error`].
 

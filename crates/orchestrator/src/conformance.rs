@@ -776,6 +776,12 @@ fn multibody(
     Ok(())
 }
 
+/// The interface Jacobian the kit sends with every wrench to a multibody
+/// solver whose scene does not ask for it: a solver must ignore it, which
+/// the motion checks see (stiffness [N/m, N·m/rad], damping [N·s/m, N·m·s/rad]).
+const IGNORED_STIFFNESS: f64 = -1e3;
+const IGNORED_DAMPING: f64 = -10.0;
+
 /// The constant load of each kit body, published for every step.
 fn mb_wrenches(bodies: &[MbBody]) -> Vec<BodyWrench> {
     bodies
@@ -787,7 +793,12 @@ fn mb_wrenches(bodies: &[MbBody]) -> Vec<BodyWrench> {
             force: b.force,
             torque: b.torque,
             peak_force: norm(b.force),
-            ..Default::default()
+            stiffness: std::array::from_fn(|r| {
+                std::array::from_fn(|c| if r == c { IGNORED_STIFFNESS } else { 0.0 })
+            }),
+            damping: std::array::from_fn(|r| {
+                std::array::from_fn(|c| if r == c { IGNORED_DAMPING } else { 0.0 })
+            }),
         })
         .collect()
 }
@@ -1185,6 +1196,7 @@ fn dem(report: &mut Report, command: &[String], dir: &Path, names: RunNames) -> 
             "duration": duration,
             "coupling": {
                 "scheme": "serial",
+                "interface_jacobian": true,
                 "interval": DEM_INTERVAL,
                 "step_deadline_s": STEP_S,
                 "startup_deadline_s": READY_S,
@@ -1238,6 +1250,7 @@ fn dem(report: &mut Report, command: &[String], dir: &Path, names: RunNames) -> 
                 );
                 let floor = (e_star(&grain, &grain), PARTICLE_R);
                 let (d1, f) = squeezed(body, floor, mass * g, PRESS_OVERLAP);
+                check_interface_stiffness(report, &run.last_press, body, d1);
                 let rel = (run.mean_force - f).abs() / f;
                 report.add(
                     "hertz_force",
@@ -1266,10 +1279,47 @@ fn dem(report: &mut Report, command: &[String], dir: &Path, names: RunNames) -> 
     Ok(())
 }
 
+/// The DEM's interface Jacobian of the held body against the Hertz tangent
+/// stiffness dF/dδ = 2E*√(R*δ1) of its one contact, `body` = (E*, R*). The
+/// Jacobian is optional: one that is all zero passes, and the row says so.
+fn check_interface_stiffness(report: &mut Report, w: &BodyWrench, body: (f64, f64), d1: f64) {
+    let entries = || w.stiffness.iter().chain(&w.damping).flatten();
+    let expected = -2.0 * body.0 * (body.1 * d1).sqrt();
+    let k = w.stiffness;
+    let scale = entries().fold(0.0f64, |m, x| m.max(x.abs()));
+    let asymmetry = (0..6)
+        .flat_map(|r| (0..6).map(move |c| (r, c)))
+        .map(|(r, c)| (k[r][c] - k[c][r]).abs().max((w.damping[r][c] - w.damping[c][r]).abs()))
+        .fold(0.0f64, f64::max);
+    let (pass, measured) = if entries().all(|x| *x == 0.0) {
+        (true, "no Jacobian sent (all zero)".to_string())
+    } else {
+        let rel = (k[2][2] - expected) / expected;
+        (
+            rel.abs() <= 0.05 && asymmetry <= 1e-9 * scale && w.damping[2][2] < 0.0,
+            format!(
+                "K_zz {:.5e} N/m ({:+.3} %), C_zz {:.3e} N*s/m, max asymmetry {asymmetry:.1e}",
+                k[2][2],
+                100.0 * rel,
+                w.damping[2][2]
+            ),
+        )
+    };
+    report.add(
+        "interface_stiffness",
+        pass,
+        measured,
+        format!("K_zz {expected:.5e} N/m, K and C symmetric, C_zz < 0 (or no Jacobian)"),
+        "5 %",
+    );
+}
+
 /// What the DEM session measured.
 struct DemRun {
     /// Wrench of the far body, every step.
     far: Vec<BodyWrench>,
+    /// Wrench of the pressing body at the last step.
+    last_press: BodyWrench,
     /// Mean vertical force on the pressing body over the measuring window \[N\].
     mean_force: f64,
     /// Whether the particle's position came from the solver's bed file.
@@ -1315,6 +1365,7 @@ fn dem_session(
         angular_velocity: [0.0; 3],
     };
     let mut far = Vec::with_capacity(steps as usize);
+    let mut last_press = BodyWrench::default();
     let (mut sum, mut count) = (0.0, 0u64);
     let mut order_problems = Vec::new();
     let mut buf = Vec::with_capacity(2);
@@ -1351,6 +1402,7 @@ fn dem_session(
             }
         }
         far.push(buf[0]);
+        last_press = buf[1];
         if k >= measure_from {
             sum += buf[1].force[2];
             count += 1;
@@ -1369,6 +1421,7 @@ fn dem_session(
     );
     Ok(DemRun {
         far,
+        last_press,
         mean_force: if count > 0 {
             sum / count as f64
         } else {

@@ -26,6 +26,9 @@
 //!   particle–particle surface energy, or the paper's 0.8 J/m² when the scene
 //!   sets none);
 //! * coupling scheme serial/parallel;
+//! * interface Jacobian: serial at the intervals [`JACOBIAN_INTERVALS`] with
+//!   `coupling.interface_jacobian` on (the plain serial rows at the same
+//!   intervals are among the coupling-interval rows);
 //! * each preset of the scene file (`[presets.NAME]`), all its keys at once.
 //!
 //! A setting whose folder already holds a completed run of the same resolved
@@ -98,6 +101,10 @@ pub fn linear_stiffness(scene: &Scene, v: f64) -> Option<(f64, f64)> {
     (kn.is_finite() && kn > 0.0).then_some((kn, kt))
 }
 
+/// Coupling intervals of the interface-Jacobian rows \[s\] (those that are a
+/// whole number of the scene's DEM steps).
+pub const JACOBIAN_INTERVALS: [f64; 2] = [2e-4, 1e-3];
+
 fn set(k: &str, v: impl ToString) -> (String, String) {
     (k.to_string(), v.to_string())
 }
@@ -157,11 +164,18 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
         });
     }
     let paper_m = (1e-3 / dt).round().max(1.0) as u64;
+    // The intervals of the Jacobian rows that are whole numbers of DEM steps.
+    let jacobian_m: Vec<u64> = JACOBIAN_INTERVALS
+        .iter()
+        .map(|i| (i / dt).round().max(1.0) as u64)
+        .filter(|&m| JACOBIAN_INTERVALS.iter().any(|i| (m as f64 * dt - i).abs() <= 1e-9 * i))
+        .collect();
     let mut multiples: Vec<u64> = if quick {
         vec![1, paper_m]
     } else {
         vec![1, 2, 10, 20, paper_m]
     };
+    multiples.extend(&jacobian_m);
     multiples.retain(|&m| m != n0 && m as f64 * dt <= 1e-3 * (1.0 + 1e-9));
     multiples.sort_unstable();
     multiples.dedup();
@@ -278,6 +292,21 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
             overrides: vec![set("dem.cohesion", "none")],
         },
     });
+    for m in jacobian_m {
+        let i = m as f64 * dt;
+        let mut overrides = vec![
+            set("coupling.interval", i),
+            set("coupling.interface_jacobian", true),
+        ];
+        if scene.coupling.scheme != Scheme::Serial {
+            overrides.push(set("coupling.scheme", "serial"));
+        }
+        out.push(Setting {
+            knob: "interface_jacobian",
+            label: format!("interval={i:.1e}s ({m} dt) serial+Jacobian"),
+            overrides,
+        });
+    }
     out.push(match scene.coupling.scheme {
         Scheme::Serial => Setting {
             knob: "scheme",

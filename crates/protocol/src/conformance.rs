@@ -89,7 +89,7 @@ pub const MULTIBODY: [CheckSpec; 11] = [
 ];
 
 /// The checks of a DEM solver.
-pub const DEM: [CheckSpec; 6] = [
+pub const DEM: [CheckSpec; 7] = [
     HANDSHAKE,
     check(
         "zero_wrench_clear",
@@ -99,6 +99,11 @@ pub const DEM: [CheckSpec; 6] = [
     check(
         "hertz_force",
         "a sphere pressed onto a particle reports the Hertz force within 2 %",
+        true,
+    ),
+    check(
+        "interface_stiffness",
+        "its interface Jacobian has K_zz = -2E* sqrt(R* delta) within 5 %, K and C symmetric (or is absent)",
         true,
     ),
     check(
