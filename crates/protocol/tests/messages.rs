@@ -359,7 +359,7 @@ fn data_samples_are_checked_for_step_length_order_and_finiteness() {
             ..
         })
     ));
-    w[1].torque[2] = 0.0;
+    w[0].damping[0][0] = 0.0;
     w[1].body_id = 7;
     assert!(matches!(
         check_sample(&h, &w, 4, 2),
