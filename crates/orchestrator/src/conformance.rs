@@ -1289,7 +1289,11 @@ fn check_interface_stiffness(report: &mut Report, w: &BodyWrench, body: (f64, f6
     let scale = entries().fold(0.0f64, |m, x| m.max(x.abs()));
     let asymmetry = (0..6)
         .flat_map(|r| (0..6).map(move |c| (r, c)))
-        .map(|(r, c)| (k[r][c] - k[c][r]).abs().max((w.damping[r][c] - w.damping[c][r]).abs()))
+        .map(|(r, c)| {
+            (k[r][c] - k[c][r])
+                .abs()
+                .max((w.damping[r][c] - w.damping[c][r]).abs())
+        })
         .fold(0.0f64, f64::max);
     let (pass, measured) = if entries().all(|x| *x == 0.0) {
         (true, "no Jacobian sent (all zero)".to_string())

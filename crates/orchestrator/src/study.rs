@@ -168,7 +168,11 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
     let jacobian_m: Vec<u64> = JACOBIAN_INTERVALS
         .iter()
         .map(|i| (i / dt).round().max(1.0) as u64)
-        .filter(|&m| JACOBIAN_INTERVALS.iter().any(|i| (m as f64 * dt - i).abs() <= 1e-9 * i))
+        .filter(|&m| {
+            JACOBIAN_INTERVALS
+                .iter()
+                .any(|i| (m as f64 * dt - i).abs() <= 1e-9 * i)
+        })
         .collect();
     let mut multiples: Vec<u64> = if quick {
         vec![1, paper_m]

@@ -199,5 +199,7 @@ fn main() {
             Err(_) => bad += 1,
         }
     }
-    println!("data plane: {n} wrench samples (with Jacobian), {ok} accepted, {bad} refused, no panic");
+    println!(
+        "data plane: {n} wrench samples (with Jacobian), {ok} accepted, {bad} refused, no panic"
+    );
 }
