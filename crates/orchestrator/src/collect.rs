@@ -11,6 +11,7 @@ use std::process::ExitCode;
 
 use crate::plan::Plan;
 use crate::sweep::VariantResult;
+use crate::variant_jobs;
 
 /// `cosim collect`: exit 0 when every variant had a finished run and the
 /// table is written, 1 when some had none (the table is written with them
@@ -39,8 +40,8 @@ pub fn collect_command(dir: &Path) -> ExitCode {
         })
         .collect();
     let code = match plan.command.as_str() {
-        "sweep" => crate::sweep::collect(dir, &plan, &results),
-        "study" => crate::study::collect(dir, &plan, &results),
+        "sweep" => variant_jobs::collect(dir, &plan, &results, crate::sweep::tabulate),
+        "study" => variant_jobs::collect(dir, &plan, &results, crate::study::tabulate),
         other => {
             eprintln!(
                 "error: {}: command {other:?} is neither a sweep nor a study",

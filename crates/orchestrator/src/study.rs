@@ -575,35 +575,13 @@ pub fn study_command(
         .map(|r| r.expect("every setting ran"))
         .collect();
     let code = tabulate(&dir, &plan, &results, &scene);
-    let not_done = crate::variant_jobs::not_completed(&plan, &results);
-    if !not_done.is_empty() {
-        eprintln!("not completed: {}", not_done.join(", "));
-    }
-    if crate::interrupt::requested() {
-        eprintln!(
-            "error: interrupted (Ctrl-C or SIGTERM); the table holds the settings run so far, {}",
-            dir.display()
-        );
-        return ExitCode::FAILURE;
-    }
-    code
-}
-
-/// `cosim collect` of a study: the table and plot from the setting folders.
-pub fn collect(dir: &Path, plan: &crate::plan::Plan, results: &[VariantResult]) -> ExitCode {
-    match cosim_scene::load_with_overrides(&plan.scene, &plan.base) {
-        Ok(scene) => tabulate(dir, plan, results, &scene),
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
-        }
-    }
+    crate::variant_jobs::finish(&dir, &plan, &results, "settings", code)
 }
 
 /// Writes the study's table and plot from its settings' results (in the
 /// plan's order, the reference first); exit 1 when the reference did not
 /// complete.
-fn tabulate(
+pub(crate) fn tabulate(
     dir: &Path,
     plan: &crate::plan::Plan,
     results: &[VariantResult],

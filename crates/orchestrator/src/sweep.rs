@@ -470,35 +470,12 @@ pub fn sweep_command(
         &|i: usize, r: &VariantResult| crate::variant_jobs::report(&plan.jobs[i].label, r),
     );
     let code = tabulate(&dir, &plan, &results, &base_scene);
-    let stopped = crate::interrupt::requested();
-    let not_done = crate::variant_jobs::not_completed(&plan, &results);
-    if !not_done.is_empty() {
-        eprintln!("not completed: {}", not_done.join(", "));
-    }
-    if stopped {
-        eprintln!(
-            "error: interrupted (Ctrl-C or SIGTERM); the table holds the variants run so far, {}",
-            dir.display()
-        );
-        return ExitCode::FAILURE;
-    }
-    code
-}
-
-/// `cosim collect` of a sweep: the table and plots from the variant folders.
-pub fn collect(dir: &Path, plan: &crate::plan::Plan, results: &[VariantResult]) -> ExitCode {
-    match cosim_scene::load_with_overrides(&plan.scene, &plan.base) {
-        Ok(scene) => tabulate(dir, plan, results, &scene),
-        Err(e) => {
-            eprintln!("error: {e}");
-            ExitCode::from(2)
-        }
-    }
+    crate::variant_jobs::finish(&dir, &plan, &results, "variants", code)
 }
 
 /// Writes the sweep's table and plots from its variants' results (in the
 /// plan's order); exit 0 once the table is written.
-fn tabulate(
+pub(crate) fn tabulate(
     dir: &Path,
     plan: &crate::plan::Plan,
     results: &[VariantResult],

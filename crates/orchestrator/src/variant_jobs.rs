@@ -142,6 +142,45 @@ pub fn not_completed(plan: &Plan, results: &[VariantResult]) -> Vec<String> {
         .collect()
 }
 
+/// The end of a sweep or study whose table is written (`code`): names the
+/// variants that did not complete, and turns a Ctrl-C or SIGTERM into exit 1
+/// (the table then holds the `variants` run so far).
+pub fn finish(
+    dir: &Path,
+    plan: &Plan,
+    results: &[VariantResult],
+    variants: &str,
+    code: ExitCode,
+) -> ExitCode {
+    let not_done = not_completed(plan, results);
+    if !not_done.is_empty() {
+        eprintln!("not completed: {}", not_done.join(", "));
+    }
+    if crate::interrupt::requested() {
+        eprintln!(
+            "error: interrupted (Ctrl-C or SIGTERM); the table holds the {variants} run so far, {}",
+            dir.display()
+        );
+        return ExitCode::FAILURE;
+    }
+    code
+}
+
+/// Signature of a sweep's or study's table writer.
+pub type Tabulate = fn(&Path, &Plan, &[VariantResult], &Scene) -> ExitCode;
+
+/// `cosim collect`: the plan's scene with its base overrides, then the
+/// command's own table writer over the finished variants' results.
+pub fn collect(dir: &Path, plan: &Plan, results: &[VariantResult], tabulate: Tabulate) -> ExitCode {
+    match cosim_scene::load_with_overrides(&plan.scene, &plan.base) {
+        Ok(scene) => tabulate(dir, plan, results, &scene),
+        Err(e) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+    }
+}
+
 /// The bed seeds of `--seeds`, checked before anything runs: refused (exit
 /// 2) when the list is bad or the scene has no bed to reseed.
 pub fn seeds_for(
