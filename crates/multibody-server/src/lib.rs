@@ -355,6 +355,11 @@ impl Solver for MultibodySolver {
                 .into(),
             ));
         }
+        if let Some(problem) = state.unsound_interval_start() {
+            return Err(SolverError::State(
+                format!("multibody state: {problem}").into(),
+            ));
+        }
         self.interval_start = state.interval_start;
         self.system
             .restore_state(&state.system)
@@ -362,12 +367,34 @@ impl Solver for MultibodySolver {
     }
 }
 
-/// What the multibody server's checkpoint holds.
+/// What the multibody server's checkpoint holds (the payload of its
+/// `save_state`).
 #[derive(Serialize, Deserialize)]
-struct ServerState {
-    system: SystemState,
+pub struct ServerState {
+    /// The multibody system's coordinates and integrator state.
+    pub system: SystemState,
     /// [`MultibodySolver::interval_start`].
-    interval_start: Vec<cosim_multibody::BodyState>,
+    pub interval_start: Vec<cosim_multibody::BodyState>,
+}
+
+impl ServerState {
+    /// The first interval-start state no run can have saved: a non-finite
+    /// number or an orientation that is not a unit quaternion (to 1e-9 in
+    /// its squared norm, as [`SystemState`] checks its own).
+    fn unsound_interval_start(&self) -> Option<String> {
+        self.interval_start.iter().enumerate().find_map(|(i, s)| {
+            let finite = s
+                .position
+                .iter()
+                .chain(s.velocity.iter())
+                .chain(s.angular_velocity.iter())
+                .chain(s.orientation.coords.iter())
+                .all(|v| v.is_finite());
+            let off_unit = (s.orientation.coords.norm_squared() - 1.0).abs();
+            (!finite || off_unit.is_nan() || off_unit > 1e-9)
+                .then(|| format!("interval_start[{i}] is not finite or not a unit quaternion"))
+        })
+    }
 }
 
 /// The state halfway along an interval from `a` to `b`: mean position,

@@ -1,4 +1,5 @@
-//! The multibody server's own state payload ([`SystemState`], what its
+//! The multibody server's own state payload ([`ServerState`]: the
+//! `SystemState` and the bodies' interval-start states, what its
 //! checkpoint file holds and `Restore` decodes), damaged in every way the
 //! file readers are fuzzed with (cut short, a length field rewritten,
 //! random bytes written over it, bytes appended; as a checkpoint file with
@@ -10,8 +11,7 @@
 use std::path::Path;
 use std::sync::atomic::Ordering;
 
-use cosim_multibody::SystemState;
-use cosim_multibody_server::MultibodySolver;
+use cosim_multibody_server::{MultibodySolver, ServerState};
 use cosim_protocol::checkpoint::{decode_file, encode_file, CheckpointHeader};
 use cosim_protocol::solver::Solver;
 use cosim_protocol::BodyWrench;
@@ -63,19 +63,24 @@ fn the_sound_state_round_trips() {
 fn an_unsound_state_is_refused_naming_the_value() {
     let mut solver = lander();
     let good = solver.save_state().unwrap();
-    let mut state: SystemState = cosim_protocol::checkpoint::decode_payload(&good).unwrap();
-    state.x[2][1] = f64::NAN;
+    let mut state: ServerState = cosim_protocol::checkpoint::decode_payload(&good).unwrap();
+    state.system.x[2][1] = f64::NAN;
     let bytes = cosim_protocol::checkpoint::encode_payload(&state);
     let err = solver.restore_state(&bytes).unwrap_err().to_string();
     assert!(err.contains("x[2]") && err.contains("not finite"), "{err}");
-    state.x[2][1] = 0.0;
-    state.p[1] = [0.0; 4];
+    state.system.x[2][1] = 0.0;
+    state.system.p[1] = [0.0; 4];
     let bytes = cosim_protocol::checkpoint::encode_payload(&state);
     let err = solver.restore_state(&bytes).unwrap_err().to_string();
     assert!(
         err.contains("p[1]") && err.contains("unit quaternion"),
         "{err}"
     );
+    let mut state: ServerState = cosim_protocol::checkpoint::decode_payload(&good).unwrap();
+    state.interval_start[0].velocity.x = f64::NAN;
+    let bytes = cosim_protocol::checkpoint::encode_payload(&state);
+    let err = solver.restore_state(&bytes).unwrap_err().to_string();
+    assert!(err.contains("interval_start[0]"), "{err}");
 }
 
 proptest! {
@@ -98,7 +103,7 @@ proptest! {
     #[test]
     fn a_damaged_multibody_checkpoint_is_restored_or_refused_naming_it(d in damage(), reseal in any::<bool>()) {
         let mut solver = lander();
-        let state: SystemState =
+        let state: ServerState =
             cosim_protocol::checkpoint::decode_payload(&solver.save_state().unwrap()).unwrap();
         let header = CheckpointHeader {
             owner: "multibody".into(),
@@ -108,7 +113,7 @@ proptest! {
         let bytes = damaged(&encode_file(&header, &state), &d, reseal);
         let path = Path::new("run/checkpoints/step-3/multibody.ckpt");
         LARGEST.store(0, Ordering::Relaxed);
-        let read = decode_file::<SystemState>(path, &bytes);
+        let read = decode_file::<ServerState>(path, &bytes);
         let largest = LARGEST.load(Ordering::Relaxed);
         prop_assert!(largest <= bound(bytes.len()), "{d:?}: allocated {largest} bytes for a {}-byte file", bytes.len());
         match read {
