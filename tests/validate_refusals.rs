@@ -3,7 +3,7 @@
 //! malformed mesh, a bed the container or the machine cannot hold, a
 //! fixed-size array of the wrong length, a step too small to finish, masses
 //! and inertias below their floors, a gravity the bed cannot settle under
-//! and names that break CSV headers. Both exit 2 and name the key.
+//! or a settling threshold it cannot reach there, and names that break CSV headers. Both exit 2 and name the key.
 //! `validate` takes `run`'s `--set` and `--preset`. Every shipped scene
 //! still validates.
 
@@ -255,7 +255,9 @@ fn a_gravity_the_bed_cannot_settle_under_is_refused_with_the_limit() {
             "exceeds the settling overlap limit 0.5",
         ],
     );
-    // At 700 m/s² the estimate is 0.47 × r, and settling meets no overlap stop.
+    // At 700 m/s² the estimate is 0.47 × r, and settling meets no overlap
+    // stop; with the settling threshold the refusal below suggests (measured:
+    // it settles) the scene validates.
     let dir = case_dir("gravity-700");
     let scene = scene_with(
         &dir,
@@ -264,10 +266,43 @@ fn a_gravity_the_bed_cannot_settle_under_is_refused_with_the_limit() {
                 "gravity = [0.0, 0.0, -9.81]",
                 "gravity = [0.0, 0.0, -700.0]",
             ),
+            (
+                "settle_ke_per_particle = 1e-9",
+                "settle_ke_per_particle = 2e-7",
+            ),
             shapeless,
         ],
     );
     run_ok(&["validate", scene.to_str().unwrap()]);
+}
+
+#[test]
+fn a_settling_threshold_the_bed_cannot_reach_under_its_gravity_is_refused() {
+    // Before: |g| = 700 m/s² with the small scene's 1e-9 J validated, then
+    // bed preparation ended with "not settled after 400000 steps", the bed
+    // keeping 4.4e-9 to 7e-8 J per particle.
+    let dir = case_dir("settle-ke-700");
+    let scene = scene_with(
+        &dir,
+        &[
+            (
+                "gravity = [0.0, 0.0, -9.81]",
+                "gravity = [0.0, 0.0, -700.0]",
+            ),
+            (SPHERE_SHAPE, ""),
+        ],
+    );
+    assert_both_refuse(
+        "settle-ke-700",
+        &scene,
+        &[
+            "bed.settle_ke_per_particle = 1e-9 J",
+            "|g| = 700 m/s²",
+            "about 4.0e-9 J",
+            "not settled",
+            "to 2.0e-7 J or more",
+        ],
+    );
 }
 
 #[test]

@@ -10,6 +10,7 @@
 
 mod impact_overlap;
 mod mesh_mass;
+mod settling_energy;
 mod settling_overlap;
 
 use std::path::{Path, PathBuf};
@@ -181,6 +182,13 @@ pub fn check_impact_overlap(scene: &Scene) -> Result<(), String> {
 /// module derives both depths).
 pub fn check_settling_overlap(scene: &Scene) -> Result<(), String> {
     settling_overlap::check_settling_overlap(scene)
+}
+
+/// Refuses a `bed.settle_ke_per_particle` below the kinetic energy the bed
+/// keeps while settling under the scene's gravity (the `settling_energy`
+/// module derives the estimate).
+pub fn check_settling_energy(scene: &Scene) -> Result<(), String> {
+    settling_energy::check_settling_energy(scene)
 }
 
 /// The time-step report of a scene, and the refusal of a step past the limit.

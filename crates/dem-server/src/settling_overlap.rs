@@ -36,7 +36,7 @@ use cosim_scene::{ContactModel, Scene};
 use crate::impact_overlap::{collision_depth, Model};
 
 /// Overlap \[m\] of a particle resting on a flat wall under the load `f` \[N\].
-fn static_depth(model: &Model, r_eff: f64, e_star: f64, f: f64) -> f64 {
+pub(crate) fn static_depth(model: &Model, r_eff: f64, e_star: f64, f: f64) -> f64 {
     match model {
         Model::Hertz => (3.0 * f / (4.0 * e_star * r_eff.sqrt())).powf(2.0 / 3.0),
         Model::Linear { kn } => f / kn,

@@ -938,8 +938,9 @@ fn check_clear_of_bed(scene: &Scene, bed_top: f64) -> Result<(), String> {
 /// before any process of a run is spawned: every contact mesh loads with the
 /// DEM side's loader (relative paths against `base`), the particles' memory
 /// estimate fits in the available memory, the DEM time step is within its
-/// stability limit, and neither impacts nor the bed under gravity (settling
-/// or at rest) overlap past the DEM's limits.
+/// stability limit, neither impacts nor the bed under gravity (settling
+/// or at rest) overlap past the DEM's limits, and the bed's settling
+/// threshold is above the kinetic energy it keeps under that gravity.
 pub fn preflight(scene: &Scene, base: &Path) -> Result<(), String> {
     cosim_dem_server::check_meshes(scene, base)?;
     if let Some(budget) = MemoryBudget::of(scene) {
@@ -950,6 +951,7 @@ pub fn preflight(scene: &Scene, base: &Path) -> Result<(), String> {
         info!("{}", cosim_dem_server::describe_report(&report));
         check?;
         cosim_dem_server::check_settling_overlap(scene)?;
+        cosim_dem_server::check_settling_energy(scene)?;
         cosim_dem_server::check_impact_overlap(scene)?;
     }
     if let Some(audit) = model_audit(scene)? {
