@@ -89,7 +89,7 @@ pub fn check_settling_energy(scene: &Scene) -> Result<(), String> {
         return Err(format!(
             "bed.settle_ke_per_particle = {threshold:e} J is below the kinetic energy a settling \
              bed keeps under gravity = {:?} (|g| = {g} m/s²): at least about {residual:.1e} J per \
-             particle ({UNREACHABLE_FRACTION} × the elastic energy {energy:.3e} J of a contact \
+             particle ({UNREACHABLE_FRACTION:e} × the elastic energy {energy:.3e} J of a contact \
              between two particles of radius {r} m carrying one's weight, {weight:.3e} N; \
              {stiffness}), so bed preparation would end with \"not settled\"; set \
              bed.settle_ke_per_particle to {:.1e} J or more, or lower |g|",
