@@ -422,7 +422,11 @@ fn check_dem(c: &mut Checker, scene: &Scene, dem: &Dem) {
                     "bed.count",
                     format!("must be in 1..={MAX_PARTICLES}, got {}", b.count),
                 );
-            } else if let Some(p) = &scene.particles {
+            } else if let Some(p) = scene
+                .particles
+                .as_ref()
+                .filter(|p| size_is_accepted(&p.size))
+            {
                 bed_capacity::check_bed_capacity(c, b, &p.size);
             }
             c.positive("bed.settle_ke_per_particle", b.settle_ke_per_particle);
@@ -484,7 +488,11 @@ fn check_dem(c: &mut Checker, scene: &Scene, dem: &Dem) {
                     );
                 }
             }
-            if let Some(p) = &scene.particles {
+            if let Some(p) = scene
+                .particles
+                .as_ref()
+                .filter(|p| size_is_accepted(&p.size))
+            {
                 if let Some(r) = max_radius(&p.size) {
                     let width = (0..3)
                         .map(|i| b.container_max[i] - b.container_min[i])
@@ -555,6 +563,15 @@ fn check_size(c: &mut Checker, size: &SizeDistribution) {
             scale_fines,
         } => sieve_curve::check_sieve_curve(c, sizes, passing, *cutoff, *scale_fines),
     }
+}
+
+/// Whether [`check_size`] accepts the distribution. The checks derived from
+/// the sizes (bed capacity, container width, bed top) run only then: on a
+/// refused distribution they would quote sizes the run never uses.
+fn size_is_accepted(size: &SizeDistribution) -> bool {
+    let mut scratch = Checker { issues: Vec::new() };
+    check_size(&mut scratch, size);
+    scratch.issues.is_empty()
 }
 
 /// Smallest particle radius of a distribution \[m\].
@@ -897,6 +914,9 @@ fn check_initial_overlap(c: &mut Checker, scene: &Scene) {
     let (Some(bed), Some(p)) = (&scene.bed, &scene.particles) else {
         return;
     };
+    if !size_is_accepted(&p.size) {
+        return;
+    }
     let Some(r) = min_radius(&p.size) else { return };
     let Some(bed_top) = lowest_bed_top(bed, r) else {
         return;

@@ -104,3 +104,16 @@ fn scale_fines_admits_a_curve_wider_than_the_grid_allows() {
     );
     load(&path, &text).unwrap();
 }
+
+/// A refused curve is reported alone: the checks derived from the sizes
+/// (bed top, capacity, container width) would quote sizes the run never
+/// uses, so they are left out until the curve is accepted.
+#[test]
+fn a_refused_curve_hides_the_checks_derived_from_it() {
+    let (path, text) = scene_with(
+        r#"{ kind = "sieve", sizes = [0.006, 0.008, 0.010], passing = [0.0, 50.0, 100.0], cutoff = 0.02 }"#,
+    );
+    let err = load(&path, &text).expect_err("a cutoff above the largest size is refused");
+    assert!(err.contains("particles.size.cutoff"), "{err}");
+    assert!(!err.contains("expected bed top"), "{err}");
+}

@@ -183,3 +183,30 @@ pub fn number_mean_diameter_power(size: &SizeDistribution, k: f64) -> Option<f64
     let m = num / den;
     (m.is_finite() && m > 0.0).then_some(m)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// One log-linear stretch from a to b = 2a, all of it modelled: the mass
+    /// is uniform in ln d, so the mass density is ∝ 1/d and the number
+    /// density ∝ d⁻⁴, and E\[dᵏ\] = ∫ dᵏ⁻⁴ dd / ∫ d⁻⁴ dd over [a, 2a]:
+    /// E\[d\] = 9a/7 and E\[d³\] = 24 ln 2 a³ / 7. Weighted by mass instead
+    /// they would be a / ln 2 (12 % larger) and 7a³ / (3 ln 2).
+    #[test]
+    fn the_number_moments_of_one_stretch_have_their_closed_form() {
+        let a = 0.002;
+        let size = SizeDistribution::Sieve {
+            sizes: vec![a, 2.0 * a],
+            passing: vec![0.0, 100.0],
+            cutoff: a,
+            scale_fines: None,
+        };
+        let close = |got: f64, want: f64| (got - want).abs() <= 1e-12 * want;
+        let mean = number_mean_diameter_power(&size, 1.0).unwrap();
+        assert!(close(mean, 9.0 * a / 7.0), "E[d] = {mean} m");
+        let third = number_mean_diameter_power(&size, 3.0).unwrap();
+        let want = 24.0 * std::f64::consts::LN_2 * a.powi(3) / 7.0;
+        assert!(close(third, want), "E[d³] = {third} m³, want {want}");
+    }
+}
