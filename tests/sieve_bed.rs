@@ -1,6 +1,7 @@
 //! A bed from a sieve curve generates and runs: `configs/sphere_drop_sieve.toml`
 //! from a fresh bed cache writes `bed_grading.csv` (the realised mass passing
-//! at each sieve against the target) and states the largest deviation.
+//! at each sieve against the target) and states the largest deviation and
+//! the unmodelled fines on the console and in `summary.json`.
 
 mod common;
 
@@ -25,7 +26,8 @@ fn a_sieve_curve_bed_generates_runs_and_reports_its_grading() {
         console.contains("grading against the sieve curve: largest deviation"),
         "{console}"
     );
-    assert_eq!(summary(&dir)["status"], "completed");
+    let summary = summary(&dir);
+    assert_eq!(summary["status"], "completed");
     let g = csv_columns(
         &dir.join("bed_grading.csv"),
         &[
@@ -52,6 +54,24 @@ fn a_sieve_curve_bed_generates_runs_and_reports_its_grading() {
             g[2]
         );
     }
+    // summary.json quotes the grading: the largest deviation over the
+    // sieves, and the 10 % of the mass finer than the cutoff.
+    let deviation = (0..5)
+        .map(|k| (g[3][k] - g[2][k]).abs())
+        .fold(0.0, f64::max);
+    // serde_json reads floats back to within an ulp or so, not exactly.
+    let quoted = summary["bed_grading_max_deviation_percent"]
+        .as_f64()
+        .unwrap_or(f64::NAN);
+    assert!(
+        (quoted - deviation).abs() <= 1e-12 * deviation,
+        "{quoted} against {deviation} from bed_grading.csv: {summary}"
+    );
+    assert_eq!(
+        summary["bed_unmodelled_mass_percent"].as_f64(),
+        Some(10.0),
+        "{summary}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&cache);
 }

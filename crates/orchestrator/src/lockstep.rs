@@ -26,6 +26,7 @@ use cosim_scene::{Motion, Scene};
 use tracing::{info, warn};
 
 use crate::atomic_file;
+use crate::bed_grading;
 use crate::checkpoint::{OrchestratorState, Resume};
 use crate::children::{describe, ServerProcess};
 use crate::memory_budget::MemoryBudget;
@@ -836,6 +837,18 @@ pub(crate) fn run_and_report(
         Err(e) => (None, Some(e)),
     };
     let mut summary = summary_json(scene, outcome.as_ref(), error.as_ref(), wall);
+    // The server wrote the grading before it reported its bed.
+    if outcome.as_ref().is_some_and(|o| o.bed.is_some()) {
+        match bed_grading::summary_figures(scene, dir) {
+            Some(Ok(figures)) => {
+                for (key, value) in figures {
+                    summary[key] = serde_json::json!(value);
+                }
+            }
+            Some(Err(e)) => warn!("bed grading not in summary.json: {e}"),
+            None => {}
+        }
+    }
     if let Ok(Some(audit)) = model_audit(scene) {
         for line in audit.lines() {
             warn!("{line}");

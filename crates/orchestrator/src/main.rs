@@ -8,6 +8,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 
 mod atomic_file;
+mod bed_grading;
 mod bed_progress;
 mod calibrate;
 mod calibration_param;
