@@ -373,7 +373,9 @@ impl Solver for MultibodySolver {
 pub struct ServerState {
     /// The multibody system's coordinates and integrator state.
     pub system: SystemState,
-    /// [`MultibodySolver::interval_start`].
+    /// Each body's state at the start of the last interval advanced (the
+    /// linearised wrench of `coupling.interface_jacobian` is taken about the
+    /// midpoint of it and the interval's end).
     pub interval_start: Vec<cosim_multibody::BodyState>,
 }
 
