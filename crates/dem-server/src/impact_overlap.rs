@@ -33,43 +33,85 @@ pub(crate) enum Model {
     Linear { kn: f64 },
 }
 
+/// What the preflight depth checks read from a scene: its smallest
+/// particle, that particle's material and the normal law.
+pub(crate) struct SmallestParticle<'a> {
+    /// Radius \[m\].
+    pub radius: f64,
+    /// Mass \[kg\].
+    pub mass: f64,
+    /// The particles' material.
+    pub material: Material,
+    /// Its index in `materials` and its name, for the keys a message names.
+    pub material_index: usize,
+    pub material_name: &'a str,
+    pub model: Model,
+}
+
+impl<'a> SmallestParticle<'a> {
+    /// None when the scene has no DEM or particles, no size or material to
+    /// read, or a linear law without `dem.linear` (validation names those).
+    pub(crate) fn of(scene: &'a Scene) -> Option<Self> {
+        let (dem, p) = (scene.dem.as_ref()?, scene.particles.as_ref()?);
+        let radius = cosim_scene::validate::min_radius(&p.size)?;
+        let material = material(scene.material(&p.material)?);
+        let model = match (&dem.contact_model, &dem.linear) {
+            (ContactModel::Linear, Some(l)) => Model::Linear { kn: l.kn },
+            (ContactModel::Linear, None) => return None,
+            (ContactModel::HertzMindlin, _) => Model::Hertz,
+        };
+        let material_index = scene
+            .materials
+            .iter()
+            .position(|m| m.name == p.material)
+            .unwrap_or(0);
+        Some(Self {
+            radius,
+            mass: material.density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3),
+            material,
+            material_index,
+            material_name: &p.material,
+            model,
+        })
+    }
+
+    /// Effective Young's modulus E* \[Pa\] of two such particles.
+    pub(crate) fn e_star(&self) -> f64 {
+        effective_youngs(&self.material, &self.material)
+    }
+}
+
+/// The DEM material of a scene material.
+fn material(m: &cosim_scene::Material) -> Material {
+    Material {
+        density: m.density,
+        shear_modulus: m.shear_modulus,
+        poisson: m.poisson,
+    }
+}
+
 /// Refuses a scene whose particle–particle or particle–body collisions at
 /// the impact speed `v` [m/s] overlap past `dem.overlap_limit_fraction` of
 /// the smallest particle radius; the message names the keys that set it.
 pub fn check_impact_overlap(scene: &Scene, v: f64) -> Result<(), String> {
-    let (Some(dem), Some(p)) = (&scene.dem, &scene.particles) else {
+    let (Some(dem), Some(smallest)) = (&scene.dem, SmallestParticle::of(scene)) else {
         return Ok(());
     };
-    let Some(r) = cosim_scene::validate::min_radius(&p.size) else {
-        return Ok(());
-    };
-    let Some(pm) = scene.material(&p.material) else {
-        return Ok(());
-    };
-    let material = |m: &cosim_scene::Material| Material {
-        density: m.density,
-        shear_modulus: m.shear_modulus,
-        poisson: m.poisson,
-    };
-    let particle = material(pm);
-    let model = match (&dem.contact_model, &dem.linear) {
-        (ContactModel::Linear, Some(l)) => Model::Linear { kn: l.kn },
-        (ContactModel::Linear, None) => return Ok(()),
-        (ContactModel::HertzMindlin, _) => Model::Hertz,
-    };
+    let SmallestParticle {
+        radius: r,
+        mass,
+        material: particle,
+        material_index: index,
+        ref model,
+        ..
+    } = smallest;
     let limit = dem.overlap_limit_fraction;
-    let mass = particle.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
-    let index = scene
-        .materials
-        .iter()
-        .position(|m| m.name == p.material)
-        .unwrap_or(0);
     let stiffness_keys = match model {
         Model::Hertz => format!("materials[{index}].shear_modulus, materials[{index}].poisson"),
         Model::Linear { .. } => "dem.linear.kn".to_string(),
     };
     let depth = collision_depth(
-        &model,
+        model,
         0.5 * mass,
         0.5 * r,
         effective_youngs(&particle, &particle),
@@ -81,7 +123,7 @@ pub fn check_impact_overlap(scene: &Scene, v: f64) -> Result<(), String> {
              impact speed {v:.3} m/s overlap by {:.3e} × their radius (head-on, free; E* = \
              {:.3e} Pa), which exceeds dem.overlap_limit_fraction = {limit}: the contact is too \
              soft for this impact and the run would stop at the step of the first such contact",
-            p.material,
+            smallest.material_name,
             depth / r,
             effective_youngs(&particle, &particle),
         ));
@@ -99,7 +141,7 @@ pub fn check_impact_overlap(scene: &Scene, v: f64) -> Result<(), String> {
         };
         let r_eff = 1.0 / (1.0 / r + 1.0 / body_radius);
         let e_star = effective_youngs(&particle, &material(bm));
-        let depth = collision_depth(&model, mass, r_eff, e_star, v);
+        let depth = collision_depth(model, mass, r_eff, e_star, v);
         if (depth / r).is_nan() || depth / r > limit {
             let radius = if body_radius.is_finite() {
                 format!(" and bodies[{i}].shape.radius = {body_radius:e} m")
@@ -115,7 +157,7 @@ pub fn check_impact_overlap(scene: &Scene, v: f64) -> Result<(), String> {
                  run stops at the step of that contact)",
                 b.name,
                 depth / r,
-                p.material,
+                smallest.material_name,
                 bm.name,
             ));
         }

@@ -18,11 +18,9 @@
 //! [`UNREACHABLE_FRACTION`] lies below all of them; [`SUGGESTED_FRACTION`]
 //! above every median.
 
-use cosim_dem::material::effective_youngs;
-use cosim_dem::Material;
-use cosim_scene::{ContactModel, Scene};
+use cosim_scene::Scene;
 
-use crate::impact_overlap::Model;
+use crate::impact_overlap::{Model, SmallestParticle};
 use crate::settling_overlap::static_depth;
 
 /// A threshold below this fraction of U cannot be reached while settling.
@@ -46,43 +44,28 @@ fn contact_energy(model: &Model, r: f64, e_star: f64, f: f64) -> f64 {
 /// message names the keys, the estimate and a threshold that settling
 /// reaches.
 pub fn check_settling_energy(scene: &Scene) -> Result<(), String> {
-    let (Some(dem), Some(p), Some(bed)) = (&scene.dem, &scene.particles, &scene.bed) else {
+    let (Some(bed), Some(smallest)) = (&scene.bed, SmallestParticle::of(scene)) else {
         return Ok(());
     };
-    let Some(r) = cosim_scene::validate::min_radius(&p.size) else {
-        return Ok(());
-    };
-    let Some(pm) = scene.material(&p.material) else {
-        return Ok(());
-    };
-    let model = match (&dem.contact_model, &dem.linear) {
-        (ContactModel::Linear, Some(l)) => Model::Linear { kn: l.kn },
-        (ContactModel::Linear, None) => return Ok(()),
-        (ContactModel::HertzMindlin, _) => Model::Hertz,
-    };
-    let material = Material {
-        density: pm.density,
-        shear_modulus: pm.shear_modulus,
-        poisson: pm.poisson,
-    };
+    let SmallestParticle {
+        radius: r,
+        mass,
+        material_index: index,
+        ref model,
+        ..
+    } = smallest;
     let g = scene.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
-    let mass = material.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     let weight = mass * g;
-    let e_star = effective_youngs(&material, &material);
-    let energy = contact_energy(&model, r, e_star, weight);
+    let e_star = smallest.e_star();
+    let energy = contact_energy(model, r, e_star, weight);
     let residual = UNREACHABLE_FRACTION * energy;
     let threshold = bed.settle_ke_per_particle;
     if threshold < residual {
-        let index = scene
-            .materials
-            .iter()
-            .position(|m| m.name == p.material)
-            .unwrap_or(0);
         let stiffness = match model {
             Model::Hertz => format!(
                 "materials[{index}].shear_modulus, materials[{index}].poisson ({:?}: E* = \
                  {e_star:.3e} Pa)",
-                p.material
+                smallest.material_name
             ),
             Model::Linear { kn } => format!("dem.linear.kn = {kn:e} N/m"),
         };
@@ -103,18 +86,7 @@ pub fn check_settling_energy(scene: &Scene) -> Result<(), String> {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    /// The small scene with each `(from, to)` replacement made.
-    fn small_scene(edits: &[(&str, &str)]) -> Scene {
-        let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
-            .join("../../configs/sphere_drop_small.toml");
-        let mut text = std::fs::read_to_string(&path).unwrap();
-        for (from, to) in edits {
-            assert!(text.contains(from), "no {from:?}");
-            text = text.replacen(from, to, 1);
-        }
-        cosim_scene::load::parse_toml(&path, &text).unwrap()
-    }
+    use crate::settling_overlap::tests::small_scene;
 
     #[test]
     fn the_small_scene_reaches_its_threshold() {

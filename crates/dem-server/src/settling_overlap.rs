@@ -27,13 +27,11 @@
 //! one near |g| = 4600 m/s².
 
 use cosim_dem::bed::INSERT_PACKING;
-use cosim_dem::material::effective_youngs;
 use cosim_dem::stability::GuardConfig;
-use cosim_dem::Material;
 use cosim_scene::validate::bed_capacity::{mean_particle_volume, RANDOM_CLOSE_PACKING};
-use cosim_scene::{ContactModel, Scene};
+use cosim_scene::Scene;
 
-use crate::impact_overlap::{collision_depth, Model};
+use crate::impact_overlap::{collision_depth, Model, SmallestParticle};
 
 /// Overlap \[m\] of a particle resting on a flat wall under the load `f` \[N\].
 pub(crate) fn static_depth(model: &Model, r_eff: f64, e_star: f64, f: f64) -> f64 {
@@ -47,28 +45,25 @@ pub(crate) fn static_depth(model: &Model, r_eff: f64, e_star: f64, f: f64) -> f6
 /// limits while it settles or once it rests; the message names the keys
 /// that set it and the limit.
 pub fn check_settling_overlap(scene: &Scene) -> Result<(), String> {
-    let (Some(dem), Some(p), Some(bed)) = (&scene.dem, &scene.particles, &scene.bed) else {
-        return Ok(());
-    };
-    let (Some(r), Some(volume)) = (
-        cosim_scene::validate::min_radius(&p.size),
-        mean_particle_volume(&p.size),
+    let (Some(dem), Some(p), Some(bed), Some(smallest)) = (
+        &scene.dem,
+        &scene.particles,
+        &scene.bed,
+        SmallestParticle::of(scene),
     ) else {
         return Ok(());
     };
-    let Some(pm) = scene.material(&p.material) else {
+    let Some(volume) = mean_particle_volume(&p.size) else {
         return Ok(());
     };
-    let model = match (&dem.contact_model, &dem.linear) {
-        (ContactModel::Linear, Some(l)) => Model::Linear { kn: l.kn },
-        (ContactModel::Linear, None) => return Ok(()),
-        (ContactModel::HertzMindlin, _) => Model::Hertz,
-    };
-    let material = Material {
-        density: pm.density,
-        shear_modulus: pm.shear_modulus,
-        poisson: pm.poisson,
-    };
+    let SmallestParticle {
+        radius: r,
+        mass,
+        ref material,
+        material_index: index,
+        ref model,
+        ..
+    } = smallest;
     let g = scene.gravity.iter().map(|x| x * x).sum::<f64>().sqrt();
     let size = |k: usize| bed.container_max[k] - bed.container_min[k];
     let solid_height = bed.count as f64 * volume / (size(0) * size(1));
@@ -77,14 +72,8 @@ pub fn check_settling_overlap(scene: &Scene) -> Result<(), String> {
     let insert_height = (solid_height / INSERT_PACKING).min(size(2));
     let fall = (insert_height - bed_height).max(0.0);
     let v = (2.0 * g * fall).sqrt();
-    let e_star = effective_youngs(&material, &material);
-    let mass = material.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
+    let e_star = smallest.e_star();
     let settle_limit = GuardConfig::default().max_overlap_ratio;
-    let index = scene
-        .materials
-        .iter()
-        .position(|m| m.name == p.material)
-        .unwrap_or(0);
     let stiffness = match model {
         Model::Hertz => format!(
             "materials[{index}].shear_modulus, materials[{index}].poisson ({:?}: G = {:e} Pa, \
@@ -97,7 +86,7 @@ pub fn check_settling_overlap(scene: &Scene) -> Result<(), String> {
         "gravity = {:?} (|g| = {g} m/s²), bed.count = {}",
         scene.gravity, bed.count
     );
-    let fall_ratio = collision_depth(&model, 0.5 * mass, 0.5 * r, e_star, v) / r;
+    let fall_ratio = collision_depth(model, 0.5 * mass, 0.5 * r, e_star, v) / r;
     if fall_ratio.is_nan() || fall_ratio > settle_limit {
         return Err(format!(
             "{gravity}: bed settling drops particles from the insertion slab (top {insert_height:.4} m \
@@ -110,7 +99,7 @@ pub fn check_settling_overlap(scene: &Scene) -> Result<(), String> {
     }
     let footprint = 2.0 / 3.0 * std::f64::consts::PI * r * r / packing;
     let load = material.density * g * solid_height * footprint;
-    let static_ratio = static_depth(&model, r, e_star, load) / r;
+    let static_ratio = static_depth(model, r, e_star, load) / r;
     let (limit, limit_name) = if dem.overlap_limit_fraction < settle_limit {
         (dem.overlap_limit_fraction, "dem.overlap_limit_fraction")
     } else {
@@ -129,11 +118,11 @@ pub fn check_settling_overlap(scene: &Scene) -> Result<(), String> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     /// The small scene with each `(from, to)` replacement made.
-    fn small_scene(edits: &[(&str, &str)]) -> Scene {
+    pub(crate) fn small_scene(edits: &[(&str, &str)]) -> Scene {
         let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("../../configs/sphere_drop_small.toml");
         let mut text = std::fs::read_to_string(&path).unwrap();
