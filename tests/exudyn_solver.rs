@@ -20,7 +20,7 @@ use std::sync::OnceLock;
 mod common;
 use common::{
     adapter_env, cosim_run_with, csv_columns, describe, lander_struts_agree, metric, no_run_files,
-    out_dir, relative, repo, summary, StrutBounds, COSIM, SPHERE_STATE,
+    out_dir, relative, repo, run_lander_pair, summary, StrutBounds, COSIM, SPHERE_STATE,
 };
 
 const SETUP: &str = "solvers/exudyn/setup.sh";
@@ -538,17 +538,8 @@ fn model_script_mistakes_are_refused_naming_the_body() {
 #[test]
 fn the_exudyn_lander_agrees_with_ours_on_soil() {
     exudyn_env();
-    // One after the other: the second run reuses the bed the first cached.
-    let rs_dir = out_dir("lander-rust");
-    let rs = cosim_run("configs/lander_legs.toml", &rs_dir, &[]);
-    assert!(rs.status.success(), "{}", describe("Rust lander", &rs));
-    let ex_dir = out_dir("lander-exudyn");
-    let ex = cosim_run("configs/lander_legs_exudyn.toml", &ex_dir, &[]);
-    assert!(ex.status.success(), "{}", describe("Exudyn lander", &ex));
-    for dir in [&ex_dir, &rs_dir] {
-        assert_eq!(summary(dir)["steps_completed"], 1500);
-        no_run_files(dir);
-    }
+    let (rs_dir, ex_dir) =
+        run_lander_pair("configs/lander_legs_exudyn.toml", "lander-exudyn", "Exudyn");
     // The same legs on the same bed, both with generalized-alpha at 1e-4 s
     // and joints as constraints. Measured: peak 0.19 %, penetration 0.85 %,
     // impulse 0.17 % (0.44 %, 0.96 %, 0.23 % while the wrench acted half a

@@ -18,7 +18,7 @@ use std::sync::OnceLock;
 mod common;
 use common::{
     adapter_env, cosim_run_with, csv_columns, describe, lander_struts_agree, metric, no_run_files,
-    out_dir, relative, repo, summary, StrutBounds, COSIM, SPHERE_STATE,
+    out_dir, relative, repo, run_lander_pair, summary, StrutBounds, COSIM, SPHERE_STATE,
 };
 
 const SETUP: &str = "solvers/mujoco/setup.sh";
@@ -318,17 +318,8 @@ fn mjcf_mistakes_are_refused_naming_the_body() {
 #[test]
 fn the_mujoco_lander_agrees_with_ours_on_soil() {
     mujoco_env();
-    // One after the other: the second run reuses the bed the first cached.
-    let rs_dir = out_dir("lander-rust");
-    let rs = cosim_run("configs/lander_legs.toml", &rs_dir, &[]);
-    assert!(rs.status.success(), "{}", describe("Rust lander", &rs));
-    let mj_dir = out_dir("lander-mujoco");
-    let mj = cosim_run("configs/lander_legs_mujoco.toml", &mj_dir, &[]);
-    assert!(mj.status.success(), "{}", describe("MuJoCo lander", &mj));
-    for dir in [&mj_dir, &rs_dir] {
-        assert_eq!(summary(dir)["steps_completed"], 1500);
-        no_run_files(dir);
-    }
+    let (rs_dir, mj_dir) =
+        run_lander_pair("configs/lander_legs_mujoco.toml", "lander-mujoco", "MuJoCo");
     // The same legs on the same bed: ours integrates the joints as
     // constraints with generalized-alpha, MuJoCo as slide joints in reduced
     // coordinates with implicitfast, both at 1e-4 s. Measured: peak 0.15 %,

@@ -218,6 +218,29 @@ pub const SPHERE_STATE: [&str; 13] = [
     "sphere_wz",
 ];
 
+/// Runs `configs/lander_legs.toml` (our multibody server), then
+/// `theirs_scene` (an adapter's lander, run folder tagged `tag`), one after
+/// the other so the second reuses the bed the first cached; both must
+/// complete their 1500 steps and leave no run files. Returns the folders
+/// (ours, theirs).
+pub fn run_lander_pair(theirs_scene: &str, tag: &str, solver: &str) -> (PathBuf, PathBuf) {
+    let ours = out_dir("lander-rust");
+    let out = cosim_run_with("configs/lander_legs.toml", &ours, &[]);
+    assert!(out.status.success(), "{}", describe("Rust lander", &out));
+    let theirs = out_dir(tag);
+    let out = cosim_run_with(theirs_scene, &theirs, &[]);
+    assert!(
+        out.status.success(),
+        "{}",
+        describe(&format!("{solver} lander"), &out)
+    );
+    for dir in [&theirs, &ours] {
+        assert_eq!(summary(dir)["steps_completed"], 1500);
+        no_run_files(dir);
+    }
+    (ours, theirs)
+}
+
 /// `cosim run SCENE -o DIR --set S...`, from the repository root.
 pub fn cosim_run_with(scene: &str, dir: &Path, sets: &[String]) -> Output {
     let mut c = Command::new(COSIM);
