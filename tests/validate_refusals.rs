@@ -157,6 +157,24 @@ fn every_malformed_mesh_is_refused_by_validate_and_run_naming_key_and_file() {
 }
 
 #[test]
+fn a_crease_angle_outside_its_range_is_refused_by_key() {
+    let dir = case_dir("crease");
+    std::fs::write(dir.join("tetra.stl"), binary_stl(&tetrahedron())).unwrap();
+    let scene = scene_with(
+        &dir,
+        &[(
+            SPHERE_SHAPE,
+            "shape = { kind = \"mesh\", path = \"tetra.stl\", scale = 0.03, crease_angle = 1.6 }",
+        )],
+    );
+    assert_both_refuse(
+        "crease",
+        &scene,
+        &["bodies[0].shape.crease_angle", "[0, π/2) rad", "1.6"],
+    );
+}
+
+#[test]
 fn a_bed_beyond_the_container_is_refused_with_the_count_that_fits() {
     let dir = case_dir("count");
     let scene = scene_with(&dir, &[("count = 600", "count = 100000000")]);

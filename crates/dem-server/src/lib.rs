@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use cosim_dem::bed::{
     generate_or_load_with, Bed, BedProgress, BedSpec, SieveCurve, Silent, SizeDistribution,
 };
-use cosim_dem::geometry::{Cylinder, HemisphericalShell, SphereShape, Surface, TriMesh};
+use cosim_dem::geometry::{Cylinder, HemisphericalShell, MeshError, SphereShape, Surface, TriMesh};
 use cosim_dem::output::vtp::{write_bodies_vtp, write_pvd, write_vtp};
 use cosim_dem::stability::{TimeStepLimits, TimeStepReport};
 use cosim_dem::world::{BodyJacobian, WorldState};
@@ -291,8 +291,12 @@ fn surface(shape: &cosim_scene::Shape, base: &Path) -> Result<Box<dyn Surface>, 
             radius,
             half_height,
         } => Box::new(Cylinder::new(*radius, *half_height)),
-        cosim_scene::Shape::Mesh { path, scale } => {
-            Box::new(TriMesh::from_stl(base.join(path), *scale).map_err(|e| e.to_string())?)
+        cosim_scene::Shape::Mesh {
+            path,
+            scale,
+            crease_angle,
+        } => {
+            Box::new(load_mesh(&base.join(path), *scale, *crease_angle).map_err(|e| e.to_string())?)
         }
     })
 }
@@ -304,13 +308,28 @@ fn surface(shape: &cosim_scene::Shape, base: &Path) -> Result<Box<dyn Surface>, 
 /// relative paths are resolved against.
 pub fn check_meshes(scene: &Scene, base: &Path) -> Result<(), String> {
     for (i, b) in scene.bodies.iter().enumerate() {
-        if let Some(cosim_scene::Shape::Mesh { path, scale }) = &b.shape {
-            let mesh = TriMesh::from_stl(base.join(path), *scale)
+        if let Some(cosim_scene::Shape::Mesh {
+            path,
+            scale,
+            crease_angle,
+        }) = &b.shape
+        {
+            let mesh = load_mesh(&base.join(path), *scale, *crease_angle)
                 .map_err(|e| format!("bodies[{i}].shape.path: mesh {path:?}: {e}"))?;
             mesh_mass::check_mesh_mass(scene, i, b, &mesh)?;
         }
     }
     Ok(())
+}
+
+/// A body's contact mesh as the scene asks for it: the STL file scaled, with
+/// the scene's crease angle or the DEM default.
+fn load_mesh(path: &Path, scale: f64, crease_angle: Option<f64>) -> Result<TriMesh, MeshError> {
+    let mesh = TriMesh::from_stl(path, scale)?;
+    match crease_angle {
+        Some(angle) => mesh.with_crease_angle(angle),
+        None => Ok(mesh),
+    }
 }
 
 fn quat(q: [f64; 4]) -> UnitQuaternion<f64> {

@@ -1,4 +1,4 @@
-//! `cargo run --release -p cosim-dem --example bench_mesh -- [sphere|wheel] [particles] [triangles] [threads] [steps]`
+//! `cargo run --release -p cosim-dem --example bench_mesh -- [sphere|wheel] [particles] [triangles] [threads] [steps] [crease angle, rad]`
 //!
 //! The bench bed with a sphere or wheel body, analytic and as a mesh of
 //! about `triangles` triangles, stepped side by side
@@ -19,11 +19,24 @@ fn main() {
     let triangles = a.get(1).copied().unwrap_or(100_000);
     let threads = a.get(2).copied().unwrap_or(1);
     let steps = a.get(3).copied().unwrap_or(200);
+    let crease_angle = std::env::args()
+        .nth(6)
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(cosim_dem::geometry::DEFAULT_CREASE_ANGLE);
     let cache = std::env::var_os("COSIM_BED_CACHE")
         .map(std::path::PathBuf::from)
         .unwrap_or_else(|| std::env::temp_dir().join("cosim-dem-bench-cache"));
     let stl_dir = std::env::temp_dir().join(format!("cosim-bench-mesh-{}", std::process::id()));
-    match cosim_dem::mesh_bench::run(body, particles, triangles, threads, steps, &cache, &stl_dir) {
+    match cosim_dem::mesh_bench::run(
+        body,
+        particles,
+        triangles,
+        threads,
+        steps,
+        crease_angle,
+        &cache,
+        &stl_dir,
+    ) {
         Ok(r) => println!("{r:#?}"),
         Err(e) => {
             eprintln!("bench_mesh: {e}");

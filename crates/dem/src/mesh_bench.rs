@@ -137,12 +137,14 @@ pub struct MeshBenchResult {
 /// wheel: a multiple of 4), `steps` steps each on `threads` rayon threads.
 /// The STL file is written to `stl_dir` and removed afterwards; the bed
 /// comes from `cache_dir`.
+#[allow(clippy::too_many_arguments)]
 pub fn run(
     body: BenchBody,
     particles: usize,
     triangles: usize,
     threads: usize,
     steps: usize,
+    crease_angle: f64,
     cache_dir: &Path,
     stl_dir: &Path,
 ) -> Result<MeshBenchResult, MeshBenchError> {
@@ -162,7 +164,7 @@ pub fn run(
     write_stl(&stl, &soup)?;
     drop(soup);
     let t0 = Instant::now();
-    let mesh = TriMesh::from_stl(&stl, 1.0);
+    let mesh = TriMesh::from_stl(&stl, 1.0).and_then(|m| m.with_crease_angle(crease_angle));
     let load_seconds = t0.elapsed().as_secs_f64();
     let _ = std::fs::remove_file(&stl);
     let mesh = mesh?;

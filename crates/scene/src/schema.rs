@@ -601,6 +601,13 @@ pub enum Shape {
         path: String,
         #[serde(default = "default_scale")]
         scale: f64,
+        /// Crease angle \[rad\]: of two contacts of one particle whose
+        /// normals lie within it, only the deeper counts (nearly flat
+        /// concave creases, as rounding makes them in CAD exports); 0 keeps
+        /// every contact. Unset: the DEM default
+        /// (`cosim_dem::geometry::DEFAULT_CREASE_ANGLE`, 0.02 rad).
+        #[serde(default, skip_serializing_if = "Option::is_none")]
+        crease_angle: Option<f64>,
     },
 }
 

@@ -858,8 +858,18 @@ fn check_shape(c: &mut Checker, i: usize, shape: &Shape, base: &Path) {
             c.positive(&key("radius"), *radius);
             c.positive(&key("half_height"), *half_height);
         }
-        Shape::Mesh { path, scale } => {
+        Shape::Mesh {
+            path,
+            scale,
+            crease_angle,
+        } => {
             c.positive(&key("scale"), *scale);
+            if let Some(a) = *crease_angle {
+                let k = key("crease_angle");
+                if c.finite(&k, a) && !(0.0..std::f64::consts::FRAC_PI_2).contains(&a) {
+                    c.push(k, format!("must lie in [0, π/2) rad, got {a}"));
+                }
+            }
             if !base.join(path).is_file() {
                 c.push(
                     key("path"),

@@ -40,7 +40,9 @@ pub use hemisphere::HemisphericalShell;
 pub use plane::Plane;
 pub use sphere::SphereShape;
 pub use stl::{read_stl, write_stl, StlError};
-pub use trimesh::{MeshError, MeshFeature, TriMesh, DEFAULT_RELATIVE_WELD_TOLERANCE};
+pub use trimesh::{
+    MeshError, MeshFeature, TriMesh, DEFAULT_CREASE_ANGLE, DEFAULT_RELATIVE_WELD_TOLERANCE,
+};
 
 /// One contact between a sphere and a rigid surface, in the body frame.
 #[derive(Clone, Copy, Debug, PartialEq)]

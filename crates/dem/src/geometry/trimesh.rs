@@ -37,6 +37,19 @@
 //! the centre. In a concave crease a sphere can touch both faces, and both
 //! face contacts are then reported, as they are for the walls of a box.
 //!
+//! # Nearly flat concave creases
+//! Where two contacts of one sphere have normals within the crease angle
+//! θ_c of each other ([`DEFAULT_CREASE_ANGLE`], [`TriMesh::with_crease_angle`]),
+//! they are one contact patch seen from two faces: only the deeper is
+//! reported, and the shallower is dropped (equal overlaps: the one first in
+//! report order is kept). The deepest contact is the distance from the centre
+//! to the mesh, so the overlap stays continuous. A box corner (normals 90°
+//! apart) keeps both contacts. This matters for CAD exports: a cylinder
+//! written as full-width slivers a few µm wide, with `f32` coordinates
+//! (steps of some 10⁻⁸ m at 0.2 m), has creases tilted by up to a few 10⁻³
+//! rad at random, half of them concave, and without the rule a sphere on it
+//! touched two or more faces at nearly full overlap.
+//!
 //! Each edge and each vertex is evaluated only by one owner face, so nothing
 //! is reported twice. Candidate faces come from a bounding-volume hierarchy
 //! ([`FaceBvh`]), so a query touches only faces near the sphere, whatever the
@@ -80,6 +93,13 @@ const VERTEX_REGION_SLACK: f64 = 1e-12;
 /// sphere with more (deep in a concave fan) is served in several passes.
 const ORDER_BATCH: usize = 4;
 
+/// Default crease angle θ_c \[rad\] (see the module's "Nearly flat concave
+/// creases"): ten times the largest tilt `f32` rounding gives a 5 µm wide
+/// sliver 0.2 m from the origin, and well below the √(δ/r) ≈ 0.03–0.1 rad
+/// at which two contact patches of a particle of radius r at overlap δ
+/// stop overlapping.
+pub const DEFAULT_CREASE_ANGLE: f64 = 0.02;
+
 /// Where a contact comes in the report order: the grid rank of its face,
 /// the face, and its place among that face's contacts.
 type ReportKey = (usize, u32, u8);
@@ -117,6 +137,9 @@ pub enum MeshError {
     /// The weld tolerance is negative or not finite.
     #[error("weld tolerance must be finite and non-negative, got {0}")]
     InvalidTolerance(f64),
+    /// The crease angle is outside [0, π/2).
+    #[error("crease angle must lie in [0, π/2) rad, got {0}")]
+    InvalidCreaseAngle(f64),
 }
 
 /// What a mesh feature id refers to.
@@ -163,6 +186,8 @@ pub struct TriMesh {
     grid: FaceGrid,
     bvh: FaceBvh,
     bounding_radius: f64,
+    /// cos θ_c of the crease angle; `None` when θ_c = 0 (every contact kept).
+    crease_cos: Option<f64>,
 }
 
 impl std::fmt::Debug for TriMesh {
@@ -241,6 +266,18 @@ impl TriMesh {
             hi = hi.sup(p);
         }
         Self::from_triangles(&tris, DEFAULT_RELATIVE_WELD_TOLERANCE * (hi - lo).norm())
+    }
+
+    /// The same mesh with crease angle `angle` \[rad\] in [0, π/2): of two
+    /// contacts of one sphere whose normals lie within it, only the deeper
+    /// is reported; 0 reports every contact. Meshes start with
+    /// [`DEFAULT_CREASE_ANGLE`].
+    pub fn with_crease_angle(mut self, angle: f64) -> Result<Self, MeshError> {
+        if !(angle.is_finite() && (0.0..std::f64::consts::FRAC_PI_2).contains(&angle)) {
+            return Err(MeshError::InvalidCreaseAngle(angle));
+        }
+        self.crease_cos = (angle > 0.0).then(|| angle.cos());
+        Ok(self)
     }
 
     fn build(vertices: Vec<Vector3<f64>>, faces: Vec<[u32; 3]>) -> Result<Self, MeshError> {
@@ -407,6 +444,7 @@ impl TriMesh {
             grid,
             bvh,
             bounding_radius,
+            crease_cos: Some(DEFAULT_CREASE_ANGLE.cos()),
         })
     }
 
@@ -660,6 +698,50 @@ impl TriMesh {
         batch
     }
 
+    /// Whether contact `a` (report key `ka`) is dropped for contact `b`:
+    /// their normals lie within the crease angle and `b` is deeper, or as
+    /// deep and first in report order.
+    #[inline]
+    fn drops(&self, a: &SurfaceContact, ka: ReportKey, b: &SurfaceContact, kb: ReportKey) -> bool {
+        let Some(cos) = self.crease_cos else {
+            return false;
+        };
+        kb != ka
+            && a.normal.dot(&b.normal) >= cos
+            && (b.overlap > a.overlap || (b.overlap == a.overlap && kb < ka))
+    }
+
+    /// [`Self::drops`] against every contact of the sphere, for a sphere
+    /// with more contacts than one batch holds.
+    fn deeper_alike_anywhere(
+        &self,
+        c: &Vector3<f64>,
+        r: f64,
+        reach: f64,
+        cells: &CellRange,
+        key: ReportKey,
+        contact: &SurfaceContact,
+    ) -> bool {
+        if self.crease_cos.is_none() {
+            return false;
+        }
+        let mut found = false;
+        self.bvh.for_each_near(c, reach, |f| {
+            if found {
+                return;
+            }
+            let Some(rank) = self.grid.rank(f, cells) else {
+                return;
+            };
+            let mut place = 0u8;
+            self.face_contact(f as usize, c, r, reach, &mut |other| {
+                found |= self.drops(contact, key, &other, (rank, f, place));
+                place += 1;
+            });
+        });
+        found
+    }
+
     /// A lower bound on the squared distance \[m²\] from **c** to face `f`:
     /// its plane distance squared plus the square of how far the projection
     /// of **c** lies outside the farthest of the face's edge lines.
@@ -814,8 +896,17 @@ impl Surface for TriMesh {
         let mut after = None;
         loop {
             let batch = self.ordered_batch(c, r, reach, &cells, after);
-            for (_, contact) in batch.held() {
-                emit(*contact);
+            for (key, contact) in batch.held() {
+                let deeper_alike = if batch.overflowed || after.is_some() {
+                    self.deeper_alike_anywhere(c, r, reach, &cells, *key, contact)
+                } else {
+                    batch
+                        .held()
+                        .any(|(k, other)| self.drops(contact, *key, other, *k))
+                };
+                if !deeper_alike {
+                    emit(*contact);
+                }
             }
             if !batch.overflowed {
                 return;

@@ -618,12 +618,16 @@ fn tree_query_reports_what_the_grid_walk_does_in_its_order() {
         cube_mesh(),
         TriMesh::from_triangles(&coarse, 0.0).unwrap(),
         TriMesh::from_triangles(&fine, 0.0).unwrap(),
-    ];
+    ]
+    .map(|m| m.with_crease_angle(0.0).unwrap());
     let mut rng = Lcg(7);
     let mut multiple = 0;
     for m in &meshes {
         let moved_v: Vec<Vector3<f64>> = m.vertices().iter().map(|p| rot * p + shift).collect();
-        let m = TriMesh::new(moved_v, m.faces().to_vec()).unwrap();
+        let m = TriMesh::new(moved_v, m.faces().to_vec())
+            .unwrap()
+            .with_crease_angle(0.0)
+            .unwrap();
         for _ in 0..3000 {
             let c = shift
                 + rot
@@ -636,4 +640,131 @@ fn tree_query_reports_what_the_grid_walk_does_in_its_order() {
         }
     }
     assert!(multiple > 0, "no query needed more than one ordered batch");
+}
+
+/// Flat strip [−1, 1]² in z ≈ 0 made as CAD programs export a cylinder's
+/// side: `n` slivers the full width in y, each two triangles, every vertex
+/// height jittered uniformly in ±`jitter`, so the creases between slivers
+/// are tilted at random, about half of them concave.
+fn jittered_slivers(n: u32, jitter: f64) -> TriMesh {
+    let mut rng = Lcg(23);
+    let mut v = Vec::new();
+    for k in 0..=n {
+        let x = -1.0 + 2.0 * f64::from(k) / f64::from(n);
+        for y in [-1.0, 1.0] {
+            v.push(Vector3::new(x, y, jitter * (2.0 * rng.next() - 1.0)));
+        }
+    }
+    let f = (0..n)
+        .flat_map(|k| {
+            let (a, b, c, d) = (2 * k, 2 * k + 2, 2 * k + 3, 2 * k + 1);
+            [[a, b, c], [a, c, d]]
+        })
+        .collect();
+    TriMesh::new(v, f).unwrap()
+}
+
+#[test]
+fn cad_slivers_with_rounded_coordinates_count_one_contact() {
+    // Regression: a 1e6-triangle CAD-style wheel pushed 36.6 N where the
+    // analytic wheel pushed 24.8 N, as spheres touched two or more of its
+    // concave sliver creases at nearly full overlap. Slivers 0.1 mm wide
+    // with heights jittered by 0.2 µm tilt the creases by up to 4e-3 rad,
+    // which moves their regions by some 2 sliver widths at a sphere's centre.
+    let jitter = 2e-7;
+    let (r, h) = (0.05, 0.049);
+    let every = jittered_slivers(20_000, jitter)
+        .with_crease_angle(0.0)
+        .unwrap();
+    let deduplicated = jittered_slivers(20_000, jitter);
+    let mut rng = Lcg(5);
+    let mut doubled = 0;
+    for _ in 0..500 {
+        let c = Vector3::new(rng.next() - 0.5, rng.next() - 0.5, h);
+        doubled += usize::from(contacts(&every, c, r, 0.0).len() > 1);
+        let k = contacts(&deduplicated, c, r, 0.0);
+        assert_eq!(k.len(), 1, "at {c:?}: {k:?}");
+        assert_close(k[0].overlap, r - h, 3.0 * jitter);
+        let deepest = contacts(&every, c, r, 0.0)
+            .iter()
+            .map(|k| k.overlap)
+            .fold(f64::NEG_INFINITY, f64::max);
+        assert_eq!(k[0].overlap, deepest, "the kept contact is the deepest");
+    }
+    assert!(
+        doubled > 100,
+        "only {doubled} of 500 spheres touched two slivers without the rule"
+    );
+}
+
+/// Two unit squares meeting along the y axis, the second folded up by
+/// `fold` \[rad\] (a concave crease seen from +z).
+fn folded(fold: f64) -> TriMesh {
+    let (s, c) = fold.sin_cos();
+    let v = vec![
+        Vector3::new(-1.0, -1.0, 0.0),
+        Vector3::new(0.0, -1.0, 0.0),
+        Vector3::new(0.0, 1.0, 0.0),
+        Vector3::new(-1.0, 1.0, 0.0),
+        Vector3::new(c, -1.0, s),
+        Vector3::new(c, 1.0, s),
+    ];
+    TriMesh::new(v, vec![[0, 1, 2], [0, 2, 3], [1, 4, 5], [1, 5, 2]]).unwrap()
+}
+
+#[test]
+fn folds_within_the_crease_angle_give_one_contact_and_sharper_ones_two() {
+    // The centre projects inside both faces, so both are touched.
+    let c = Vector3::new(-0.0005, 0.2, 0.09);
+    for fold in [0.5 * DEFAULT_CREASE_ANGLE, 5.0 * DEFAULT_CREASE_ANGLE] {
+        let every = contacts(&folded(fold).with_crease_angle(0.0).unwrap(), c, 0.1, 0.0);
+        assert_eq!(every.len(), 2, "fold {fold}: {every:?}");
+    }
+    let fold = 0.5 * DEFAULT_CREASE_ANGLE;
+    let shallow = contacts(&folded(fold), c, 0.1, 0.0);
+    assert_eq!(shallow.len(), 1, "{shallow:?}");
+    let to_folded = c.z * fold.cos() - c.x * fold.sin();
+    assert_close(shallow[0].overlap, 0.1 - to_folded.min(c.z), 1e-15);
+    let sharp = contacts(&folded(5.0 * DEFAULT_CREASE_ANGLE), c, 0.1, 0.0);
+    assert_eq!(sharp.len(), 2, "{sharp:?}");
+}
+
+#[test]
+fn a_shallow_cone_deep_in_a_concave_fan_gives_one_contact() {
+    // 24 faces, more than one ordering batch holds, all touched by a sphere
+    // on the apex of a cone opening upwards at 1e-3 rad.
+    let n = 24;
+    let mut v: Vec<Vector3<f64>> = (0..n)
+        .map(|k| {
+            let a = f64::from(k) * std::f64::consts::TAU / f64::from(n);
+            Vector3::new(a.cos(), a.sin(), 1e-3)
+        })
+        .collect();
+    v.push(Vector3::zeros());
+    let f: Vec<[u32; 3]> = (0..n).map(|k| [n, k, (k + 1) % n]).collect();
+    let every = TriMesh::new(v.clone(), f.clone())
+        .unwrap()
+        .with_crease_angle(0.0)
+        .unwrap();
+    let c = Vector3::new(0.0, 0.0, 0.05);
+    let all = contacts(&every, c, 0.06, 0.0);
+    assert!(all.len() > ORDER_BATCH, "{} contacts", all.len());
+    let one = contacts(&TriMesh::new(v, f).unwrap(), c, 0.06, 0.0);
+    assert_eq!(one.len(), 1, "{one:?}");
+    let deepest = all
+        .iter()
+        .map(|k| k.overlap)
+        .fold(f64::NEG_INFINITY, f64::max);
+    assert_eq!(one[0].overlap, deepest);
+}
+
+#[test]
+fn crease_angle_outside_its_range_is_refused() {
+    for bad in [-0.1, std::f64::consts::FRAC_PI_2, f64::NAN, f64::INFINITY] {
+        let (v, f) = square();
+        assert!(matches!(
+            TriMesh::new(v, f).unwrap().with_crease_angle(bad),
+            Err(MeshError::InvalidCreaseAngle(_))
+        ));
+    }
 }
