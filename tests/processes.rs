@@ -96,3 +96,55 @@ fn a_run_survives_its_binary_being_deleted_before_the_servers_start() {
     let _ = std::fs::remove_dir_all(&dir);
     let _ = std::fs::remove_dir_all(&cache);
 }
+
+/// Scratch folders of servers in `temp`.
+fn scratch_folders(temp: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(temp)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("cosim-") && n.contains("-scratch-"))
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn a_sigkilled_cosim_leaves_scratch_folders_the_next_run_removes() {
+    // SIGKILL gives `cosim` no chance to remove its servers' scratch
+    // folders; the servers exit on their parent's death. The temporary
+    // folder is private to this test.
+    let dir = out_dir("sigkill-scratch");
+    let temp = dir.with_extension("tmp");
+    std::fs::create_dir_all(&temp).unwrap();
+    let mut child = cosim(&["run", "configs/pendulum.toml", "-o", dir.to_str().unwrap()])
+        .env("TMPDIR", &temp)
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let until = Instant::now() + Duration::from_secs(60);
+    while !dir.join("bodies.csv").exists() {
+        assert!(child.try_wait().unwrap().is_none(), "the run ended first");
+        assert!(Instant::now() < until, "no bodies.csv within 60 s");
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let left = scratch_folders(&temp);
+    assert!(!left.is_empty(), "the killed run left no scratch folder");
+    let next = out_dir("sigkill-scratch-next");
+    let out = cosim(&["run", "configs/pendulum.toml", "-o", next.to_str().unwrap()])
+        .env("TMPDIR", &temp)
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", describe("next run", &out));
+    assert_eq!(
+        scratch_folders(&temp),
+        Vec::<String>::new(),
+        "left by the killed run: {left:?}"
+    );
+    for d in [&dir, &next, &temp] {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}

@@ -77,7 +77,7 @@ impl ServerProcess {
     ) -> std::io::Result<Self> {
         let log_path = log.to_path_buf();
         let scratch = tempfile::Builder::new()
-            .prefix(&format!("cosim-{role}-scratch-"))
+            .prefix(&crate::stale_scratch::prefix(role))
             .tempdir()?;
         let (log, out, err) = LogPump::start(log, append)?;
         let program = if argv[0] == SELF_EXE {

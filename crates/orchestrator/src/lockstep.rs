@@ -423,6 +423,10 @@ pub fn execute(
     if !stale.is_empty() {
         info!(runs = ?stale, "removed stale iceoryx2 resources of dead runs");
     }
+    let scratch = crate::stale_scratch::remove_stale_scratch(&std::env::temp_dir());
+    if !scratch.is_empty() {
+        info!(folders = ?scratch, "removed scratch folders of dead runs");
+    }
     info!(run_id = %names.run_id, "starting run");
     let result = execute_with(scene, scene_dir, digest, dir, names, interrupted, resume);
     let removed = cleanup::remove_all(names);

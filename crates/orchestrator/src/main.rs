@@ -36,6 +36,7 @@ mod record;
 mod resume;
 mod seeds;
 mod slurm;
+mod stale_scratch;
 mod stats;
 mod study;
 mod sweep;
