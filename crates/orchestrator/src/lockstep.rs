@@ -849,6 +849,17 @@ pub(crate) fn run_and_report(
             None => {}
         }
     }
+    if let (Some(bed), Some(wheel)) = (outcome.as_ref().and_then(|o| o.bed.as_ref()), &scene.wheel) {
+        match crate::wheel_figures::write(scene, dir, bed.surface_height) {
+            Some(Ok(figures)) => {
+                for (key, value) in figures.json(wheel) {
+                    summary[key] = value;
+                }
+            }
+            Some(Err(e)) => warn!("wheel figures not in summary.json: {e}"),
+            None => {}
+        }
+    }
     if let Ok(Some(audit)) = model_audit(scene) {
         for line in audit.lines() {
             warn!("{line}");

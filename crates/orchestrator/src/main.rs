@@ -42,6 +42,8 @@ mod sweep;
 mod variant_jobs;
 mod variant_stats;
 mod versus;
+mod wheel_curve;
+mod wheel_figures;
 
 #[derive(Parser)]
 #[command(

@@ -549,6 +549,11 @@ pub(crate) fn tabulate(
             eprintln!("warning: plots of {}: {e}", p.key);
         }
     }
+    if base_scene.wheel.is_some() {
+        if let Err(e) = crate::wheel_curve::write(dir, plan, results, base_scene) {
+            eprintln!("warning: the wheel's table and plots: {e}");
+        }
+    }
     let done = rows.iter().filter(|r| r.status == "completed").count();
     println!(
         "sweep: {done}/{} variants completed; table {} and plots in {}",

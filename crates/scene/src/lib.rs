@@ -18,6 +18,7 @@ pub mod prescribed;
 pub mod presets;
 pub mod schema;
 pub mod validate;
+pub mod wheel;
 
 pub use digest::scene_digest;
 pub use load::{load, load_resolved_json, LoadError};

@@ -103,8 +103,10 @@ pub fn load_resolved_json(path: &Path) -> Result<(Scene, Vec<u8>), LoadError> {
     Ok((scene, bytes))
 }
 
-fn check(path: &Path, scene: Scene) -> Result<Scene, LoadError> {
-    let issues = validate(&scene, path.parent().unwrap_or(Path::new(".")));
+/// Sets the motion a `[wheel]` section prescribes, then validates.
+pub(crate) fn check(path: &Path, scene: Scene) -> Result<Scene, LoadError> {
+    let (scene, mut issues) = crate::wheel::resolve(scene);
+    issues.extend(validate(&scene, path.parent().unwrap_or(Path::new("."))));
     if issues.is_empty() {
         Ok(scene)
     } else {

@@ -29,7 +29,6 @@ use toml::{Table, Value};
 
 use crate::load::LoadError;
 use crate::schema::Scene;
-use crate::validate::validate;
 
 /// The aliases for the particle–particle interaction's properties.
 pub const INTERACTION_ALIASES: [&str; 4] = [
@@ -84,15 +83,7 @@ pub fn load_with_overrides<K: AsRef<str>, V: AsRef<str>>(
             ),
         }
     })?;
-    let issues = validate(&scene, path.parent().unwrap_or(Path::new(".")));
-    if issues.is_empty() {
-        Ok(scene)
-    } else {
-        Err(LoadError::Invalid {
-            path: path.to_owned(),
-            issues,
-        })
-    }
+    crate::load::check(path, scene)
 }
 
 /// Splits `key=value` at the first `=`.

@@ -6,16 +6,22 @@ use std::path::Path;
 use crate::schema::{Body, Motion};
 
 /// Velocity history of a prescribed body: piecewise-linear velocity, so the
-/// position (its exact integral) is piecewise quadratic.
+/// position (its exact integral) is piecewise quadratic; the same for the
+/// angular velocity, whose rotation over a segment is that of its
+/// integral (exact while ω keeps its direction through the segment, as a
+/// constant spin or a spin-up about a fixed axle does).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PrescribedMotion {
-    orientation: [f64; 4],
     /// Sample times [s], strictly increasing, first 0.
     times: Vec<f64>,
     /// Velocity at each sample [m/s]; held constant after the last.
     velocities: Vec<[f64; 3]>,
     /// Position at each sample [m].
     positions: Vec<[f64; 3]>,
+    /// Angular velocity at each sample, world frame [rad/s]; held after the last.
+    angular_velocities: Vec<[f64; 3]>,
+    /// Orientation at each sample, unit quaternion (w, x, y, z).
+    orientations: Vec<[f64; 4]>,
 }
 
 /// State of a body at one instant.
@@ -29,64 +35,123 @@ pub struct KinematicState {
 
 impl PrescribedMotion {
     /// The motion of a prescribed body; `base` resolves a relative CSV path.
-    /// Without a CSV the body keeps its initial velocity.
+    /// Without a CSV or an inline history the body keeps its initial
+    /// velocity and angular velocity.
     pub fn from_body(body: &Body, base: &Path) -> Result<Self, String> {
-        let Motion::Prescribed { velocity_csv } = &body.motion else {
+        let Motion::Prescribed {
+            velocity_csv,
+            history,
+        } = &body.motion
+        else {
             return Err(format!("body {:?} is not prescribed", body.name));
         };
-        let (times, velocities) = match velocity_csv {
-            None => (vec![0.0], vec![body.velocity]),
+        let history = match velocity_csv {
+            None if history.is_empty() => History {
+                times: vec![0.0],
+                velocities: vec![body.velocity],
+                angular_velocities: vec![body.angular_velocity],
+            },
+            None => History {
+                times: history.iter().map(|r| r[0]).collect(),
+                velocities: history.iter().map(|r| [r[1], r[2], r[3]]).collect(),
+                angular_velocities: history.iter().map(|r| [r[4], r[5], r[6]]).collect(),
+            },
             Some(p) => read_csv(&base.join(p))?,
         };
+        let History {
+            times,
+            velocities,
+            angular_velocities,
+        } = history;
         let mut positions = vec![body.position];
+        let mut orientations = vec![body.orientation];
         for i in 1..times.len() {
             let h = times[i] - times[i - 1];
             let prev = positions[i - 1];
             positions.push(std::array::from_fn(|k| {
                 prev[k] + 0.5 * h * (velocities[i - 1][k] + velocities[i][k])
             }));
+            let turn: [f64; 3] = std::array::from_fn(|k| {
+                0.5 * h * (angular_velocities[i - 1][k] + angular_velocities[i][k])
+            });
+            orientations.push(turned(orientations[i - 1], turn));
         }
         Ok(Self {
-            orientation: body.orientation,
             times,
             velocities,
             positions,
+            angular_velocities,
+            orientations,
         })
     }
 
     /// State at time `t` \[s\].
     pub fn at(&self, t: f64) -> KinematicState {
         let i = self.times.partition_point(|&s| s <= t).saturating_sub(1);
-        let (position, velocity) = if i + 1 >= self.times.len() {
-            let h = t - self.times[i];
-            let v = self.velocities[i];
-            (std::array::from_fn(|k| self.positions[i][k] + h * v[k]), v)
+        let h = t - self.times[i];
+        let (s, next) = if i + 1 >= self.times.len() {
+            (0.0, i)
         } else {
-            let (t0, t1) = (self.times[i], self.times[i + 1]);
-            let s = (t - t0) / (t1 - t0);
-            let (v0, v1) = (self.velocities[i], self.velocities[i + 1]);
-            let h = t - t0;
-            (
-                std::array::from_fn(|k| {
-                    self.positions[i][k] + h * (v0[k] + 0.5 * s * (v1[k] - v0[k]))
-                }),
-                std::array::from_fn(|k| v0[k] + s * (v1[k] - v0[k])),
-            )
+            ((t - self.times[i]) / (self.times[i + 1] - self.times[i]), i + 1)
         };
+        // Value at t and its integral from the sample before t, for a
+        // quantity linear between samples (constant after the last).
+        let linear = |x: &[[f64; 3]]| -> ([f64; 3], [f64; 3]) {
+            let (x0, x1) = (x[i], x[next]);
+            if next == i {
+                (x0, std::array::from_fn(|k| h * x0[k]))
+            } else {
+                (
+                    std::array::from_fn(|k| x0[k] + s * (x1[k] - x0[k])),
+                    std::array::from_fn(|k| h * (x0[k] + 0.5 * s * (x1[k] - x0[k]))),
+                )
+            }
+        };
+        let (velocity, moved) = linear(&self.velocities);
+        let (angular_velocity, turn) = linear(&self.angular_velocities);
         KinematicState {
-            position,
-            orientation: self.orientation,
+            position: std::array::from_fn(|k| self.positions[i][k] + moved[k]),
+            orientation: turned(self.orientations[i], turn),
             velocity,
-            angular_velocity: [0.0; 3],
+            angular_velocity,
         }
     }
 }
 
-fn read_csv(path: &Path) -> Result<(Vec<f64>, Vec<[f64; 3]>), String> {
+/// `q` (w, x, y, z) turned by the rotation vector `turn` (world frame,
+/// angle = its length \[rad\]); exactly `q` when `turn` is zero.
+fn turned(q: [f64; 4], turn: [f64; 3]) -> [f64; 4] {
+    let angle = (turn[0] * turn[0] + turn[1] * turn[1] + turn[2] * turn[2]).sqrt();
+    if angle == 0.0 {
+        return q;
+    }
+    let (sin, cos) = (0.5 * angle).sin_cos();
+    let [rw, rx, ry, rz] = [cos, sin * turn[0] / angle, sin * turn[1] / angle, sin * turn[2] / angle];
+    let [w, x, y, z] = q;
+    let p = [
+        rw * w - rx * x - ry * y - rz * z,
+        rw * x + rx * w + ry * z - rz * y,
+        rw * y - rx * z + ry * w + rz * x,
+        rw * z + rx * y - ry * x + rz * w,
+    ];
+    let n = p.iter().map(|c| c * c).sum::<f64>().sqrt();
+    p.map(|c| c / n)
+}
+
+/// The samples of a velocity CSV.
+struct History {
+    times: Vec<f64>,
+    velocities: Vec<[f64; 3]>,
+    angular_velocities: Vec<[f64; 3]>,
+}
+
+fn read_csv(path: &Path) -> Result<History, String> {
     let text = std::fs::read_to_string(path)
         .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
     let mut times = Vec::new();
     let mut vels = Vec::new();
+    let mut spins = Vec::new();
+    let mut width = None;
     for (n, line) in text.lines().enumerate() {
         let line = line.trim();
         if line.is_empty()
@@ -97,12 +162,24 @@ fn read_csv(path: &Path) -> Result<(Vec<f64>, Vec<[f64; 3]>), String> {
         }
         let cols: Result<Vec<f64>, _> = line.split(',').map(|c| c.trim().parse::<f64>()).collect();
         let cols = cols.map_err(|e| format!("{}:{}: {e}", path.display(), n + 1))?;
-        if cols.len() < 4 || cols.iter().any(|c| !c.is_finite()) {
+        if !matches!(cols.len(), 4 | 7) || cols.iter().any(|c| !c.is_finite()) {
             return Err(format!(
-                "{}:{}: need 4 finite columns t, vx, vy, vz",
+                "{}:{}: need 4 finite columns t, vx, vy, vz or 7 with wx, wy, wz, got {}",
                 path.display(),
-                n + 1
+                n + 1,
+                cols.len()
             ));
+        }
+        match width {
+            Some(w) if w != cols.len() => {
+                return Err(format!(
+                    "{}:{}: {} columns after rows of {w}",
+                    path.display(),
+                    n + 1,
+                    cols.len()
+                ))
+            }
+            _ => width = Some(cols.len()),
         }
         if let Some(&last) = times.last() {
             if cols[0] <= last {
@@ -116,6 +193,11 @@ fn read_csv(path: &Path) -> Result<(Vec<f64>, Vec<[f64; 3]>), String> {
         }
         times.push(cols[0]);
         vels.push([cols[1], cols[2], cols[3]]);
+        spins.push(if cols.len() == 7 {
+            [cols[4], cols[5], cols[6]]
+        } else {
+            [0.0; 3]
+        });
     }
     if times.first() != Some(&0.0) {
         return Err(format!(
@@ -123,5 +205,9 @@ fn read_csv(path: &Path) -> Result<(Vec<f64>, Vec<[f64; 3]>), String> {
             path.display()
         ));
     }
-    Ok((times, vels))
+    Ok(History {
+        times,
+        velocities: vels,
+        angular_velocities: spins,
+    })
 }

@@ -35,6 +35,9 @@ pub struct Scene {
     pub bodies: Vec<Body>,
     #[serde(default)]
     pub output: Output,
+    /// A driven-wheel test (see [`Wheel`]); none when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub wheel: Option<Wheel>,
     /// Checkpoints for `cosim resume`; none when absent.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub checkpoint: Option<Checkpoint>,
@@ -615,12 +618,63 @@ pub enum Motion {
     /// Solved by the multibody process (two-way coupling).
     #[default]
     Dynamic,
-    /// Prescribed (one-way coupling): constant velocity, or a velocity history
-    /// from a CSV file with columns `t, vx, vy, vz` [s, m/s].
+    /// Prescribed (one-way coupling): constant velocity and angular velocity
+    /// (the body's `velocity` and `angular_velocity`), or their history from
+    /// a CSV file with columns `t, vx, vy, vz` [s, m/s] or
+    /// `t, vx, vy, vz, wx, wy, wz` (angular velocity in the world frame
+    /// \[rad/s\]; without it the body does not turn).
     Prescribed {
         #[serde(default)]
         velocity_csv: Option<String>,
+        /// The same history inline, one row `[t, vx, vy, vz, wx, wy, wz]`
+        /// per sample (instead of a CSV); a `[wheel]` section's `plunge`
+        /// writes it.
+        #[serde(default, skip_serializing_if = "Vec::is_empty")]
+        history: Vec<[f64; 7]>,
     },
+}
+
+/// A driven-wheel test: a wheel body with its axle along world +y,
+/// travelling along world +x at speed v while spinning at ω about +y, with
+/// slip s = 1 − v/(ωR). The section sets the motion (see
+/// [`crate::wheel::resolve`]): a prescribed wheel (one-way) gets velocity
+/// (v, 0, 0) and angular velocity (0, ω, 0); a dynamic one (two-way) is
+/// driven by the joint drivers `travel_driver` (slide v·t) and
+/// `spin_driver` (angle ω·t), and every dynamic body starts at (v, 0, 0).
+/// The run writes `wheel.csv` and the steady-state means in `summary.json`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Wheel {
+    /// Name of the wheel body.
+    pub body: String,
+    /// Rolling radius R in the slip ratio and the sinkage \[m\].
+    pub radius: f64,
+    /// Spin ω about the axle (world +y), positive rolling towards +x \[rad/s\].
+    pub angular_velocity: f64,
+    /// Slip ratio s = 1 − v/(ωR), from 0 (free rolling) to 1 (spinning in place).
+    pub slip: f64,
+    /// Time window `[start, end]` \[s\] of the steady-state means.
+    pub steady_window: [f64; 2],
+    /// One-way: `[depth, duration]` [m, s]: the prescribed wheel's centre
+    /// descends `depth` into the soil over the first `duration` (speed
+    /// ramped up and down linearly over a tenth of it at each end) while
+    /// it travels and spins, then runs level; absent: it runs level from
+    /// its initial height.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plunge: Option<[f64; 2]>,
+    /// Two-way: name of the slide driver that moves the carriage along +x.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub travel_driver: Option<String>,
+    /// Two-way: name of the angle driver that spins the wheel about its axle.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spin_driver: Option<String>,
+}
+
+impl Wheel {
+    /// Travel speed v = ωR(1 − s) [m/s].
+    pub fn travel_speed(&self) -> f64 {
+        self.angular_velocity * self.radius * (1.0 - self.slip)
+    }
 }
 
 /// When a run writes a checkpoint (the last two are kept). A checkpoint is
@@ -720,6 +774,7 @@ impl Scene {
             }
             if let Motion::Prescribed {
                 velocity_csv: Some(p),
+                ..
             } = &mut b.motion
             {
                 abs(p);

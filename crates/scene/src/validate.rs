@@ -8,9 +8,11 @@ use crate::schema::*;
 pub mod bed_capacity;
 pub mod force_element_stability;
 pub mod mass_properties;
+pub mod motion_history;
 pub mod names;
 pub mod sieve_curve;
 pub mod step_count;
+pub mod wheel;
 
 /// One broken rule: `key: rule, got value`.
 #[derive(Clone, Debug, PartialEq)]
@@ -171,6 +173,9 @@ pub fn validate(scene: &Scene, base: &Path) -> Vec<Issue> {
     }
     if let Some(e) = &scene.ensemble {
         check_ensemble(&mut c, scene, e);
+    }
+    if let Some(w) = &scene.wheel {
+        wheel::check_wheel(&mut c, scene, w);
     }
     c.issues
 }
@@ -821,6 +826,7 @@ fn check_bodies(c: &mut Checker, scene: &Scene, base: &Path) {
         }
         if let Motion::Prescribed {
             velocity_csv: Some(p),
+            ..
         } = &b.motion
         {
             if !base.join(p).is_file() {
@@ -830,6 +836,7 @@ fn check_bodies(c: &mut Checker, scene: &Scene, base: &Path) {
                 );
             }
         }
+        motion_history::check_motion_history(c, i, &b.motion);
         if b.motion == Motion::Dynamic
             && scene.needs_dem()
             && b.shape.is_none()
