@@ -3,15 +3,16 @@
 //! and run, write `wheel.csv` and the steady means, and the means obey
 //! what any rigid wheel in a dissipative soil must:
 //! * two-way, the load is carried: at steady sinkage the mean vertical soil
-//!   force is the dead load (hub and wheel weight, 19.62 N), and the
+//!   force is the dead load (hub and wheel weight, 4.905 N), and the
 //!   drivers hold the set slip;
-//! * one-way, the drawbar pull rises with slip (Wong–Reece: thrust grows
-//!   with the shear displacement under the rim, i.e. with slip, while the
-//!   motion resistance of a fixed sinkage does not), by more than the
-//!   scatter of the two means;
+//! * the drawbar pull rises with slip (Wong–Reece: thrust grows with the
+//!   shear displacement under the rim, i.e. with slip, towards μW), from
+//!   negative at free rolling (s = 0, motion resistance only) to positive
+//!   at s = 0.4, by more than 3 standard errors of the two means;
 //! * the wheel feeds power into the soil: the motor's power T ω exceeds
 //!   the useful power DP v (T ω − DP v is what the soil dissipates or
-//!   carries away, ≥ 0 in the mean at steady state).
+//!   carries away, > 0 in the mean at steady state);
+//! * one-way, the prescribed wheel runs at the sinkage its plunge sets.
 
 mod common;
 
@@ -81,49 +82,66 @@ fn both_wheel_scenes_validate_and_bad_values_are_refused_by_key() {
     }
 }
 
-#[test]
-fn the_loaded_wheel_carries_its_dead_load_at_the_set_slip() {
-    let slip = 0.2;
-    let dir = run_at(TWO_WAY, &slip.to_string(), "two-way");
+/// The two-way wheel's steady figures at one slip: it carries its dead
+/// load, the drivers hold the slip, it sinks in without reaching its axle,
+/// and it feeds power into the soil.
+fn check_loaded_wheel(dir: &Path, slip: f64) {
     let c = common::csv_columns(
         &dir.join("wheel.csv"),
         &["t", "drawbar_pull_n", "driving_torque_n_m", "sinkage_m"],
     );
-    assert!(c[0].len() > 100, "wheel.csv has {} rows", c[0].len());
-    let load = 2.0 * 9.81;
-    let (fz, fz_se) = mean_se(&dir, "wheel_vertical_force_n");
+    assert!(c[0].len() > 200, "wheel.csv has {} rows", c[0].len());
+    let load = 0.5 * 9.81;
+    let (fz, fz_se) = mean_se(dir, "wheel_vertical_force_n");
     assert!(
         (fz - load).abs() < 0.05 * load + 3.0 * fz_se,
-        "mean vertical soil force {fz} N (se {fz_se}) against the dead load {load} N"
+        "s = {slip}: mean vertical soil force {fz} N (se {fz_se}) against the dead load {load} N"
     );
-    let sinkage = figure(&dir, "wheel_sinkage_m");
-    assert!(sinkage > 0.0 && sinkage < 0.05, "sinkage {sinkage} m");
-    let measured = figure(&dir, "wheel_measured_slip");
-    assert!((measured - slip).abs() < 1e-3, "measured slip {measured}");
-    let p = power_into_soil(&dir, slip);
-    assert!(p > 0.0, "T ω − DP v = {p} W");
+    let sinkage = figure(dir, "wheel_sinkage_m");
+    assert!(sinkage > 0.0 && sinkage < 0.05, "s = {slip}: sinkage {sinkage} m");
+    let measured = figure(dir, "wheel_measured_slip");
+    assert!((measured - slip).abs() < 1e-3, "measured slip {measured} against {slip}");
+    let p = power_into_soil(dir, slip);
+    assert!(p > 0.0, "s = {slip}: T ω − DP v = {p} W");
 }
 
 #[test]
-fn drawbar_pull_rises_with_slip_and_the_motor_power_exceeds_the_useful_power() {
-    let (low, high) = (0.1, 0.6);
-    let a = run_at(ONE_WAY, &low.to_string(), "low-slip");
-    let b = run_at(ONE_WAY, &high.to_string(), "high-slip");
-    assert!(
-        !a.join("multibody.log").exists(),
-        "the one-way scene started a multibody process"
-    );
+fn the_loaded_wheel_pulls_harder_at_higher_slip() {
+    let (low, high) = (0.0, 0.4);
+    let a = run_at(TWO_WAY, &low.to_string(), "two-way-low");
+    let b = run_at(TWO_WAY, &high.to_string(), "two-way-high");
+    check_loaded_wheel(&a, low);
+    check_loaded_wheel(&b, high);
     let (dp_a, se_a) = mean_se(&a, "wheel_drawbar_pull_n");
     let (dp_b, se_b) = mean_se(&b, "wheel_drawbar_pull_n");
     let scatter = (se_a * se_a + se_b * se_b).sqrt();
     assert!(
-        dp_b - dp_a > 3.0 * scatter,
+        dp_b - dp_a > (3.0 * scatter).max(0.5),
         "drawbar pull {dp_a} N (se {se_a}) at s = {low}, {dp_b} N (se {se_b}) at s = {high}"
     );
-    for (dir, slip) in [(&a, low), (&b, high)] {
-        let p = power_into_soil(dir, slip);
-        assert!(p > 0.0, "s = {slip}: T ω − DP v = {p} W");
-        let torque = figure(dir, "wheel_driving_torque_n_m");
-        assert!(torque > 0.0, "s = {slip}: driving torque {torque} N·m");
-    }
+    // A free-rolling wheel (s = 0) is resisted (negative drawbar pull) and
+    // needs only a small torque: the motion resistance's moment.
+    assert!(dp_a < 0.0, "s = 0: drawbar pull {dp_a} N");
+}
+
+#[test]
+fn the_prescribed_wheel_runs_at_its_set_sinkage() {
+    let slip = 0.4;
+    let dir = run_at(ONE_WAY, &slip.to_string(), "one-way");
+    assert!(
+        !dir.join("multibody.log").exists(),
+        "the one-way scene started a multibody process"
+    );
+    // Plunged 17 mm from 0.117 m: the rim at 0.050 m, below the free surface.
+    let surface = figure(&dir, "bed_surface_height");
+    let sinkage = figure(&dir, "wheel_sinkage_m");
+    let set = surface - (0.117 - 0.017 - 0.05);
+    assert!((sinkage - set).abs() < 1e-9, "sinkage {sinkage} m, set {set} m");
+    assert!(figure(&dir, "wheel_sinkage_m_se") < 1e-9);
+    let torque = figure(&dir, "wheel_driving_torque_n_m");
+    assert!(torque > 0.0, "driving torque {torque} N·m");
+    let fz = figure(&dir, "wheel_vertical_force_n");
+    assert!(fz > 0.0, "vertical soil force {fz} N");
+    let p = power_into_soil(&dir, slip);
+    assert!(p > 0.0, "T ω − DP v = {p} W");
 }
