@@ -66,10 +66,15 @@ fn both_wheel_scenes_validate_and_bad_values_are_refused_by_key() {
     for (set, key) in [
         ("wheel.slip=1.5", "wheel.slip: must be in [0, 1]"),
         ("wheel.slip=-0.2", "wheel.slip: must be in [0, 1]"),
-        ("wheel.angular_velocity=0.0", "wheel.angular_velocity: must be > 0"),
+        (
+            "wheel.angular_velocity=0.0",
+            "wheel.angular_velocity: must be > 0",
+        ),
         ("wheel.radius=-0.05", "wheel.radius: must be > 0"),
     ] {
-        let out = cosim(&["validate", TWO_WAY, "--set", set]).output().unwrap();
+        let out = cosim(&["validate", TWO_WAY, "--set", set])
+            .output()
+            .unwrap();
         let text = describe(set, &out);
         assert_eq!(out.status.code(), Some(2), "{text}");
         assert!(text.contains(key), "{text}");
@@ -78,7 +83,10 @@ fn both_wheel_scenes_validate_and_bad_values_are_refused_by_key() {
             .output()
             .unwrap();
         assert_eq!(out.status.code(), Some(2), "{}", describe(set, &out));
-        assert!(!dir.join("bodies.csv").exists(), "a refused run wrote output");
+        assert!(
+            !dir.join("bodies.csv").exists(),
+            "a refused run wrote output"
+        );
     }
 }
 
@@ -98,9 +106,15 @@ fn check_loaded_wheel(dir: &Path, slip: f64) {
         "s = {slip}: mean vertical soil force {fz} N (se {fz_se}) against the dead load {load} N"
     );
     let sinkage = figure(dir, "wheel_sinkage_m");
-    assert!(sinkage > 0.0 && sinkage < 0.05, "s = {slip}: sinkage {sinkage} m");
+    assert!(
+        sinkage > 0.0 && sinkage < 0.05,
+        "s = {slip}: sinkage {sinkage} m"
+    );
     let measured = figure(dir, "wheel_measured_slip");
-    assert!((measured - slip).abs() < 1e-3, "measured slip {measured} against {slip}");
+    assert!(
+        (measured - slip).abs() < 1e-3,
+        "measured slip {measured} against {slip}"
+    );
     let p = power_into_soil(dir, slip);
     assert!(p > 0.0, "s = {slip}: T ω − DP v = {p} W");
 }
@@ -136,7 +150,10 @@ fn the_prescribed_wheel_runs_at_its_set_sinkage() {
     let surface = figure(&dir, "bed_surface_height");
     let sinkage = figure(&dir, "wheel_sinkage_m");
     let set = surface - (0.117 - 0.017 - 0.05);
-    assert!((sinkage - set).abs() < 1e-9, "sinkage {sinkage} m, set {set} m");
+    assert!(
+        (sinkage - set).abs() < 1e-9,
+        "sinkage {sinkage} m, set {set} m"
+    );
     assert!(figure(&dir, "wheel_sinkage_m_se") < 1e-9);
     let torque = figure(&dir, "wheel_driving_torque_n_m");
     assert!(torque > 0.0, "driving torque {torque} N·m");

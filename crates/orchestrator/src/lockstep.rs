@@ -849,7 +849,8 @@ pub(crate) fn run_and_report(
             None => {}
         }
     }
-    if let (Some(bed), Some(wheel)) = (outcome.as_ref().and_then(|o| o.bed.as_ref()), &scene.wheel) {
+    if let (Some(bed), Some(wheel)) = (outcome.as_ref().and_then(|o| o.bed.as_ref()), &scene.wheel)
+    {
         match crate::wheel_figures::write(scene, dir, bed.surface_height) {
             Some(Ok(figures)) => {
                 for (key, value) in figures.json(wheel) {

@@ -19,7 +19,10 @@ pub const FILE: &str = "wheel_curve.csv";
 /// The figures tabulated and plotted (their `summary.json` keys), with
 /// their axis labels.
 const FIGURES: [(&str, &str); 4] = [
-    ("wheel_drawbar_pull_n", "drawbar pull [N] (soil force along travel)"),
+    (
+        "wheel_drawbar_pull_n",
+        "drawbar pull [N] (soil force along travel)",
+    ),
     ("wheel_driving_torque_n_m", "driving torque [N·m]"),
     ("wheel_sinkage_m", "sinkage [m]"),
     ("wheel_vertical_force_n", "vertical soil force [N]"),

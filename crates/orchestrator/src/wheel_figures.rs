@@ -166,10 +166,7 @@ fn figures(
 /// The means over the steady window of the rows inside it.
 fn steady_means(wheel: &Wheel, rows: &[Row]) -> Result<WheelFigures, WheelFiguresError> {
     let [start, end] = wheel.steady_window;
-    let inside: Vec<&Row> = rows
-        .iter()
-        .filter(|r| r.t >= start && r.t <= end)
-        .collect();
+    let inside: Vec<&Row> = rows.iter().filter(|r| r.t >= start && r.t <= end).collect();
     if inside.is_empty() {
         return Err(WheelFiguresError::EmptyWindow {
             start,
@@ -301,7 +298,11 @@ mod tests {
             let t = 0.01 * k as f64;
             // Outside the window the wheel is in the air: no load.
             let on = (0.1..=0.3).contains(&t);
-            let (fx, fz, ty) = if on { (3.0, 19.6, -0.4) } else { (0.0, 0.0, 0.0) };
+            let (fx, fz, ty) = if on {
+                (3.0, 19.6, -0.4)
+            } else {
+                (0.0, 0.0, 0.0)
+            };
             csv.push_str(&format!("{k},{t},0.09,0.16,4.0,{fx},{fz},{ty}\n"));
         }
         std::fs::write(dir.path().join("bodies.csv"), csv).unwrap();
@@ -326,10 +327,14 @@ mod tests {
             "step,t,w_z,w_vx,w_wy,w_fx,w_fz,w_ty\n0,0.01,0.1,0,0,0,0,0\n",
         )
         .unwrap();
-        let err = write_for(&wheel(), dir.path(), 0.05).unwrap_err().to_string();
+        let err = write_for(&wheel(), dir.path(), 0.05)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("steady window"), "{err}");
         std::fs::write(dir.path().join("bodies.csv"), "step,t,w_z\n0,0.2,0.1\n").unwrap();
-        let err = write_for(&wheel(), dir.path(), 0.05).unwrap_err().to_string();
+        let err = write_for(&wheel(), dir.path(), 0.05)
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("w_fx"), "{err}");
     }
 

@@ -92,7 +92,10 @@ impl PrescribedMotion {
         let (s, next) = if i + 1 >= self.times.len() {
             (0.0, i)
         } else {
-            ((t - self.times[i]) / (self.times[i + 1] - self.times[i]), i + 1)
+            (
+                (t - self.times[i]) / (self.times[i + 1] - self.times[i]),
+                i + 1,
+            )
         };
         // Value at t and its integral from the sample before t, for a
         // quantity linear between samples (constant after the last).
@@ -126,7 +129,12 @@ fn turned(q: [f64; 4], turn: [f64; 3]) -> [f64; 4] {
         return q;
     }
     let (sin, cos) = (0.5 * angle).sin_cos();
-    let [rw, rx, ry, rz] = [cos, sin * turn[0] / angle, sin * turn[1] / angle, sin * turn[2] / angle];
+    let [rw, rx, ry, rz] = [
+        cos,
+        sin * turn[0] / angle,
+        sin * turn[1] / angle,
+        sin * turn[2] / angle,
+    ];
     let [w, x, y, z] = q;
     let p = [
         rw * w - rx * x - ry * y - rz * z,

@@ -83,7 +83,9 @@ pub fn resolve(mut scene: Scene) -> (Scene, Vec<Issue>) {
                 };
                 let c = &mut mb.drivers[d].coefficients;
                 let wanted = vec![0.0, rate];
-                if c.is_empty() || (c.len() == 2 && c.iter().zip(&wanted).all(|(a, b)| same(*a, *b))) {
+                if c.is_empty()
+                    || (c.len() == 2 && c.iter().zip(&wanted).all(|(a, b)| same(*a, *b)))
+                {
                     *c = wanted;
                 } else {
                     issues.push(Issue {

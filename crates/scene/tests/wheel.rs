@@ -8,7 +8,9 @@ use cosim_scene::prescribed::PrescribedMotion;
 use cosim_scene::{load_with_overrides, Motion, Scene};
 
 fn config(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../configs")
+        .join(name)
 }
 
 fn two_way(overrides: &[(&str, &str)]) -> Result<Scene, String> {
@@ -31,10 +33,22 @@ fn the_two_way_wheel_is_driven_at_the_speed_its_slip_gives() {
         let v = 4.0 * 0.05 * (1.0 - slip.parse::<f64>().unwrap());
         assert_eq!(w.travel_speed(), v);
         let mb = s.multibody.as_ref().unwrap();
-        assert_eq!(mb.drivers[0].coefficients, vec![0.0, v], "travel at s = {slip}");
-        assert_eq!(mb.drivers[1].coefficients, vec![0.0, 4.0], "spin at s = {slip}");
+        assert_eq!(
+            mb.drivers[0].coefficients,
+            vec![0.0, v],
+            "travel at s = {slip}"
+        );
+        assert_eq!(
+            mb.drivers[1].coefficients,
+            vec![0.0, 4.0],
+            "spin at s = {slip}"
+        );
         for name in ["carriage", "hub", "wheel"] {
-            assert_eq!(body(&s, name).velocity, [v, 0.0, 0.0], "{name} at s = {slip}");
+            assert_eq!(
+                body(&s, name).velocity,
+                [v, 0.0, 0.0],
+                "{name} at s = {slip}"
+            );
         }
         assert_eq!(body(&s, "wheel").angular_velocity, [0.0, 4.0, 0.0]);
         assert_eq!(body(&s, "hub").angular_velocity, [0.0; 3]);
@@ -69,7 +83,11 @@ fn the_one_way_wheel_moves_and_spins_as_prescribed() {
     assert!((st.position[0] - (b.position[0] + v * t)).abs() < 1e-12);
     let [depth, duration] = s.wheel.as_ref().unwrap().plunge.unwrap();
     assert!(t > duration);
-    assert!((st.position[2] - (b.position[2] - depth)).abs() < 1e-12, "{:?}", st.position);
+    assert!(
+        (st.position[2] - (b.position[2] - depth)).abs() < 1e-12,
+        "{:?}",
+        st.position
+    );
     assert_eq!(m.at(0.0).velocity, [v, 0.0, 0.0]);
     assert!(m.at(0.5 * duration).velocity[2] < 0.0);
     // The wheel's turn is a rotation by ωt about world +y after its
@@ -126,13 +144,31 @@ fn bad_wheel_values_are_refused_naming_the_key() {
         (&[("wheel.slip", "1.2")], "wheel.slip: must be in [0, 1]"),
         (&[("wheel.slip", "-0.1")], "wheel.slip: must be in [0, 1]"),
         (&[("wheel.slip", "nan")], "wheel.slip: must be finite"),
-        (&[("wheel.angular_velocity", "0.0")], "wheel.angular_velocity: must be > 0"),
-        (&[("wheel.angular_velocity", "-4.0")], "wheel.angular_velocity: must be > 0"),
+        (
+            &[("wheel.angular_velocity", "0.0")],
+            "wheel.angular_velocity: must be > 0",
+        ),
+        (
+            &[("wheel.angular_velocity", "-4.0")],
+            "wheel.angular_velocity: must be > 0",
+        ),
         (&[("wheel.radius", "-0.05")], "wheel.radius: must be > 0"),
-        (&[("wheel.radius", "0.06")], "wheel.radius: must be the cylinder's radius"),
-        (&[("wheel.steady_window", "[0.5, 2.0]")], "wheel.steady_window: must satisfy"),
-        (&[("wheel.body", "\"hub\"")], "wheel.body: body \"hub\" has no contact shape"),
-        (&[("wheel.body", "\"rover\"")], "wheel.body: no body named \"rover\""),
+        (
+            &[("wheel.radius", "0.06")],
+            "wheel.radius: must be the cylinder's radius",
+        ),
+        (
+            &[("wheel.steady_window", "[0.5, 2.0]")],
+            "wheel.steady_window: must satisfy",
+        ),
+        (
+            &[("wheel.body", "\"hub\"")],
+            "wheel.body: body \"hub\" has no contact shape",
+        ),
+        (
+            &[("wheel.body", "\"rover\"")],
+            "wheel.body: no body named \"rover\"",
+        ),
         (
             &[("bodies[2].angular_velocity", "[0.0, 3.0, 0.0]")],
             "bodies[2].angular_velocity[1]: is set by [wheel] to 4",
@@ -148,21 +184,42 @@ fn bad_wheel_values_are_refused_naming_the_key() {
     ];
     for (overrides, wanted) in cases {
         let err = two_way(overrides).unwrap_err();
-        assert!(err.contains(wanted), "{overrides:?}: wanted {wanted:?} in\n{err}");
+        assert!(
+            err.contains(wanted),
+            "{overrides:?}: wanted {wanted:?} in\n{err}"
+        );
     }
     let err = two_way(&[("wheel.spin_driver", "\"travel\"")]).unwrap_err();
-    assert!(err.contains("multibody.joints[0]: wheel.spin_driver needs a Revolute joint"), "{err}");
+    assert!(
+        err.contains("multibody.joints[0]: wheel.spin_driver needs a Revolute joint"),
+        "{err}"
+    );
     let err = one_way(&[("wheel.travel_driver", "\"travel\"")]).unwrap_err();
-    assert!(err.contains("wheel.travel_driver: drives a dynamic wheel"), "{err}");
+    assert!(
+        err.contains("wheel.travel_driver: drives a dynamic wheel"),
+        "{err}"
+    );
     for (set, wanted) in [
-        ("[0.06, 0.2]", "wheel.plunge[0]: the depth must be > 0 and at most the radius"),
-        ("[0.02, 0.5]", "wheel.plunge[1]: the duration must be > 0 and end by the steady window's start"),
+        (
+            "[0.06, 0.2]",
+            "wheel.plunge[0]: the depth must be > 0 and at most the radius",
+        ),
+        (
+            "[0.02, 0.5]",
+            "wheel.plunge[1]: the duration must be > 0 and end by the steady window's start",
+        ),
     ] {
         let err = one_way(&[("wheel.plunge", set)]).unwrap_err();
         assert!(err.contains(wanted), "{set}: {err}");
     }
     let err = two_way(&[("wheel.plunge", "[0.02, 0.2]")]).unwrap_err();
-    assert!(err.contains("wheel.plunge: moves a prescribed wheel"), "{err}");
+    assert!(
+        err.contains("wheel.plunge: moves a prescribed wheel"),
+        "{err}"
+    );
     let err = one_way(&[("bodies[0].orientation", "[1.0, 0.0, 0.0, 0.0]")]).unwrap_err();
-    assert!(err.contains("bodies[0].orientation: must turn the cylinder's axis"), "{err}");
+    assert!(
+        err.contains("bodies[0].orientation: must turn the cylinder's axis"),
+        "{err}"
+    );
 }

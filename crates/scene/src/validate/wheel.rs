@@ -55,10 +55,7 @@ pub(super) fn check_wheel(c: &mut Checker, scene: &Scene, w: &Wheel) {
         }
     }
     let Some(i) = scene.bodies.iter().position(|b| b.name == w.body) else {
-        c.push(
-            "wheel.body",
-            format!("no body named {:?}", w.body),
-        );
+        c.push("wheel.body", format!("no body named {:?}", w.body));
         return;
     };
     let body = &scene.bodies[i];
@@ -114,7 +111,10 @@ pub(super) fn check_wheel(c: &mut Checker, scene: &Scene, w: &Wheel) {
                 ("wheel.spin_driver", &w.spin_driver),
             ] {
                 if d.is_some() {
-                    c.push(key, "drives a dynamic wheel (two-way); a prescribed wheel needs none");
+                    c.push(
+                        key,
+                        "drives a dynamic wheel (two-way); a prescribed wheel needs none",
+                    );
                 }
             }
         }
@@ -125,8 +125,20 @@ pub(super) fn check_wheel(c: &mut Checker, scene: &Scene, w: &Wheel) {
                     "moves a prescribed wheel (one-way); a dynamic wheel sinks under its load",
                 );
             }
-            check_driver(c, scene, "wheel.travel_driver", &w.travel_driver, Drive::Travel);
-            check_driver(c, scene, "wheel.spin_driver", &w.spin_driver, Drive::Spin(&w.body));
+            check_driver(
+                c,
+                scene,
+                "wheel.travel_driver",
+                &w.travel_driver,
+                Drive::Travel,
+            );
+            check_driver(
+                c,
+                scene,
+                "wheel.spin_driver",
+                &w.spin_driver,
+                Drive::Spin(&w.body),
+            );
         }
     }
 }
@@ -140,10 +152,17 @@ enum Drive<'a> {
 
 fn check_driver(c: &mut Checker, scene: &Scene, key: &str, name: &Option<String>, drive: Drive) {
     let Some(name) = name else {
-        c.push(key, "a dynamic wheel (two-way) needs it: the name of its joint driver");
+        c.push(
+            key,
+            "a dynamic wheel (two-way) needs it: the name of its joint driver",
+        );
         return;
     };
-    let drivers = scene.multibody.as_ref().map(|m| &m.drivers[..]).unwrap_or(&[]);
+    let drivers = scene
+        .multibody
+        .as_ref()
+        .map(|m| &m.drivers[..])
+        .unwrap_or(&[]);
     let Some(d) = drivers.iter().position(|d| &d.name == name) else {
         c.push(key, format!("no multibody.drivers entry named {name:?}"));
         return;
@@ -153,10 +172,17 @@ fn check_driver(c: &mut Checker, scene: &Scene, key: &str, name: &Option<String>
     if driver.amplitude != 0.0 {
         c.push(
             dkey("amplitude"),
-            format!("must be 0: [wheel] drives {name:?} at a constant rate, got {}", driver.amplitude),
+            format!(
+                "must be 0: [wheel] drives {name:?} at a constant rate, got {}",
+                driver.amplitude
+            ),
         );
     }
-    let joints = scene.multibody.as_ref().map(|m| &m.joints[..]).unwrap_or(&[]);
+    let joints = scene
+        .multibody
+        .as_ref()
+        .map(|m| &m.joints[..])
+        .unwrap_or(&[]);
     let Some(joint) = joints.get(driver.joint) else {
         return;
     };
@@ -169,7 +195,10 @@ fn check_driver(c: &mut Checker, scene: &Scene, key: &str, name: &Option<String>
     if driver.coordinate != coordinate {
         c.push(
             dkey("coordinate"),
-            format!("must be {coordinate:?} for {key}, got {:?}", driver.coordinate),
+            format!(
+                "must be {coordinate:?} for {key}, got {:?}",
+                driver.coordinate
+            ),
         );
     }
     if joint.kind != kind || (axis[along] - 1.0).abs() > 1e-9 {
@@ -185,7 +214,10 @@ fn check_driver(c: &mut Checker, scene: &Scene, key: &str, name: &Option<String>
         if joint.body_b != body && joint.body_a != body {
             c.push(
                 format!("multibody.joints[{}]", driver.joint),
-                format!("{key} must turn the wheel {body:?}, the joint holds {:?} and {:?}", joint.body_a, joint.body_b),
+                format!(
+                    "{key} must turn the wheel {body:?}, the joint holds {:?} and {:?}",
+                    joint.body_a, joint.body_b
+                ),
             );
         }
     }
