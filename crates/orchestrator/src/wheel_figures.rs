@@ -285,6 +285,7 @@ mod tests {
             angular_velocity: 4.0,
             slip: 0.2,
             steady_window: [0.1, 0.3],
+            plunge: None,
             travel_driver: None,
             spin_driver: None,
         }
