@@ -77,7 +77,7 @@ fn the_one_way_wheel_moves_and_spins_as_prescribed() {
     assert_eq!(b.velocity, [v, 0.0, 0.0]);
     assert_eq!(b.angular_velocity, [0.0, 4.0, 0.0]);
     let m = PrescribedMotion::from_body(b, Path::new(".")).unwrap();
-    let t = 0.7;
+    let t: f64 = 0.7;
     let st = m.at(t);
     assert_eq!(st.angular_velocity, [0.0, 4.0, 0.0]);
     assert!((st.position[0] - (b.position[0] + v * t)).abs() < 1e-12);
@@ -92,7 +92,7 @@ fn the_one_way_wheel_moves_and_spins_as_prescribed() {
     assert!(m.at(0.5 * duration).velocity[2] < 0.0);
     // The wheel's turn is a rotation by ωt about world +y after its
     // initial orientation: q(t) = (cos ωt/2, 0, sin ωt/2, 0) ⊗ q0.
-    let (sn, c) = (0.5 * 4.0 * t as f64).sin_cos();
+    let (sn, c) = (0.5 * 4.0 * t).sin_cos();
     let [w0, x0, y0, z0] = b.orientation;
     let expected = [
         c * w0 - sn * y0,

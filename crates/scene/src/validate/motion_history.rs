@@ -31,7 +31,7 @@ pub(super) fn check_motion_history(c: &mut Checker, i: usize, motion: &Motion) {
         for (k, x) in row.iter().enumerate() {
             c.finite(&format!("{key}[{n}][{k}]"), *x);
         }
-        if n > 0 && !(row[0] > history[n - 1][0]) {
+        if n > 0 && row[0] <= history[n - 1][0] {
             c.push(
                 format!("{key}[{n}][0]"),
                 format!(

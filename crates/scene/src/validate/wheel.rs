@@ -43,16 +43,17 @@ pub(super) fn check_wheel(c: &mut Checker, scene: &Scene, w: &Wheel) {
         "in [0, 1] (0 free rolling, 1 spinning in place; a braked wheel, v > ωR, is described by skid)",
     );
     let [start, end] = w.steady_window;
-    if c.finite("wheel.steady_window[0]", start) && c.finite("wheel.steady_window[1]", end) {
-        if !(0.0 <= start && start < end && end <= scene.duration * (1.0 + 1e-12)) {
-            c.push(
-                "wheel.steady_window",
-                format!(
-                    "must satisfy 0 <= start < end <= duration ({} s), got [{start}, {end}]",
-                    scene.duration
-                ),
-            );
-        }
+    if c.finite("wheel.steady_window[0]", start)
+        && c.finite("wheel.steady_window[1]", end)
+        && (start < 0.0 || start >= end || end > scene.duration * (1.0 + 1e-12))
+    {
+        c.push(
+            "wheel.steady_window",
+            format!(
+                "must satisfy 0 <= start < end <= duration ({} s), got [{start}, {end}]",
+                scene.duration
+            ),
+        );
     }
     let Some(i) = scene.bodies.iter().position(|b| b.name == w.body) else {
         c.push("wheel.body", format!("no body named {:?}", w.body));
@@ -93,13 +94,13 @@ pub(super) fn check_wheel(c: &mut Checker, scene: &Scene, w: &Wheel) {
                 );
             }
             if let Some([depth, duration]) = w.plunge {
-                if c.finite("wheel.plunge[0]", depth) && !(depth > 0.0 && depth <= w.radius) {
+                if c.finite("wheel.plunge[0]", depth) && (depth <= 0.0 || depth > w.radius) {
                     c.push(
                         "wheel.plunge[0]",
                         format!("the depth must be > 0 and at most the radius {} m (the axle stays above the soil's surface), got {depth}", w.radius),
                     );
                 }
-                if c.finite("wheel.plunge[1]", duration) && !(duration > 0.0 && duration <= start) {
+                if c.finite("wheel.plunge[1]", duration) && (duration <= 0.0 || duration > start) {
                     c.push(
                         "wheel.plunge[1]",
                         format!("the duration must be > 0 and end by the steady window's start ({start} s), got {duration}"),
