@@ -14,6 +14,7 @@
 
 pub mod bed;
 pub mod bench;
+pub mod clump;
 pub mod body;
 pub mod contact;
 pub mod coordination;
