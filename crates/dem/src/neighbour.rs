@@ -266,6 +266,12 @@ impl PairList {
             .zip(self.scratch[..blocks].par_iter())
             .for_each(|(dst, src)| dst.copy_from_slice(src));
         self.fill_rows();
+        self.fill_transpose();
+    }
+
+    /// Recomputes the transpose (`trans_ptr`, `trans_pair`) from the rows.
+    pub fn fill_transpose(&mut self) {
+        let n = self.row_ptr.len().saturating_sub(1);
         self.trans_ptr.clear();
         self.trans_ptr.resize(n + 1, 0);
         for &j in &self.partner {

@@ -130,6 +130,12 @@ impl World {
     }
 
     fn energy_kinetic(&self) -> (f64, f64) {
+        if let Some(c) = &self.clumps {
+            return (0..c.len()).fold((0.0, 0.0), |(kt, kr), k| {
+                let (t, r) = c.kinetic_energy_of(k);
+                (kt + t, kr + r)
+            });
+        }
         let ps = &self.particles;
         let mut kt = 0.0;
         let mut kr = 0.0;

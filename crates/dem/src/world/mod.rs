@@ -94,6 +94,9 @@ macro_rules! dispatch {
 mod body_culling;
 mod body_jacobian;
 mod checkpoint;
+mod clump_pairs;
+mod clump_state;
+mod clump_step;
 mod config;
 mod energy;
 mod force_passes;
@@ -110,6 +113,7 @@ mod wavefront;
 
 pub use body_jacobian::BodyJacobian;
 pub use checkpoint::{BodyRecord, BodyStateRecord, SlotState, WorldState};
+pub use clump_state::{ClumpInit, Clumps};
 pub use config::{NormalModel, RollingModel, WorldConfig};
 pub use pair_records::PairRecord;
 pub(crate) use raw::fit;
@@ -191,4 +195,7 @@ pub struct World {
     wave: Wavefront,
     /// `steps` at the last rebuild.
     rebuild_step: u64,
+    /// The clumps, where the particles are their components (None: a
+    /// world of spheres; see `clump_state`).
+    clumps: Option<Box<Clumps>>,
 }

@@ -94,6 +94,9 @@ impl World {
             &self.particles.radius,
             self.reach,
         );
+        if let Some(c) = &self.clumps {
+            c.drop_internal_pairs(&mut pr.list, &self.particles.id);
+        }
         let np = pr.list.len();
         let has_roll = F::Rolling::HAS_STATE;
         let cohesive = F::Normal::COHESIVE;

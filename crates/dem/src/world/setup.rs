@@ -59,6 +59,7 @@ impl World {
             uniform: None,
             uniform_kernel: true,
             simd_kernel: true,
+            clumps: None,
         }
     }
 
@@ -160,9 +161,19 @@ impl World {
 
     /// Adds a particle of the world's material; returns its id.
     pub fn add_particle(&mut self, p: ParticleInit) -> u32 {
-        self.pass_stored = None;
+        assert!(
+            self.clumps.is_none(),
+            "a world holds spheres or clumps, not both"
+        );
         let m =
             self.particle_material.density * 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3);
+        self.push_particle(p, m)
+    }
+
+    /// Adds a particle of mass `m` \[kg\] (a sphere, or a clump's component
+    /// carrying the clump's mass); returns its id.
+    pub(super) fn push_particle(&mut self, p: ParticleInit, m: f64) -> u32 {
+        self.pass_stored = None;
         let id = self.next_id;
         self.next_id += 1;
         let ps = &mut self.particles;

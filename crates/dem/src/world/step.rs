@@ -35,6 +35,9 @@ impl World {
     /// [`IntervalWrench`](crate::body::IntervalWrench) covers exactly these
     /// steps.
     pub fn advance(&mut self, n: usize) -> Result<(), StabilityError> {
+        if self.clumps.is_some() {
+            return dispatch!(self, advance_clumps(n));
+        }
         if !self.forces_valid {
             self.rebuild();
             dispatch!(self, compute_forces(false))?;
