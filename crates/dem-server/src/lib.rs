@@ -148,6 +148,7 @@ pub fn bed_spec(scene: &Scene) -> Result<BedSpec, String> {
         target_packing_fraction: bed.target_packing_fraction,
         ke_per_particle_threshold: bed.settle_ke_per_particle,
         max_settle_steps: 400_000,
+        clumps: None,
     })
 }
 

@@ -48,7 +48,7 @@ use crate::material::{Material, PairProperties};
 use crate::rng::Rng;
 use crate::stability::StabilityError;
 use crate::world::{
-    BodySlot, NormalModel, PairRecord, ParticleInit, RollingModel, World, WorldConfig,
+    BodySlot, ClumpInit, NormalModel, PairRecord, ParticleInit, RollingModel, World, WorldConfig,
 };
 use nalgebra::Vector3;
 use serde::{Deserialize, Serialize};
@@ -57,11 +57,13 @@ use std::path::{Path, PathBuf};
 use thiserror::Error;
 
 pub mod calibrate;
+pub mod clumps;
 pub mod file;
 pub mod fingerprint;
 pub mod progress;
 pub mod sieve;
 pub use calibrate::{calibrate_settle_friction, calibration_column, Calibration};
+pub use clumps::{ClumpRecord, ClumpShapes};
 pub use file::SnapshotFileError;
 pub use fingerprint::{BedFingerprint, BED_GENERATOR_VERSION, DEM_NUMERICS_VERSION};
 pub use progress::{BedProgress, Preparing, Settling, Silent};
@@ -200,6 +202,11 @@ pub struct BedSpec {
     pub ke_per_particle_threshold: f64,
     /// Give up after this many settling steps.
     pub max_settle_steps: usize,
+    /// Clump shapes (None: spheres); `count` and `sizes` then count and
+    /// size the clumps (volume-equivalent radii). Absent from the cache key
+    /// when None.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clumps: Option<ClumpShapes>,
 }
 
 impl BedSpec {
@@ -252,6 +259,23 @@ impl BedSpec {
                 mu.min(self.wall_pair.friction)
             })
         })
+    }
+
+    /// Largest radius \[m\] of a particle's bounding sphere: the largest
+    /// radius of the sizes, times the largest bounding radius of a
+    /// template for clumps.
+    pub fn max_particle_radius(&self) -> f64 {
+        let r = self.sizes.max_radius();
+        match &self.clumps {
+            None => r,
+            Some(c) => {
+                let templates = c.reduced().expect("templates were checked");
+                r * templates
+                    .iter()
+                    .map(|t| t.bounding_radius())
+                    .fold(0.0, f64::max)
+            }
+        }
     }
 
     /// World settings for this bed (scene restitution).
@@ -365,6 +389,8 @@ pub struct Snapshot {
     pub pairs: Vec<PairRecord>,
     /// Particle–body histories (particle id, slot).
     pub body_slots: Vec<(u32, BodySlot)>,
+    /// Clumps (empty for spheres), whose components are `particles`.
+    pub clumps: Vec<ClumpRecord>,
 }
 
 impl Snapshot {
@@ -399,15 +425,22 @@ impl Snapshot {
             particles,
             pairs,
             body_slots,
+            clumps: clumps::records_of(w),
         }
     }
 
     /// Adds the particles to `w` (which holds no particles yet, and the same
-    /// bodies in the same order) and restores the contact history. Ids are
-    /// renumbered densely in id order.
+    /// bodies in the same order; for clumps, the templates in the bed's
+    /// order) and restores the contact history. Ids are renumbered densely
+    /// in id order.
     pub fn restore_into(&self, w: &mut World) {
         let mut map = std::collections::HashMap::new();
-        for p in &self.particles {
+        for (old, new, count) in clumps::restore_clumps(w, &self.clumps) {
+            for k in 0..count {
+                map.insert(old + k, new + k);
+            }
+        }
+        for p in self.particles.iter().filter(|_| self.clumps.is_empty()) {
             let id = w.add_particle(ParticleInit {
                 position: p.position,
                 velocity: p.velocity,
@@ -508,6 +541,7 @@ impl Bed {
     pub fn world(&self) -> World {
         let mut w = World::new(self.spec.world_config(), self.spec.material, self.spec.pair);
         w.add_body(self.spec.container_body(self.spec.wall_pair));
+        add_templates(&self.spec, &mut w);
         self.snapshot.restore_into(&mut w);
         w.set_time(0.0);
         w
@@ -631,13 +665,64 @@ pub fn packing_fraction_in(s: &Snapshot, lo: [f64; 3], hi: [f64; 3], res: usize)
 /// (the region shrunk by r_max at the side walls and the floor/top).
 pub fn insert_particles(spec: &BedSpec) -> Result<Vec<(V3, f64)>, BedError> {
     let mut rng = Rng::new(spec.seed);
-    let lo = V3::from(spec.fill_min);
-    let hi = V3::from(spec.fill_max);
-    let rmax = spec.sizes.max_radius();
     let mut radii: Vec<f64> = (0..spec.count)
         .map(|_| spec.sizes.sample(&mut rng))
         .collect();
     radii.sort_by(|a, b| b.total_cmp(a));
+    place_spheres_apart(spec, &mut rng, &radii, spec.sizes.max_radius())
+}
+
+/// Random insertion of clumps: each draws its template, volume-equivalent
+/// radius and orientation (in seed order, see [`clumps`]), then their
+/// bounding spheres are inserted as [`insert_particles`] inserts spheres,
+/// largest first.
+pub fn insert_clumps(spec: &BedSpec, shapes: &ClumpShapes) -> Result<Vec<ClumpInit>, BedError> {
+    let templates = shapes.reduced().expect("templates were checked");
+    let mut rng = Rng::new(spec.seed);
+    let mut drawn: Vec<(u32, f64, nalgebra::UnitQuaternion<f64>, f64)> = (0..spec.count)
+        .map(|_| {
+            let t = shapes.draw_template(&mut rng);
+            let r = spec.sizes.sample(&mut rng);
+            let q = clumps::random_orientation(&mut rng);
+            (t, r, q, r * templates[t as usize].bounding_radius())
+        })
+        .collect();
+    drawn.sort_by(|a, b| b.3.total_cmp(&a.3));
+    let bounds: Vec<f64> = drawn.iter().map(|d| d.3).collect();
+    let placed = place_spheres_apart(spec, &mut rng, &bounds, spec.max_particle_radius())?;
+    Ok(drawn
+        .iter()
+        .zip(placed)
+        .map(|(&(template, radius, orientation, _), (position, _))| ClumpInit {
+            template,
+            radius,
+            position,
+            orientation,
+            velocity: V3::zeros(),
+            angular_velocity: V3::zeros(),
+        })
+        .collect())
+}
+
+/// Registers the bed's clump templates in `w` (none for spheres).
+pub fn add_templates(spec: &BedSpec, w: &mut World) {
+    if let Some(shapes) = &spec.clumps {
+        for t in shapes.reduced().expect("templates were checked") {
+            w.add_clump_template(t);
+        }
+    }
+}
+
+/// The insertion of [`insert_particles`] for spheres of `radii` (sorted,
+/// largest first; at most `rmax`).
+fn place_spheres_apart(
+    spec: &BedSpec,
+    rng: &mut Rng,
+    radii: &[f64],
+    rmax: f64,
+) -> Result<Vec<(V3, f64)>, BedError> {
+    let lo = V3::from(spec.fill_min);
+    let hi = V3::from(spec.fill_max);
     let volume: f64 = radii
         .iter()
         .map(|r| 4.0 / 3.0 * std::f64::consts::PI * r * r * r)
@@ -655,7 +740,7 @@ pub fn insert_particles(spec: &BedSpec) -> Result<Vec<(V3, f64)>, BedError> {
     };
     let mut cells: Vec<Vec<u32>> = vec![Vec::new(); dims[0] * dims[1] * dims[2]];
     let mut out: Vec<(V3, f64)> = Vec::with_capacity(spec.count);
-    for &r in &radii {
+    for &r in radii {
         let mut placed = false;
         loop {
             for _ in 0..1000 {
@@ -719,7 +804,7 @@ pub const SURFACE_CELL_DIAMETERS: f64 = 2.0;
 /// The free surface's height (z, not above the floor) \[m\]; see
 /// [`BedStats::surface_height`].
 fn surface_top(spec: &BedSpec, s: &Snapshot) -> f64 {
-    let side = SURFACE_CELL_DIAMETERS * 2.0 * spec.sizes.max_radius();
+    let side = SURFACE_CELL_DIAMETERS * 2.0 * spec.max_particle_radius();
     let (x0, y0) = (spec.container_min[0], spec.container_min[1]);
     let cells = |k: usize| {
         (((spec.container_max[k] - spec.container_min[k]) / side).ceil() as usize).max(1)
@@ -744,7 +829,7 @@ fn surface_top(spec: &BedSpec, s: &Snapshot) -> f64 {
 /// walls and the floor, up to one diameter below the free surface
 /// ([`BedStats::surface_height`]).
 fn interior(spec: &BedSpec, s: &Snapshot) -> ([f64; 3], [f64; 3]) {
-    let d = 2.0 * spec.sizes.max_radius();
+    let d = 2.0 * spec.max_particle_radius();
     let lo = [
         spec.container_min[0] + d,
         spec.container_min[1] + d,
@@ -761,6 +846,18 @@ fn interior(spec: &BedSpec, s: &Snapshot) -> ([f64; 3], [f64; 3]) {
 /// rotational (solid spheres) \[J\]: the same figure for a bed just settled
 /// and for one loaded from the cache.
 fn residual_ke_per_particle(spec: &BedSpec, s: &Snapshot) -> f64 {
+    if !s.clumps.is_empty() {
+        let ke: f64 = s
+            .clumps
+            .iter()
+            .map(|c| {
+                let m = spec.material.density * 4.0 / 3.0 * std::f64::consts::PI * c.radius.powi(3);
+                0.5 * m * c.velocity.norm_squared()
+                    + 0.5 * c.angular_velocity.dot(&c.angular_momentum)
+            })
+            .sum();
+        return ke / s.clumps.len() as f64;
+    }
     let ke: f64 = s
         .particles
         .iter()
@@ -792,13 +889,23 @@ fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, from_cache: bool) ->
     };
     let area = (spec.container_max[0] - spec.container_min[0])
         * (spec.container_max[1] - spec.container_min[1]);
-    let vol: f64 = s
-        .particles
-        .iter()
-        .map(|p| 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3))
-        .sum();
+    let vol: f64 = if s.clumps.is_empty() {
+        s.particles
+            .iter()
+            .map(|p| 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3))
+            .sum()
+    } else {
+        s.clumps
+            .iter()
+            .map(|c| 4.0 / 3.0 * std::f64::consts::PI * c.radius.powi(3))
+            .sum()
+    };
     BedStats {
-        particles: s.particles.len(),
+        particles: if s.clumps.is_empty() {
+            s.particles.len()
+        } else {
+            s.clumps.len()
+        },
         bed_height: height,
         surface_height: surface_top(spec, s) - floor,
         packing_fraction: if height > 0.0 {
@@ -938,9 +1045,12 @@ fn settle_observed(
     spec: &BedSpec,
     progress: &mut dyn BedProgress,
 ) -> Result<(Snapshot, usize, f64), BedError> {
-    let placed = insert_particles(spec)?;
-    progress.inserted(placed.len());
-    let r_min = placed.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let placed = match &spec.clumps {
+        None => Placed::Spheres(insert_particles(spec)?),
+        Some(shapes) => Placed::Clumps(insert_clumps(spec, shapes)?),
+    };
+    progress.inserted(spec.count);
+    let r_min = placed.smallest_sphere(spec);
     let rayleigh = crate::stability::rayleigh_time(r_min, &spec.material);
     let fast_dt = (2.0 * spec.dt).min(0.2 * rayleigh).max(spec.dt);
     match settle_with(spec, &placed, fast_dt, progress) {
@@ -951,9 +1061,31 @@ fn settle_observed(
     }
 }
 
+/// What insertion placed.
+enum Placed {
+    Spheres(Vec<(V3, f64)>),
+    Clumps(Vec<ClumpInit>),
+}
+
+impl Placed {
+    /// Radius of the smallest sphere (a clump's smallest component) \[m\].
+    fn smallest_sphere(&self, spec: &BedSpec) -> f64 {
+        match self {
+            Placed::Spheres(p) => p.iter().map(|p| p.1).fold(f64::INFINITY, f64::min),
+            Placed::Clumps(c) => {
+                let shapes = spec.clumps.as_ref().expect("a clump bed");
+                let templates = shapes.reduced().expect("templates were checked");
+                c.iter()
+                    .map(|c| c.radius * templates[c.template as usize].smallest_radius())
+                    .fold(f64::INFINITY, f64::min)
+            }
+        }
+    }
+}
+
 fn settle_with(
     spec: &BedSpec,
-    placed: &[(V3, f64)],
+    placed: &Placed,
     dt: f64,
     progress: &mut dyn BedProgress,
 ) -> Result<(Snapshot, usize, f64), BedError> {
@@ -971,15 +1103,25 @@ fn settle_with(
     cfg.dt = dt;
     let mut w = World::new(cfg, spec.material, settle_pair);
     w.add_body(spec.container_body(settle_wall));
-    for &(p, r) in placed {
-        w.add_particle(ParticleInit::at_rest(p, r));
+    match placed {
+        Placed::Spheres(spheres) => {
+            for &(p, r) in spheres {
+                w.add_particle(ParticleInit::at_rest(p, r));
+            }
+        }
+        Placed::Clumps(clumps) => {
+            add_templates(spec, &mut w);
+            for c in clumps {
+                w.add_clump(*c);
+            }
+        }
     }
     let n = spec.count.max(1) as f64;
     let mut steps = 0;
     let mut ke = f64::INFINITY;
     let mut prev = 0.0;
     let mut since_rest = 0;
-    let r_min = placed.iter().map(|p| p.1).fold(f64::INFINITY, f64::min);
+    let r_min = placed.smallest_sphere(spec);
     let rayleigh = crate::stability::rayleigh_time(r_min, &spec.material);
     let peak_every = ((KE_PEAK_RAYLEIGH * rayleigh / dt).round() as usize).max(1);
     let window = ((KE_WINDOW_RAYLEIGH * rayleigh / dt).round() as usize).max(peak_every);
@@ -990,7 +1132,7 @@ fn settle_with(
         let total = w.kinetic_energy();
         ke = total / n;
         progress.settling(&Settling {
-            particles: placed.len(),
+            particles: spec.count,
             steps,
             max_steps: spec.max_settle_steps,
             ke_per_particle: ke,
@@ -1006,9 +1148,7 @@ fn settle_with(
         if total < prev {
             // Just past a kinetic-energy peak, i.e. near the equilibrium of
             // the motion: kinetic damping.
-            let ps = &mut w.particles;
-            ps.vel.iter_mut().for_each(|v| *v = V3::zeros());
-            ps.omega.iter_mut().for_each(|v| *v = V3::zeros());
+            w.stop_particles();
             prev = 0.0;
             since_rest = 0;
         } else {

@@ -84,6 +84,7 @@ pub fn bench_spec(particles: usize) -> BedSpec {
         target_packing_fraction: None,
         ke_per_particle_threshold: 1e-7,
         max_settle_steps: 200_000,
+        clumps: None,
     }
 }
 

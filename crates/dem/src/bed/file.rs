@@ -16,7 +16,12 @@
 //! velocity, last force, last torque (f64); per pair record id_i, id_j
 //! u32, ξ, rolling torque (f64), bonded u8; per body slot particle id u32,
 //! key u64, ξ, rolling torque, bonded u8. Contact history is included so
-//! restarts are exact. The first particle's radius and centre stay at
+//! restarts are exact. A bed of clumps follows the body slots with a
+//! clump count (u64) and per clump: template, first component id (u32),
+//! volume-equivalent radius, position, orientation (w, x, y, z), velocity,
+//! angular velocity, angular momentum, last force, last torque (f64); its
+//! particles are the clumps' components. A bed of spheres has no such
+//! section, so its bytes are those of the layout without clumps. The first particle's radius and centre stay at
 //! offsets 48 and 56 (the conformance kit reads them there).
 //!
 //! A file is refused, naming it, when its magic, version or checksum is
@@ -25,7 +30,7 @@
 //! when another build's fingerprint is recorded.
 
 use super::fingerprint::BedFingerprint;
-use super::{BedError, ParticleRecord, Snapshot, MAGIC, SNAPSHOT_VERSION};
+use super::{BedError, ClumpRecord, ParticleRecord, Snapshot, MAGIC, SNAPSHOT_VERSION};
 use crate::contact::ContactHistory;
 use crate::world::{BodySlot, PairRecord};
 use nalgebra::Vector3;
@@ -113,6 +118,27 @@ impl Snapshot {
             b.extend_from_slice(&s.key.to_le_bytes());
             hist(&mut b, &s.hist);
         }
+        if !self.clumps.is_empty() {
+            b.extend_from_slice(&(self.clumps.len() as u64).to_le_bytes());
+            for c in &self.clumps {
+                b.extend_from_slice(&c.template.to_le_bytes());
+                b.extend_from_slice(&c.first_id.to_le_bytes());
+                b.extend_from_slice(&c.radius.to_le_bytes());
+                v3(&mut b, &c.position);
+                for x in c.orientation {
+                    b.extend_from_slice(&x.to_le_bytes());
+                }
+                for v in [
+                    &c.velocity,
+                    &c.angular_velocity,
+                    &c.angular_momentum,
+                    &c.force,
+                    &c.torque,
+                ] {
+                    v3(&mut b, v);
+                }
+            }
+        }
         b
     }
 
@@ -174,6 +200,19 @@ fn decode_state(d: &[u8]) -> Result<Snapshot, SnapshotFileError> {
             n.checked_mul(size as u64)?.checked_add(sum)
         });
     let left = (d.len() - c.p) as u64;
+    // What follows the body slots: nothing, or the clump section.
+    let clumps = match needed {
+        Some(n) if left >= n + 8 => {
+            let at = c.p + n as usize;
+            let count = u64::from_le_bytes(d[at..at + 8].try_into().expect("8 bytes"));
+            count
+                .checked_mul(ClumpRecord::BYTES as u64)
+                .filter(|&b| count > 0 && b == left - n - 8)
+                .map(|_| count as usize)
+        }
+        _ => None,
+    };
+    let needed = needed.map(|n| if clumps.is_some() { left } else { n });
     if needed != Some(left) {
         return Err(SnapshotFileError::Layout(format!(
             "its counts ({} particles, {} pair records, {} body slots) need {} bytes of \
@@ -190,6 +229,7 @@ fn decode_state(d: &[u8]) -> Result<Snapshot, SnapshotFileError> {
         particles: Vec::with_capacity(np),
         pairs: Vec::with_capacity(nr),
         body_slots: Vec::with_capacity(ns),
+        clumps: Vec::with_capacity(clumps.unwrap_or(0)),
     };
     for _ in 0..np {
         s.particles.push(ParticleRecord {
@@ -219,6 +259,23 @@ fn decode_state(d: &[u8]) -> Result<Snapshot, SnapshotFileError> {
                 hist: c.hist()?,
             },
         ));
+    }
+    if let Some(count) = clumps {
+        c.u64()?;
+        for _ in 0..count {
+            s.clumps.push(ClumpRecord {
+                template: c.u32()?,
+                first_id: c.u32()?,
+                radius: c.f64()?,
+                position: c.v3()?,
+                orientation: [c.f64()?, c.f64()?, c.f64()?, c.f64()?],
+                velocity: c.v3()?,
+                angular_velocity: c.v3()?,
+                angular_momentum: c.v3()?,
+                force: c.v3()?,
+                torque: c.v3()?,
+            });
+        }
     }
     Ok(s)
 }

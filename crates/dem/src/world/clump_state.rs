@@ -262,3 +262,15 @@ impl World {
         }
     }
 }
+
+impl World {
+    /// Sets clump `c`'s angular momentum [kg·m²/s] and the force \[N\] and
+    /// torque [N·m] of its last step (restarts; see
+    /// [`World::set_last_force`] for its components).
+    pub fn set_clump_state(&mut self, c: usize, angular_momentum: V3, force: V3, torque: V3) {
+        let cs = self.clumps.as_mut().expect("a world of clumps");
+        cs.ang_mom[c] = angular_momentum;
+        cs.force[c] = force;
+        cs.torque[c] = torque;
+    }
+}

@@ -106,5 +106,6 @@ pub fn soil_bed() -> BedSpec {
         target_packing_fraction: None,
         ke_per_particle_threshold: 2e-8,
         max_settle_steps: 100_000,
+        clumps: None,
     }
 }
