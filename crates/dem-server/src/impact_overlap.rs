@@ -53,7 +53,9 @@ impl<'a> SmallestParticle<'a> {
     /// read, or a linear law without `dem.linear` (validation names those).
     pub(crate) fn of(scene: &'a Scene) -> Option<Self> {
         let (dem, p) = (scene.dem.as_ref()?, scene.particles.as_ref()?);
-        let radius = cosim_scene::validate::min_radius(&p.size)?;
+        let size = cosim_scene::validate::min_radius(&p.size)?;
+        // A clump's smallest sphere, carrying the clump's mass.
+        let radius = size * crate::clump_bed::smallest_sphere_scale(scene);
         let material = material(scene.material(&p.material)?);
         let model = match (&dem.contact_model, &dem.linear) {
             (ContactModel::Linear, Some(l)) => Model::Linear { kn: l.kn },
@@ -67,7 +69,7 @@ impl<'a> SmallestParticle<'a> {
             .unwrap_or(0);
         Some(Self {
             radius,
-            mass: material.density * 4.0 / 3.0 * std::f64::consts::PI * radius.powi(3),
+            mass: material.density * 4.0 / 3.0 * std::f64::consts::PI * size.powi(3),
             material,
             material_index,
             material_name: &p.material,

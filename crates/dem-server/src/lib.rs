@@ -8,6 +8,7 @@
 
 #![forbid(unsafe_code)]
 
+mod clump_bed;
 mod impact_overlap;
 mod mesh_mass;
 mod settling_energy;
@@ -89,6 +90,9 @@ fn sizes(size: &cosim_scene::SizeDistribution) -> SizeDistribution {
 
 /// The diameters \[m\] of a bed's particles.
 fn diameters(bed: &Bed) -> Vec<f64> {
+    if !bed.snapshot.clumps.is_empty() {
+        return bed.snapshot.clumps.iter().map(|c| 2.0 * c.radius).collect();
+    }
     bed.snapshot
         .particles
         .iter()
@@ -120,8 +124,10 @@ pub fn bed_spec(scene: &Scene) -> Result<BedSpec, String> {
     let pp = pair(scene, &p.material, &p.material)?;
     let sizes = sizes(&p.size);
     let (normal, rolling) = models(scene);
-    let r_min = cosim_scene::validate::min_radius(&p.size).ok_or("bad particle size")?;
+    let r_min = cosim_scene::validate::min_radius(&p.size).ok_or("bad particle size")?
+        * clump_bed::smallest_sphere_scale(scene);
     let settle_dt = 0.02 * cosim_dem::stability::rayleigh_time(r_min, &mat);
+    clump_bed::check_fits(scene, sizes.max_radius())?;
     let g = (scene.gravity.iter().map(|x| x * x).sum::<f64>()).sqrt();
     Ok(BedSpec {
         container_min: bed.container_min,
@@ -148,7 +154,7 @@ pub fn bed_spec(scene: &Scene) -> Result<BedSpec, String> {
         target_packing_fraction: bed.target_packing_fraction,
         ke_per_particle_threshold: bed.settle_ke_per_particle,
         max_settle_steps: 400_000,
-        clumps: None,
+        clumps: clump_bed::clump_shapes(scene)?,
     })
 }
 
@@ -197,7 +203,8 @@ pub fn time_step_report(scene: &Scene) -> Result<(TimeStepReport, Result<(), Str
     let dem = scene.dem.as_ref().ok_or("no [dem]")?;
     let p = scene.particles.as_ref().ok_or("no [particles]")?;
     let mat = material(scene, &p.material)?;
-    let r_min = cosim_scene::validate::min_radius(&p.size).ok_or("bad particle size")?;
+    let r_min = cosim_scene::validate::min_radius(&p.size).ok_or("bad particle size")?
+        * clump_bed::smallest_sphere_scale(scene);
     let bodies: Vec<Material> = scene
         .bodies
         .iter()
@@ -417,10 +424,16 @@ impl DemSolver {
             walls.container_max[..2].copy_from_slice(&hi);
         }
         world.add_body(walls.container_body(spec.wall_pair));
+        cosim_dem::bed::add_templates(&spec, &mut world);
         bed.snapshot.restore_into(&mut world);
         if let Some([lo, hi]) = footprint {
-            let bed_particles = world.particles.len();
-            world.retain_particles(|p, r| (0..2).all(|k| p[k] - r >= lo[k] && p[k] + r <= hi[k]));
+            let inside = |p: &Vector3<f64>, r: f64| (0..2).all(|k| p[k] - r >= lo[k] && p[k] + r <= hi[k]);
+            let bed_particles = world.clumps().map_or(world.particles.len(), |c| c.len());
+            if world.clumps().is_some() {
+                world.retain_clumps(inside);
+            } else {
+                world.retain_particles(inside);
+            }
             if world.particles.is_empty() {
                 return Err(format!(
                     "bed.run_footprint = [[{}, {}], [{}, {}]] keeps 0 of the bed's {bed_particles} particles \
@@ -430,7 +443,7 @@ impl DemSolver {
             }
             println!(
                 "bed: the run keeps the {} particles wholly inside x [{}, {}] m, y [{}, {}] m (side walls moved there)",
-                world.particles.len(),
+                world.clumps().map_or(world.particles.len(), |c| c.len()),
                 lo[0],
                 hi[0],
                 lo[1],
@@ -664,7 +677,8 @@ impl Solver for DemSolver {
     }
 
     fn supports_checkpoints(&self) -> bool {
-        true
+        // A world of clumps has no saved state yet.
+        self.world.clumps().is_none()
     }
 
     fn save_state(&self) -> Result<Vec<u8>, SolverError> {

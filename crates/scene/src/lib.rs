@@ -17,6 +17,7 @@ pub mod overrides;
 pub mod prescribed;
 pub mod presets;
 pub mod schema;
+pub mod templates;
 pub mod validate;
 
 pub use digest::scene_digest;

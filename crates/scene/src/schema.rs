@@ -415,7 +415,33 @@ pub struct Interaction {
 #[serde(deny_unknown_fields)]
 pub struct Particles {
     pub material: String,
+    /// Sizes; for clumps, of the sphere of the same volume.
     pub size: SizeDistribution,
+    /// Clump (multi-sphere) templates, `[[particles.templates]]` (empty:
+    /// spheres). Each particle draws its template by the number fractions,
+    /// its volume-equivalent size from `size` and a random orientation.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub templates: Vec<ParticleTemplate>,
+}
+
+/// One clump template: a rigid set of (overlapping) spheres, given inline or
+/// in a file, scaled so that its volume is that of a sphere of the drawn
+/// size.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ParticleTemplate {
+    /// Spheres `[x, y, z, r]` in the template's frame (any unit).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub spheres: Vec<[f64; 4]>,
+    /// Or a file of spheres, one `x, y, z, r` per line (commas or blanks;
+    /// `#` starts a comment), relative to the scene file.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    /// Number fraction of the particles (templates share the size
+    /// distribution, so it is also the expected mass fraction); the
+    /// fractions sum to 1; default 1 for a single template.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fraction: Option<f64>,
 }
 
 /// Particle radius distribution.
@@ -723,6 +749,13 @@ impl Scene {
             } = &mut b.motion
             {
                 abs(p);
+            }
+        }
+        if let Some(p) = &mut self.particles {
+            for t in &mut p.templates {
+                if let Some(f) = &mut t.file {
+                    abs(f);
+                }
             }
         }
         if let Some(mb) = &mut self.multibody {

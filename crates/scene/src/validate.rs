@@ -9,6 +9,7 @@ pub mod bed_capacity;
 pub mod force_element_stability;
 pub mod mass_properties;
 pub mod names;
+pub mod particle_templates;
 pub mod sieve_curve;
 pub mod step_count;
 
@@ -145,6 +146,9 @@ pub fn validate(scene: &Scene, base: &Path) -> Vec<Issue> {
         check_multibody(&mut c, scene, mb);
     }
     check_bodies(&mut c, scene, base);
+    if let Some(p) = &scene.particles {
+        particle_templates::check_templates(&mut c, &p.templates, base);
+    }
     if !scene.needs_dem() && !scene.needs_multibody() {
         c.push(
             "bodies",
