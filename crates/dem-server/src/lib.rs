@@ -427,7 +427,8 @@ impl DemSolver {
         cosim_dem::bed::add_templates(&spec, &mut world);
         bed.snapshot.restore_into(&mut world);
         if let Some([lo, hi]) = footprint {
-            let inside = |p: &Vector3<f64>, r: f64| (0..2).all(|k| p[k] - r >= lo[k] && p[k] + r <= hi[k]);
+            let inside =
+                |p: &Vector3<f64>, r: f64| (0..2).all(|k| p[k] - r >= lo[k] && p[k] + r <= hi[k]);
             let bed_particles = world.clumps().map_or(world.particles.len(), |c| c.len());
             if world.clumps().is_some() {
                 world.retain_clumps(inside);
@@ -451,7 +452,7 @@ impl DemSolver {
             );
         }
         world.set_time(0.0);
-        let run_particles = world.particles.len();
+        let run_particles = world.clumps().map_or(world.particles.len(), |c| c.len());
         let pmat = &scene.particles.as_ref().expect("validated").material;
         let mut bodies = Vec::new();
         let mut coupled = Vec::new();

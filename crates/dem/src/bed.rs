@@ -693,14 +693,16 @@ pub fn insert_clumps(spec: &BedSpec, shapes: &ClumpShapes) -> Result<Vec<ClumpIn
     Ok(drawn
         .iter()
         .zip(placed)
-        .map(|(&(template, radius, orientation, _), (position, _))| ClumpInit {
-            template,
-            radius,
-            position,
-            orientation,
-            velocity: V3::zeros(),
-            angular_velocity: V3::zeros(),
-        })
+        .map(
+            |(&(template, radius, orientation, _), (position, _))| ClumpInit {
+                template,
+                radius,
+                position,
+                orientation,
+                velocity: V3::zeros(),
+                angular_velocity: V3::zeros(),
+            },
+        )
         .collect())
 }
 

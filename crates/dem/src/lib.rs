@@ -14,8 +14,8 @@
 
 pub mod bed;
 pub mod bench;
-pub mod clump;
 pub mod body;
+pub mod clump;
 pub mod contact;
 pub mod coordination;
 pub mod energy;

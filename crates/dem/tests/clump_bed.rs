@@ -3,7 +3,7 @@
 //! of dimers are.
 mod common;
 use common::*;
-use cosim_dem::bed::{generate_or_load, BedSpec, ClumpShapes, Snapshot, SizeDistribution};
+use cosim_dem::bed::{generate_or_load, BedSpec, ClumpShapes, SizeDistribution, Snapshot};
 
 /// A column of 300 particles of volume-equivalent radius 9–11 mm, walls
 /// without friction, settled without friction.

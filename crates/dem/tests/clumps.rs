@@ -40,15 +40,18 @@ fn a_clump_of_one_sphere_moves_bitwise_as_a_sphere() {
     let mut clumps = World::new(cfg, soil(), pair);
     container(&mut spheres);
     container(&mut clumps);
-    let t = clumps.add_clump_template(
-        ClumpTemplate::new(&[sphere(0.3, 0.1, -0.2, 0.7)]).expect("valid"),
-    );
+    let t = clumps
+        .add_clump_template(ClumpTemplate::new(&[sphere(0.3, 0.1, -0.2, 0.7)]).expect("valid"));
     let mut rng = Rng::new(7);
     let lo = V3::new(-0.04, -0.04, 0.005);
     let hi = V3::new(0.04, 0.04, 0.05);
     place_apart(&mut rng, 400, 0.0042, lo, hi, |rng, p| {
         let r = rng.range(0.003, 0.004);
-        let v = V3::new(rng.range(-1.0, 1.0), rng.range(-1.0, 1.0), rng.range(-1.0, 0.0));
+        let v = V3::new(
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 1.0),
+            rng.range(-1.0, 0.0),
+        );
         let w = V3::new(rng.range(-50.0, 50.0), rng.range(-50.0, 50.0), 0.0);
         spheres.add_particle(ParticleInit {
             position: p,
@@ -92,7 +95,12 @@ fn a_clump_of_one_sphere_moves_bitwise_as_a_sphere() {
     assert_eq!(spheres.body_wrench(b), clumps.body_wrench(b));
     let c = clumps.clumps().expect("clumps");
     for (k, &id) in c.first_id.iter().enumerate() {
-        let i = clumps.particles.id.iter().position(|&x| x == id).expect("component");
+        let i = clumps
+            .particles
+            .id
+            .iter()
+            .position(|&x| x == id)
+            .expect("component");
         assert_eq!(c.pos[k], clumps.particles.pos[i]);
     }
 }
@@ -136,7 +144,10 @@ fn a_free_two_sphere_clump_conserves_angular_momentum_and_energy_to_second_order
     assert!(coarse < 1e-5, "energy error {coarse}");
     let order = (coarse / fine).log2();
     eprintln!("energy error {coarse:e} at dt, {fine:e} at dt/2: order {order}");
-    assert!((1.7..2.3).contains(&order), "order {order} ({coarse} → {fine})");
+    assert!(
+        (1.7..2.3).contains(&order),
+        "order {order} ({coarse} → {fine})"
+    );
 }
 
 /// The vertical reactions [N] of the plane under the two spheres of a
@@ -146,8 +157,8 @@ fn a_free_two_sphere_clump_conserves_angular_momentum_and_energy_to_second_order
 fn dumbbell_reactions(r1: f64, r2: f64, d: f64) -> ([f64; 2], [f64; 2], f64) {
     let mut w = World::new(config(1e-5, 9.81), soil(), props(0.2, 0.5, 0.0));
     floor(&mut w, soil(), props(0.2, 0.5, 0.0));
-    let tpl = ClumpTemplate::new(&[sphere(0.0, 0.0, 0.0, r1), sphere(d, 0.0, 0.0, r2)])
-        .expect("valid");
+    let tpl =
+        ClumpTemplate::new(&[sphere(0.0, 0.0, 0.0, r1), sphere(d, 0.0, 0.0, r2)]).expect("valid");
     let s = tpl.spheres().to_vec();
     let scale = 0.01;
     // Turn the axis so that both spheres touch the plane.
@@ -196,5 +207,8 @@ fn a_dumbbell_on_a_plane_carries_its_weight_as_its_geometry_says() {
     for k in 0..2 {
         assert!(rel(r[k], expect[k]) < 1e-3, "{r:?} vs {expect:?}");
     }
-    assert!(rel(expect[0], expect[1]) > 0.2, "the reactions differ: {expect:?}");
+    assert!(
+        rel(expect[0], expect[1]) > 0.2,
+        "the reactions differ: {expect:?}"
+    );
 }

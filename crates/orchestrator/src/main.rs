@@ -38,6 +38,7 @@ mod seeds;
 mod slurm;
 mod stats;
 mod study;
+mod study_shapes;
 mod sweep;
 mod variant_jobs;
 mod variant_stats;

@@ -29,6 +29,8 @@
 //! * interface Jacobian: serial at the intervals [`JACOBIAN_INTERVALS`] with
 //!   `coupling.interface_jacobian` on (the plain serial rows at the same
 //!   intervals are among the coupling-interval rows);
+//! * particle shape (not with `--quick`): spheres against clumps of 2, 4 and
+//!   8 spheres without rolling resistance (see [`crate::study_shapes`]);
 //! * each preset of the scene file (`[presets.NAME]`), all its keys at once.
 //!
 //! A setting whose folder already holds a completed run of the same resolved
@@ -313,6 +315,9 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
             label: format!("interval={i:.1e}s ({m} dt) serial+Jacobian"),
             overrides,
         });
+    }
+    if !quick {
+        out.extend(crate::study_shapes::shape_settings(scene));
     }
     out.push(match scene.coupling.scheme {
         Scheme::Serial => Setting {

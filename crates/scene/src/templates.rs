@@ -33,7 +33,10 @@ pub fn parse_spheres(text: &str) -> Result<Vec<[f64; 4]>, (usize, String)> {
             .filter(|f| !f.is_empty())
             .collect();
         if fields.len() != 4 {
-            return Err((k + 1, format!("needs 4 numbers x, y, z, r, got {}", fields.len())));
+            return Err((
+                k + 1,
+                format!("needs 4 numbers x, y, z, r, got {}", fields.len()),
+            ));
         }
         let mut v = [0.0; 4];
         for (x, f) in v.iter_mut().zip(&fields) {

@@ -68,7 +68,7 @@ pub struct Calibration {
 /// (see the module documentation). Its particle count keeps the bed's count
 /// per floor area, so it has the bed's depth.
 pub fn calibration_column(spec: &BedSpec, settle_friction: f64) -> BedSpec {
-    let width = COLUMN_DIAMETERS * 2.0 * spec.sizes.max_radius();
+    let width = COLUMN_DIAMETERS * 2.0 * spec.max_particle_radius();
     let mut col = spec.clone();
     let mut area_ratio = 1.0;
     for k in 0..2 {

@@ -160,7 +160,8 @@ mod tests {
     fn two_overlapping_spheres_match_the_lens_volume() {
         let (r1, r2, d) = (0.5, 0.4, 0.6);
         let m = union_mass_properties(&[sphere(0.0, 0.0, 0.0, r1), sphere(0.0, 0.0, d, r2)]);
-        let lens = PI * (r1 + r2 - d).powi(2)
+        let lens = PI
+            * (r1 + r2 - d).powi(2)
             * (d * d + 2.0 * d * r2 - 3.0 * r2 * r2 + 2.0 * d * r1 + 6.0 * r1 * r2 - 3.0 * r1 * r1)
             / (12.0 * d);
         let v = 4.0 / 3.0 * PI * (r1.powi(3) + r2.powi(3)) - lens;

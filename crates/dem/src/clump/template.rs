@@ -159,7 +159,9 @@ mod tests {
         let t = ClumpTemplate::new(&[s(-1.5), s(1.5)]).expect("valid");
         // Long axis = smallest moment = first axis.
         let a = t.spheres()[0].center;
-        assert!(a.y.abs() < 1e-9 && a.z.abs() < 1e-9 && (a.x.abs() - 1.5 / 2f64.cbrt()).abs() < 1e-4);
+        assert!(
+            a.y.abs() < 1e-9 && a.z.abs() < 1e-9 && (a.x.abs() - 1.5 / 2f64.cbrt()).abs() < 1e-4
+        );
         assert!(t.inertia_per_mass()[0] < t.inertia_per_mass()[1]);
         assert!(!t.isotropic());
     }

@@ -256,7 +256,12 @@ impl World {
         ps.vel.iter_mut().for_each(|v| *v = V3::zeros());
         ps.omega.iter_mut().for_each(|v| *v = V3::zeros());
         if let Some(c) = self.clumps.as_mut() {
-            for v in c.vel.iter_mut().chain(c.omega.iter_mut()).chain(c.ang_mom.iter_mut()) {
+            for v in c
+                .vel
+                .iter_mut()
+                .chain(c.omega.iter_mut())
+                .chain(c.ang_mom.iter_mut())
+            {
                 *v = V3::zeros();
             }
         }

@@ -132,7 +132,8 @@ impl World {
                 let (mut wg, mut md, mut sum) = (0.0, 0.0f64, 0.0f64);
                 for l in 0..xs.len() {
                     let k = ch * CHUNK + l;
-                    let (x, v, q, w, am) = (&mut xs[l], &mut vs[l], &mut qs[l], &mut ws[l], &mut ls[l]);
+                    let (x, v, q, w, am) =
+                        (&mut xs[l], &mut vs[l], &mut qs[l], &mut ws[l], &mut ls[l]);
                     half_kick(v, &force[k], inv_m[k], dt);
                     let iso = templates[tpl[k] as usize].isotropic();
                     if iso {
@@ -175,7 +176,10 @@ impl World {
                 }
             });
         let wg = red.iter().map(|r| r.0).sum();
-        let md = red.iter().fold(0.0f64, |m, r| if r.1.is_nan() { f64::NAN } else { m.max(r.1) });
+        let md = red.iter().fold(
+            0.0f64,
+            |m, r| if r.1.is_nan() { f64::NAN } else { m.max(r.1) },
+        );
         self.clumps.as_mut().expect("present").chunk_red = red;
         (wg, md)
     }

@@ -24,7 +24,10 @@ pub(super) fn check_templates(c: &mut Checker, templates: &[ParticleTemplate], b
                 continue;
             }
             (None, true) => {
-                c.push(key("spheres"), "a template needs at least one sphere (or a file)");
+                c.push(
+                    key("spheres"),
+                    "a template needs at least one sphere (or a file)",
+                );
                 continue;
             }
             _ => match t.resolved_spheres(base) {
