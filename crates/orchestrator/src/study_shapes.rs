@@ -68,11 +68,14 @@ mod tests {
         for (row, (_, spheres)) in rows.iter().zip(SHAPES) {
             let s = cosim_scene::load_with_overrides(&path, &row.overrides)
                 .unwrap_or_else(|e| panic!("{}: {e}", row.label));
-            let p = s.particles.expect("particles");
+            let p = s.particles.as_ref().expect("particles");
             assert_eq!(p.templates.len(), 1, "{}", row.label);
             let n = spheres.matches("1.0]").count();
             assert_eq!(p.templates[0].spheres.len(), n, "{}", row.label);
-            assert_eq!(s.dem.unwrap().rolling, cosim_scene::RollingModel::None);
+            assert_eq!(
+                s.dem.as_ref().unwrap().rolling,
+                cosim_scene::RollingModel::None
+            );
             assert!(shape_settings(&s).is_empty());
         }
     }

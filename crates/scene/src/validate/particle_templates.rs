@@ -81,6 +81,9 @@ pub(super) fn check_templates(c: &mut Checker, templates: &[ParticleTemplate], b
 }
 
 fn check_fractions(c: &mut Checker, templates: &[ParticleTemplate]) {
+    if templates.is_empty() {
+        return;
+    }
     if templates.len() == 1 {
         if let Some(f) = templates[0].fraction {
             if f != 1.0 {
