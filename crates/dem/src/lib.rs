@@ -15,6 +15,7 @@
 pub mod bed;
 pub mod bench;
 pub mod body;
+pub mod clump;
 pub mod contact;
 pub mod coordination;
 pub mod energy;

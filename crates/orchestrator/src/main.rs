@@ -39,6 +39,7 @@ mod slurm;
 mod stale_scratch;
 mod stats;
 mod study;
+mod study_shapes;
 mod sweep;
 mod variant_jobs;
 mod variant_stats;
