@@ -6,6 +6,12 @@
 //! from the pose at t_k to that pose and publishes the mean wrench of step k.
 //! Parallel (Jacobi) step k: both advance at once, multibody on wrench k−1,
 //! DEM extrapolating the pose of step k−1.
+//! Implicit step k: the serial order, repeated until the wrench converges
+//! ([`implicit`]).
+
+mod implicit;
+
+pub use implicit::{IntervalIterations, IterationTotals};
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -93,6 +99,8 @@ pub enum RunError {
     Write(#[from] crate::output::WriteError),
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    #[error("implicit coupling at step {step}: {detail}")]
+    Implicit { step: u64, detail: String },
 }
 
 fn at(step: Option<u64>) -> String {
@@ -118,6 +126,8 @@ struct Lockstep<'a> {
     last_diagnostics: Vec<Diagnostics>,
     /// The scheme's order of the servers within a step ([`scheme::stages`]).
     stages: Vec<Vec<Role>>,
+    /// Scheme `implicit`: its iterations' state.
+    iterations: Option<implicit::Iterations>,
 }
 
 /// Everything a finished or failed run reports.
@@ -127,6 +137,8 @@ pub struct RunOutcome {
     /// The bed the DEM server announced in its `Ready` (kept by the
     /// checkpoint, so a resumed run reports the bed it started on).
     pub bed: Option<BedReport>,
+    /// Scheme `implicit`: the runs its intervals took so far.
+    pub iterations: Option<IterationTotals>,
     pub error: Option<RunError>,
 }
 
@@ -479,6 +491,11 @@ fn execute_with(
     } else {
         None
     };
+    let iterate_port = if scene.coupling.scheme == cosim_scene::Scheme::Implicit {
+        Some(implicit::open_iterate_port(&ctl, n).map_err(tx)?)
+    } else {
+        None
+    };
     let prescribed = scene
         .bodies
         .iter()
@@ -539,11 +556,13 @@ fn execute_with(
         step: None,
         last_diagnostics: vec![Diagnostics::default(); n_links],
         stages: scheme::stages(scene.coupling.scheme, &roles),
+        iterations: iterate_port.map(|out| implicit::Iterations::new(scene, out)),
     };
     let mut outcome = RunOutcome {
         steps_completed: 0,
         samples: Vec::new(),
         bed: None,
+        iterations: None,
         error: None,
     };
     if let Some(r) = resume {
@@ -618,10 +637,18 @@ fn drive(
     let (mut poses, mut wrenches) = initial_exchange(scene, resume)?;
     let progress = Progress::new(steps, first);
     for k in first..steps {
-        run.advance(k, dt)?;
+        let coupling = if run.iterations.is_some() {
+            let i = run.advance_implicit(k, dt, &wrenches)?;
+            outcome.iterations.get_or_insert_default().add(k, &i);
+            Some(i)
+        } else {
+            run.advance(k, dt)?;
+            None
+        };
         let t_end = (k + 1) as f64 * dt;
         run.exchanged(t_end, &mut poses, &mut wrenches);
-        record.step(k, t_end, &poses, &wrenches, &run.last_diagnostics, outcome)?;
+        let diagnostics = &run.last_diagnostics;
+        record.step(k, t_end, &poses, &wrenches, diagnostics, coupling, outcome)?;
         outcome.steps_completed = k + 1;
         if policy.as_ref().is_some_and(|p| p.due(k + 1, steps)) {
             let state = OrchestratorState {
@@ -1021,6 +1048,26 @@ fn summary_json(
                 serde_json::Value::Null
             };
             obj.insert(name.into(), v);
+        }
+    }
+    if let Some(t) = &o.iterations {
+        obj.insert(
+            "coupling_iterations_mean".into(),
+            serde_json::json!(t.mean_runs()),
+        );
+        obj.insert(
+            "coupling_iterations_max".into(),
+            serde_json::json!(t.max_runs),
+        );
+        obj.insert(
+            "coupling_unconverged_intervals".into(),
+            serde_json::json!(t.unconverged),
+        );
+        if let Some(step) = t.first_unconverged {
+            obj.insert(
+                "coupling_first_unconverged_step".into(),
+                serde_json::json!(step),
+            );
         }
     }
     if let Some(b) = scene.bodies.iter().find(|b| b.shape.is_some()) {

@@ -21,7 +21,9 @@ mod conformance;
 mod covariance;
 mod ensemble;
 mod huge_pages;
+mod interface_acceleration;
 mod interrupt;
+mod iqn_ils;
 mod liggghts_input;
 mod liggghts_log;
 mod lockstep;
@@ -209,6 +211,10 @@ enum Command {
         /// the presets; settings already run in the folder are reused).
         #[arg(long)]
         presets_only: bool,
+        /// Only the reference, the baseline and the coupling rows
+        /// (interval, interface Jacobian, implicit, scheme).
+        #[arg(long, conflicts_with = "presets_only")]
+        coupling_only: bool,
         /// Study the scene with its `[presets.NAME]` applied.
         #[arg(long)]
         preset: Option<String>,
@@ -395,6 +401,7 @@ fn main() -> ExitCode {
             output,
             quick,
             presets_only,
+            coupling_only,
             preset,
             spread,
         } => match command_overrides(&scene, preset.as_deref(), &[]) {
@@ -404,6 +411,7 @@ fn main() -> ExitCode {
                 output,
                 quick,
                 presets_only,
+                coupling_only,
                 &spread.execution(),
             ),
             Err(e) => {

@@ -8,7 +8,7 @@ use cosim_protocol::{BodyPose, BodyWrench, Diagnostics, Role};
 use cosim_scene::Scene;
 
 use crate::checkpoint::{CsvMark, Resume};
-use crate::lockstep::{RunError, RunOutcome};
+use crate::lockstep::{IntervalIterations, RunError, RunOutcome};
 use crate::metrics::Sample;
 use crate::output::CsvWriter;
 
@@ -25,6 +25,14 @@ const DIAGNOSTIC_COLUMNS: [&str; 9] = [
     "dem_step_wall_s",
     "multibody_kinetic_energy",
     "multibody_constraint_violation",
+];
+
+/// The columns scheme `implicit` adds to `diagnostics.csv`: the runs of
+/// the interval and the residuals of its last run.
+const ITERATION_COLUMNS: [&str; 3] = [
+    "coupling_iterations",
+    "coupling_wrench_residual",
+    "coupling_pose_residual",
 ];
 
 /// The per-body columns of `bodies.csv`, each prefixed by the body's name.
@@ -126,12 +134,11 @@ impl Recorder {
         resume: Option<&Resume>,
     ) -> Result<Self, RunError> {
         let bodies = csv_writer(dir, BODIES_CSV, &body_columns(scene), resume)?;
-        let diagnostics = csv_writer(
-            dir,
-            DIAGNOSTICS_CSV,
-            &DIAGNOSTIC_COLUMNS.map(String::from),
-            resume,
-        )?;
+        let mut diagnostic_columns = DIAGNOSTIC_COLUMNS.map(String::from).to_vec();
+        if scene.coupling.scheme == cosim_scene::Scheme::Implicit {
+            diagnostic_columns.extend(ITERATION_COLUMNS.map(String::from));
+        }
+        let diagnostics = csv_writer(dir, DIAGNOSTICS_CSV, &diagnostic_columns, resume)?;
         let mut values = Vec::new();
         for &role in roles {
             let name = values_csv_name(role);
@@ -158,8 +165,10 @@ impl Recorder {
     }
 
     /// Records step `k`, which ended at `t_end` \[s\] with `poses` and
-    /// `wrenches`; `diagnostics` are each server's, in role order. The
-    /// impact sample goes to `outcome`.
+    /// `wrenches`; `diagnostics` are each server's, in role order, and
+    /// `coupling` the interval's runs (scheme `implicit`). The impact
+    /// sample goes to `outcome`.
+    #[allow(clippy::too_many_arguments)]
     pub fn step(
         &mut self,
         k: u64,
@@ -167,6 +176,7 @@ impl Recorder {
         poses: &[BodyPose],
         wrenches: &[BodyWrench],
         diagnostics: &[Diagnostics],
+        coupling: Option<IntervalIterations>,
         outcome: &mut RunOutcome,
     ) -> Result<(), RunError> {
         if let Some(b) = self.impact_body {
@@ -202,7 +212,7 @@ impl Recorder {
                 .map_or(&empty, |i| &diagnostics[i])
         };
         let (dem, mb) = (of(Role::Dem), of(Role::Multibody));
-        self.diagnostics.row(&[
+        let mut cells = vec![
             k as f64,
             t_end,
             dem.kinetic_energy,
@@ -212,7 +222,11 @@ impl Recorder {
             dem.step_wall_s,
             mb.kinetic_energy,
             mb.constraint_violation,
-        ])?;
+        ];
+        if let Some(c) = coupling {
+            cells.extend([f64::from(c.runs), c.wrench_residual, c.pose_residual]);
+        }
+        self.diagnostics.row(&cells)?;
         for (i, &role) in self.roles.iter().enumerate() {
             let values = &diagnostics[i].values;
             if self.values[i].is_none() && !values.is_empty() {

@@ -29,12 +29,17 @@
 //! * interface Jacobian: serial at the intervals [`JACOBIAN_INTERVALS`] with
 //!   `coupling.interface_jacobian` on (the plain serial rows at the same
 //!   intervals are among the coupling-interval rows);
+//! * implicit coupling: scheme `implicit` at the same intervals with each
+//!   acceleration ([`IMPLICIT_ACCELERATIONS`]; `--quick`: IQN-ILS at the
+//!   paper's 1e-3 s only), its runs per interval in the table;
 //! * each preset of the scene file (`[presets.NAME]`), all its keys at once.
 //!
 //! A setting whose folder already holds a completed run of the same resolved
 //! scene is not run again, so a study repeated into the same folder (after a
 //! stop, or with presets added to the scene) only runs what is new;
-//! `--presets-only` keeps just the reference and the presets.
+//! `--presets-only` keeps just the reference and the presets,
+//! `--coupling-only` the reference, the baseline and the coupling rows
+//! (interval, Jacobian, implicit, scheme).
 //!
 //! The reference is the finest discretisation: a DEM step a quarter of the
 //! scene's (half with `--quick`) and a coupling interval of one DEM step,
@@ -104,9 +109,25 @@ pub fn linear_stiffness(scene: &Scene, v: f64) -> Option<(f64, f64)> {
     (kn.is_finite() && kn > 0.0).then_some((kn, kt))
 }
 
-/// Coupling intervals of the interface-Jacobian rows \[s\] (those that are a
-/// whole number of the scene's DEM steps).
-pub const JACOBIAN_INTERVALS: [f64; 2] = [2e-4, 1e-3];
+/// Coupling intervals of the interface-Jacobian and implicit rows \[s\]
+/// (those that are a whole number of the scene's DEM steps).
+pub const JACOBIAN_INTERVALS: [f64; 4] = [4e-5, 2e-4, 4e-4, 1e-3];
+
+/// Those of `--quick`.
+pub const QUICK_JACOBIAN_INTERVALS: [f64; 2] = [2e-4, 1e-3];
+
+/// The accelerations of the implicit rows (`coupling.implicit.acceleration`).
+pub const IMPLICIT_ACCELERATIONS: [&str; 3] = ["constant", "aitken", "iqn_ils"];
+
+/// The knobs `--coupling-only` keeps.
+pub const COUPLING_KNOBS: [&str; 6] = [
+    "reference",
+    "baseline",
+    "coupling_interval",
+    "interface_jacobian",
+    "implicit",
+    "scheme",
+];
 
 fn set(k: &str, v: impl ToString) -> (String, String) {
     (k.to_string(), v.to_string())
@@ -168,11 +189,16 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
     }
     let paper_m = (1e-3 / dt).round().max(1.0) as u64;
     // The intervals of the Jacobian rows that are whole numbers of DEM steps.
-    let jacobian_m: Vec<u64> = JACOBIAN_INTERVALS
+    let intervals: &[f64] = if quick {
+        &QUICK_JACOBIAN_INTERVALS
+    } else {
+        &JACOBIAN_INTERVALS
+    };
+    let jacobian_m: Vec<u64> = intervals
         .iter()
         .map(|i| (i / dt).round().max(1.0) as u64)
         .filter(|&m| {
-            JACOBIAN_INTERVALS
+            intervals
                 .iter()
                 .any(|i| (m as f64 * dt - i).abs() <= 1e-9 * i)
         })
@@ -299,7 +325,7 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
             overrides: vec![set("dem.cohesion", "none")],
         },
     });
-    for m in jacobian_m {
+    for &m in &jacobian_m {
         let i = m as f64 * dt;
         let mut overrides = vec![
             set("coupling.interval", i),
@@ -314,8 +340,28 @@ pub fn settings(scene: &Scene, quick: bool) -> Result<Vec<Setting>, String> {
             overrides,
         });
     }
+    for &m in &jacobian_m {
+        let i = m as f64 * dt;
+        for acceleration in IMPLICIT_ACCELERATIONS {
+            if quick && (acceleration != "iqn_ils" || m != paper_m) {
+                continue;
+            }
+            out.push(Setting {
+                knob: "implicit",
+                label: format!("interval={i:.1e}s ({m} dt) implicit {acceleration}"),
+                overrides: vec![
+                    set("coupling.interval", i),
+                    set("coupling.scheme", "implicit"),
+                    set(
+                        "coupling.implicit",
+                        format!("{{ acceleration = \"{acceleration}\" }}"),
+                    ),
+                ],
+            });
+        }
+    }
     out.push(match scene.coupling.scheme {
-        Scheme::Serial => Setting {
+        Scheme::Serial | Scheme::Implicit => Setting {
             knob: "scheme",
             label: "scheme=parallel".into(),
             overrides: vec![set("coupling.scheme", "parallel")],
@@ -412,6 +458,8 @@ struct Row {
     peak_deceleration_g: Option<f64>,
     rebound_velocity_m_s: Option<f64>,
     impact_duration_s: Option<f64>,
+    /// Scheme `implicit`: runs per coupling interval, on average.
+    coupling_iterations_mean: Option<f64>,
     error: Option<String>,
     /// With `--seeds`: per metric the ensemble's n, mean, sd and interval.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -453,6 +501,7 @@ pub fn study_command(
     output: Option<PathBuf>,
     quick: bool,
     presets_only: bool,
+    coupling_only: bool,
     exec: &crate::variant_jobs::Execution,
 ) -> ExitCode {
     let scene = match cosim_scene::load_with_overrides(scene_path, base) {
@@ -465,6 +514,10 @@ pub fn study_command(
     let settings = match settings(&scene, quick).and_then(|mut s| {
         if presets_only {
             s.retain(|x| x.knob == "reference");
+        }
+        if coupling_only {
+            s.retain(|x| COUPLING_KNOBS.contains(&x.knob));
+            return Ok(s);
         }
         s.extend(preset_settings(scene_path)?);
         Ok(s)
@@ -661,6 +714,7 @@ pub(crate) fn tabulate(
             peak_deceleration_g: r.metric("peak_deceleration_g"),
             rebound_velocity_m_s: r.metric("rebound_velocity_m_s"),
             impact_duration_s: r.metric("impact_duration_s"),
+            coupling_iterations_mean: r.metric("coupling_iterations_mean"),
             error: r.error.clone(),
             statistics: seeds
                 .then(|| crate::variant_stats::statistics_json(r, &STUDY_METRICS))
@@ -726,7 +780,7 @@ fn write_tables(dir: &Path, rows: &[Row], seeds: bool) -> Result<(), crate::outp
     if seeds {
         csv.push_str(",seeds_completed,resolved_from_reference");
     }
-    csv.push_str(",error\n");
+    csv.push_str(",coupling_iterations_mean,error\n");
     for r in rows {
         let mut cells = vec![
             csv_field(&r.setting),
@@ -757,6 +811,7 @@ fn write_tables(dir: &Path, rows: &[Row], seeds: bool) -> Result<(), crate::outp
                 r.resolved_from_reference.as_deref().unwrap_or(""),
             ));
         }
+        cells.push(csv_number(r.coupling_iterations_mean));
         cells.push(csv_field(r.error.as_deref().unwrap_or("")));
         csv.push_str(&cells.join(","));
         csv.push('\n');

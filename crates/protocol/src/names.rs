@@ -107,6 +107,12 @@ impl RunNames {
         self.service("data/wrenches")
     }
 
+    /// Orchestrator → multibody body wrenches of scheme `implicit`: the
+    /// iterate each run of an interval uses.
+    pub fn coupled_wrenches(&self) -> ServiceName {
+        self.service("data/coupled_wrenches")
+    }
+
     /// Wake-up events addressed to one party.
     pub fn wake(&self, party: Party) -> ServiceName {
         self.service(&format!("wake/{}", party.as_str()))

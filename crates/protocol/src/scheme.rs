@@ -10,6 +10,14 @@
 //! |---|---|---|---|
 //! | serial (Gauss–Seidel) | multibody, then DEM | wrench of k−1 | pose of k (the interval's end) |
 //! | parallel (Jacobi) | both at once | wrench of k−1 | pose of k−1, extrapolated over the interval |
+//! | implicit | multibody, then DEM, repeated | wrench of k (the orchestrator's iterate) | pose of k |
+//!
+//! In the implicit scheme the orchestrator repeats step k (a second
+//! `Advance{k}` after `Done{k}`: each server returns to its state at t_k)
+//! until the wrench the DEM side returns agrees with the one the multibody
+//! side was given; the multibody side reads that wrench from the
+//! orchestrator ([`crate::names::RunNames::coupled_wrenches`]), not from
+//! the DEM side.
 //!
 //! On step 0 a lagging side has no peer data: the wrench is zero, and the
 //! DEM side extrapolates the body's initial state.
@@ -24,7 +32,7 @@ pub use cosim_scene::Scheme;
 /// `roles` are the servers the run has; absent ones are left out.
 pub fn stages(scheme: Scheme, roles: &[Role]) -> Vec<Vec<Role>> {
     match scheme {
-        Scheme::Serial => [Role::Multibody, Role::Dem]
+        Scheme::Serial | Scheme::Implicit => [Role::Multibody, Role::Dem]
             .into_iter()
             .filter(|r| roles.contains(r))
             .map(|r| vec![r])
@@ -40,7 +48,7 @@ pub fn input_step(scheme: Scheme, role: Role, peer_present: bool, step: u64) -> 
         return None;
     }
     match (role, scheme) {
-        (Role::Dem, Scheme::Serial) => Some(step),
+        (Role::Dem, Scheme::Serial) | (_, Scheme::Implicit) => Some(step),
         (Role::Dem, Scheme::Parallel) | (Role::Multibody, _) => step.checked_sub(1),
     }
 }
@@ -58,7 +66,7 @@ pub enum DemTarget {
 /// The DEM side's target for a coupled body under `scheme`.
 pub fn dem_target(scheme: Scheme) -> DemTarget {
     match scheme {
-        Scheme::Serial => DemTarget::Received,
+        Scheme::Serial | Scheme::Implicit => DemTarget::Received,
         Scheme::Parallel => DemTarget::Extrapolated,
     }
 }
@@ -88,16 +96,24 @@ mod tests {
             vec![vec![Role::Multibody], vec![Role::Dem]]
         );
         assert_eq!(stages(Scheme::Parallel, &both), vec![both.to_vec()]);
+        assert_eq!(
+            stages(Scheme::Implicit, &both),
+            stages(Scheme::Serial, &both)
+        );
         assert_eq!(stages(Scheme::Serial, &[Role::Dem]), vec![vec![Role::Dem]]);
     }
 
     #[test]
-    fn only_the_serial_dem_side_uses_data_of_its_own_step() {
+    fn only_the_serial_dem_side_and_the_implicit_sides_use_data_of_their_own_step() {
         use Role::*;
         assert_eq!(input_step(Scheme::Serial, Dem, true, 0), Some(0));
         assert_eq!(input_step(Scheme::Serial, Dem, true, 5), Some(5));
         assert_eq!(input_step(Scheme::Parallel, Dem, true, 0), None);
         assert_eq!(input_step(Scheme::Parallel, Dem, true, 5), Some(4));
+        for role in [Dem, Multibody] {
+            assert_eq!(input_step(Scheme::Implicit, role, true, 0), Some(0));
+            assert_eq!(input_step(Scheme::Implicit, role, true, 5), Some(5));
+        }
         for s in [Scheme::Serial, Scheme::Parallel] {
             assert_eq!(input_step(s, Multibody, true, 0), None);
             assert_eq!(input_step(s, Multibody, true, 5), Some(4));

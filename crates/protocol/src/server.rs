@@ -62,13 +62,19 @@ impl ServerSetup {
             cosim_scene::WaitMode::Block => Wait::Block,
             cosim_scene::WaitMode::Spin => Wait::SpinThenBlock(Duration::from_micros(k.spin_us)),
         };
-        let (input_service, output_service, peer_present, peer) = match role {
+        let implicit = k.scheme == cosim_scene::Scheme::Implicit;
+        // In the implicit scheme the multibody side reads the orchestrator's
+        // wrench iterate, so the DEM side's wrenches go to the orchestrator only.
+        let (input_service, output_service, peer_reads, peer) = match role {
             Role::Dem => (
                 names.poses(),
                 names.wrenches(),
-                scene.needs_multibody(),
+                scene.needs_multibody() && !implicit,
                 Role::Multibody,
             ),
+            Role::Multibody if implicit => {
+                (names.coupled_wrenches(), names.poses(), true, Role::Dem)
+            }
             Role::Multibody => (
                 names.wrenches(),
                 names.poses(),
@@ -77,7 +83,7 @@ impl ServerSetup {
             ),
         };
         let mut output_readers = vec![Party::Orchestrator];
-        if peer_present {
+        if peer_reads {
             output_readers.push(Party::Server(peer));
         }
         Self {
@@ -90,6 +96,7 @@ impl ServerSetup {
             input_service,
             output_service,
             output_readers,
+            repeats_steps: implicit,
             names,
         }
     }
@@ -120,6 +127,11 @@ pub struct ServerSetup {
     pub input_service: iceoryx2::prelude::ServiceName,
     pub output_service: iceoryx2::prelude::ServiceName,
     pub output_readers: Vec<Party>,
+    /// Whether the orchestrator may repeat a step (scheme `implicit`): the
+    /// server keeps an in-memory copy of its state at the start of each
+    /// step ([`Solver::save_state`]) and returns to it on a second
+    /// `Advance` of the same step.
+    pub repeats_steps: bool,
 }
 
 /// Why a server stopped with an error.
@@ -219,6 +231,18 @@ pub fn serve<S: Solver>(
                 ),
             });
         }
+        if setup.repeats_steps && !solver.supports_checkpoints() {
+            return Err(ServeError::Solver {
+                step: 0,
+                source: SolverError::Build(
+                    format!(
+                        "{} cannot save its state, which scheme \"implicit\" needs to repeat an interval",
+                        solver.name()
+                    )
+                    .into(),
+                ),
+            });
+        }
         reply.send(&ControlMessage::Ready {
             protocol_version: PROTOCOL_VERSION,
             role: setup.role,
@@ -231,6 +255,9 @@ pub fn serve<S: Solver>(
         let mut first_step = 0u64;
         let mut started = false;
         let mut in_flight: InFlight<S::Input> = None;
+        // With `repeats_steps`: the step last begun and the solver's state
+        // at its start.
+        let mut step_start: Option<(u64, Vec<u8>)> = None;
         let mut in_buf: Vec<S::Input> = Vec::with_capacity(n);
         let mut out_buf: Vec<S::Output> = Vec::with_capacity(n);
         let receive_input = |input_step: u64, buf: &mut Vec<S::Input>| {
@@ -262,13 +289,35 @@ pub fn serve<S: Solver>(
             let msg = recv(within, "command")?;
             match msg {
                 ControlMessage::Advance { step, t, dt } => {
-                    if step != expected {
+                    let clock = Instant::now();
+                    let repeat = match &step_start {
+                        Some((s, _)) => setup.repeats_steps && *s == step && step + 1 == expected,
+                        None => false,
+                    };
+                    if step != expected && !repeat {
+                        let or_repeat = match (&step_start, setup.repeats_steps) {
+                            (Some((s, _)), true) if s + 1 == expected => {
+                                format!(" (or a repeat of step {s})")
+                            }
+                            _ => String::new(),
+                        };
                         return Err(ServeError::Protocol(format!(
-                            "Advance for step {step}, expected step {expected}"
+                            "Advance for step {step}, expected step {expected}{or_repeat}"
                         )));
                     }
                     started = true;
-                    let clock = Instant::now();
+                    if repeat {
+                        let (_, state) = step_start.as_ref().expect("a repeat has its start");
+                        solver
+                            .restore_state(state)
+                            .map_err(|source| ServeError::Solver { step, source })?;
+                        expected = step;
+                    } else if setup.repeats_steps {
+                        let state = solver
+                            .save_state()
+                            .map_err(|source| ServeError::Solver { step, source })?;
+                        step_start = Some((step, state));
+                    }
                     in_buf.clear();
                     if let Some(input_step) = solver.input_step(step) {
                         match in_flight.take() {

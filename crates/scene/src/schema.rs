@@ -79,6 +79,81 @@ pub struct Coupling {
     /// with it instead of a constant one (scheme `serial` only).
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub interface_jacobian: bool,
+    /// The coupling iterations of scheme `implicit` (`[coupling.implicit]`);
+    /// [`ImplicitCoupling::default`] when absent.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub implicit: Option<ImplicitCoupling>,
+}
+
+impl Coupling {
+    /// The settings of scheme `implicit`: the scene's, or the defaults.
+    pub fn implicit_settings(&self) -> ImplicitCoupling {
+        self.implicit.clone().unwrap_or_default()
+    }
+}
+
+/// How scheme `implicit` iterates each coupling interval: the interval is
+/// repeated from its start until the wrench and pose residuals are at most
+/// `tolerance` or `max_iterations` runs were made.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ImplicitCoupling {
+    /// How the next iteration's wrench is made from the last ones.
+    #[serde(default)]
+    pub acceleration: Acceleration,
+    /// Relaxation factor ω in (0, 1]: every iteration of `constant`, the
+    /// first of each interval with `aitken` and `iqn_ils`.
+    #[serde(default = "default_relaxation")]
+    pub relaxation: f64,
+    /// Convergence threshold of the relative residuals (wrench and pose).
+    #[serde(default = "default_tolerance")]
+    pub tolerance: f64,
+    /// Most runs of one interval; an interval that reaches it without
+    /// converging is counted and reported, and the run goes on.
+    #[serde(default = "default_max_iterations")]
+    pub max_iterations: u32,
+    /// `iqn_ils`: the residual differences of this many earlier intervals
+    /// join the current interval's (0: the current interval's only).
+    #[serde(default = "default_reuse_intervals")]
+    pub reuse_intervals: u32,
+}
+
+impl Default for ImplicitCoupling {
+    fn default() -> Self {
+        Self {
+            acceleration: Acceleration::default(),
+            relaxation: default_relaxation(),
+            tolerance: default_tolerance(),
+            max_iterations: default_max_iterations(),
+            reuse_intervals: default_reuse_intervals(),
+        }
+    }
+}
+
+fn default_relaxation() -> f64 {
+    0.5
+}
+fn default_tolerance() -> f64 {
+    1e-3
+}
+fn default_max_iterations() -> u32 {
+    20
+}
+fn default_reuse_intervals() -> u32 {
+    4
+}
+
+/// The acceleration of scheme `implicit`'s iterations.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Acceleration {
+    /// Constant under-relaxation by `relaxation`.
+    Constant,
+    /// Aitken's dynamic relaxation factor.
+    Aitken,
+    /// Interface quasi-Newton with an inverse least-squares Jacobian.
+    #[default]
+    IqnIls,
 }
 
 fn default_spin_us() -> u64 {
@@ -102,6 +177,9 @@ pub enum Scheme {
     /// Jacobi: both sides advance at once on the last data exchanged (one
     /// interval of lag on both sides).
     Parallel,
+    /// Serial order, each interval repeated from its start with the wrench
+    /// of the same interval until it converges (`[coupling.implicit]`).
+    Implicit,
 }
 
 /// How a process waits for its peer.

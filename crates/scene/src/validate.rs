@@ -223,7 +223,7 @@ fn check_coupling(c: &mut Checker, scene: &Scene) {
     c.positive("coupling.interval", k.interval);
     c.positive("coupling.step_deadline_s", k.step_deadline_s);
     c.positive("coupling.startup_deadline_s", k.startup_deadline_s);
-    if k.interface_jacobian && k.scheme != Scheme::Serial {
+    if k.interface_jacobian && k.scheme == Scheme::Parallel {
         let scheme = format!("{:?}", k.scheme).to_lowercase();
         c.push(
             "coupling.interface_jacobian",
@@ -233,6 +233,7 @@ fn check_coupling(c: &mut Checker, scene: &Scene) {
             ),
         );
     }
+    check_implicit(c, scene);
     if k.spin_us > 1_000_000 {
         c.push(
             "coupling.spin_us",
@@ -250,6 +251,77 @@ fn check_coupling(c: &mut Checker, scene: &Scene) {
                 "must not exceed duration {} s, got {}",
                 scene.duration, k.interval
             ),
+        );
+    }
+}
+
+/// Scheme `implicit`: its `[coupling.implicit]` settings, and what the
+/// repeated intervals need (the built-in multibody server, which keeps an
+/// in-memory copy of its state; both servers present).
+fn check_implicit(c: &mut Checker, scene: &Scene) {
+    let k = &scene.coupling;
+    if k.scheme != Scheme::Implicit {
+        if k.implicit.is_some() {
+            let scheme = format!("{:?}", k.scheme).to_lowercase();
+            c.push(
+                "coupling.implicit",
+                format!("applies to scheme \"implicit\" only, got scheme \"{scheme}\""),
+            );
+        }
+        return;
+    }
+    let s = k.implicit_settings();
+    if c.finite("coupling.implicit.relaxation", s.relaxation)
+        && !(s.relaxation > 0.0 && s.relaxation <= 1.0)
+    {
+        c.push(
+            "coupling.implicit.relaxation",
+            format!("must be in (0, 1], got {}", s.relaxation),
+        );
+    }
+    c.positive("coupling.implicit.tolerance", s.tolerance);
+    if !(1..=1000).contains(&s.max_iterations) {
+        c.push(
+            "coupling.implicit.max_iterations",
+            format!("must be 1 to 1000, got {}", s.max_iterations),
+        );
+    }
+    if s.reuse_intervals > 100 {
+        c.push(
+            "coupling.implicit.reuse_intervals",
+            format!("must be at most 100, got {}", s.reuse_intervals),
+        );
+    }
+    if k.interface_jacobian {
+        c.push(
+            "coupling.interface_jacobian",
+            "needs scheme \"serial\"; scheme \"implicit\" iterates the wrench itself",
+        );
+    }
+    if scene
+        .multibody
+        .as_ref()
+        .is_some_and(|m| m.command.is_some())
+    {
+        c.push(
+            "coupling.scheme",
+            "\"implicit\" repeats intervals from an in-memory copy of each server's state, \
+             which the built-in multibody server keeps; a solver of `multibody.command` is not \
+             asked to: use scheme \"serial\" or remove multibody.command",
+        );
+    }
+    if scene.checkpoint.is_some() {
+        c.push(
+            "checkpoint",
+            "not with scheme \"implicit\": the acceleration's history of earlier intervals \
+             is not checkpointed, so a resumed run would not continue as the first one",
+        );
+    }
+    if !(scene.needs_dem() && scene.needs_multibody()) {
+        c.push(
+            "coupling.scheme",
+            "\"implicit\" iterates between the DEM and multibody sides and needs both \
+             (a [dem] section and a dynamic body)",
         );
     }
 }
