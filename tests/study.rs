@@ -43,9 +43,20 @@ fn a_quick_study_tabulates_every_knob_reuses_what_it_ran_and_adds_presets() {
         "contact_model",
         "rolling",
         "cohesion",
+        "interface_jacobian",
+        "implicit",
         "scheme",
     ] {
         assert!(knobs.contains(&k), "no {k} row: {knobs:?}");
+    }
+    // The implicit row reports its runs per interval; the others none.
+    for r in &first {
+        let runs = r["coupling_iterations_mean"].as_f64();
+        if r["knob"] == "implicit" && r["status"] == "completed" {
+            assert!(runs.is_some_and(|n| n >= 1.0), "{r}");
+        } else if r["knob"] != "implicit" {
+            assert!(runs.is_none(), "{r}");
+        }
     }
     assert_eq!(first[0]["knob"], "reference");
     assert_eq!(first[0]["max_error"].as_f64(), Some(0.0));

@@ -124,6 +124,31 @@ fn a_restored_world_continues_bitwise() {
 }
 
 #[test]
+fn a_world_rolled_back_in_place_repeats_its_intervals_bitwise() {
+    // Scheme implicit's repeat: the world that ran on restores its own
+    // earlier state (its neighbour list, caches and histories have moved on).
+    let (mut whole, sphere) = world(400);
+    let wrench_whole = intervals(&mut whole, sphere, 0..60);
+
+    let (mut w, _) = world(400);
+    let mut wrench = intervals(&mut w, sphere, 0..30);
+    let saved = w.save_state();
+    let rebuilds_at_save = w.diagnostics().rebuilds;
+    // A run of the next intervals on another path: the sphere pushed in faster.
+    for k in 30..40 {
+        let t_end = (k + 1) as f64 * STEPS_PER_INTERVAL as f64 * 2e-5;
+        let pose = Pose::at(V3::new(0.15, 0.15, 0.17 - 2.0 * t_end));
+        w.set_body_target(sphere, pose, V3::new(0.0, 0.0, -2.0), V3::zeros());
+        w.advance(STEPS_PER_INTERVAL).unwrap();
+    }
+    assert!(w.diagnostics().rebuilds > rebuilds_at_save);
+    w.restore_state(&saved).unwrap();
+    wrench.extend(intervals(&mut w, sphere, 30..60));
+    assert_eq!(wrench, wrench_whole);
+    assert_eq!(fingerprint(&w), fingerprint(&whole));
+}
+
+#[test]
 fn a_state_of_another_world_is_refused() {
     let (mut w, sphere) = world(50);
     intervals(&mut w, sphere, 0..2);
