@@ -191,6 +191,8 @@ pub struct MultibodySolver {
     interface_jacobian: bool,
     /// Each body's state at the start of the last interval advanced.
     interval_start: Vec<cosim_multibody::BodyState>,
+    /// Waited in every interval (`multibody.emulated_call_cost_s`).
+    emulated_call_cost: std::time::Duration,
     /// Names of the figures reported each step: energies, then each strut's
     /// axial force `spring:<name>` \[N\] (positive pushes apart), then each
     /// joint's reaction `joint:<index>:fx..tz` [N, N·m] on its body.
@@ -230,6 +232,12 @@ impl MultibodySolver {
             scheme: scene.coupling.scheme,
             interface_jacobian: scene.coupling.interface_jacobian,
             interval_start: ids.iter().map(|id| system.body_state(*id)).collect(),
+            emulated_call_cost: std::time::Duration::from_secs_f64(
+                scene
+                    .multibody
+                    .as_ref()
+                    .map_or(0.0, |m| m.emulated_call_cost_s),
+            ),
             system,
             ids,
         })
@@ -286,6 +294,9 @@ impl Solver for MultibodySolver {
             .system
             .advance(dt, self.substeps, self.integrator)
             .map_err(|e| SolverError::Step(e.into()))?;
+        if !self.emulated_call_cost.is_zero() {
+            std::thread::sleep(self.emulated_call_cost);
+        }
         for (i, id) in self.ids.iter().enumerate() {
             let s = self.system.body_state(*id);
             let q = s.orientation.quaternion();

@@ -110,7 +110,7 @@ mod tests {
         let mut acc = InterfaceAcceleration::new(&settings(acceleration));
         let mut x = vec![0.0];
         for run in 1..200 {
-            let h = vec![3.0 - 2.0 * x[0]];
+            let h: Vec<f64> = vec![3.0 - 2.0 * x[0]];
             if (h[0] - x[0]).abs() <= 1e-10 {
                 return run;
             }

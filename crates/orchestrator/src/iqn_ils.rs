@@ -223,7 +223,8 @@ mod tests {
     fn reused_columns_solve_the_next_interval_at_its_first_update() {
         let mut iqn = IqnIls::new(0.5, 2);
         let mut x = vec![0.0; 3];
-        for _ in 0..6 {
+        // Until converged, as a run stops (later columns would be rounding).
+        while residual(&x) > 1e-10 {
             let h = affine(&x);
             x = iqn.next(&x, &h);
         }

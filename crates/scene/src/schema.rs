@@ -313,6 +313,16 @@ pub struct Multibody {
     /// (e.g. a door on two coaxial hinges). Refused when false.
     #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub allow_redundant_constraints: bool,
+    /// Wall time \[s\] the built-in multibody server waits in every
+    /// interval it advances, emulating an expensive multibody model (an
+    /// FMU, a remote or large model) so a study can measure what a coupling
+    /// scheme saves per multibody call; no effect on any result.
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub emulated_call_cost_s: f64,
+}
+
+fn is_zero(v: &f64) -> bool {
+    *v == 0.0
 }
 
 /// Torsional spring–damper about an axis: T = −K (θ − θ0) − C θ̇.

@@ -673,6 +673,19 @@ pub fn max_radius(size: &SizeDistribution) -> Option<f64> {
 }
 
 fn check_multibody(c: &mut Checker, scene: &Scene, mb: &Multibody) {
+    c.non_negative("multibody.emulated_call_cost_s", mb.emulated_call_cost_s);
+    c.below(
+        "multibody.emulated_call_cost_s",
+        mb.emulated_call_cost_s,
+        10.0,
+        "s per interval",
+    );
+    if mb.emulated_call_cost_s > 0.0 && mb.command.is_some() {
+        c.push(
+            "multibody.emulated_call_cost_s",
+            "is a setting of the built-in multibody server; multibody.command is set",
+        );
+    }
     if let Some(cmd) = &mb.command {
         if cmd.is_empty() || cmd[0].trim().is_empty() {
             c.push(
