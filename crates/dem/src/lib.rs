@@ -17,6 +17,7 @@ pub mod bench;
 pub mod body;
 pub mod contact;
 pub mod coordination;
+pub mod domain;
 pub mod energy;
 pub mod geometry;
 pub mod integrate;

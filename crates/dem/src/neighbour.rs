@@ -54,9 +54,16 @@ impl CellGrid {
             lo = V3::zeros();
             hi = V3::zeros();
         }
+        Self::from_bounds(lo, hi, pos.len(), h_min)
+    }
+
+    /// The grid [`Self::covering`] makes for `count` particles whose
+    /// centres span `lo..=hi` \[m\] (a grid several processes agree on
+    /// from their particles' common bounds).
+    pub fn from_bounds(lo: V3, hi: V3, count: usize, h_min: f64) -> Self {
         let ext = hi - lo;
         let mut h = h_min.max(1e-12);
-        let n = pos.len().max(1) as f64;
+        let n = count.max(1) as f64;
         loop {
             let cells: f64 = (0..3).map(|k| (ext[k] / h).floor() + 1.0).product();
             if cells <= 4.0 * n + 27.0 {

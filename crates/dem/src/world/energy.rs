@@ -54,7 +54,7 @@ impl World {
 
     /// Elastic energy stored in the contacts of particles `rows` \[J\]: the
     /// pairs of their rows, then their body contacts.
-    fn stored_energy_of<F: Features>(&self, rows: std::ops::Range<usize>) -> f64 {
+    pub(super) fn stored_energy_of<F: Features>(&self, rows: std::ops::Range<usize>) -> f64 {
         let ps = &self.particles;
         let n = ps.len();
         let mut stored = 0.0;

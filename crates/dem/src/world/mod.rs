@@ -45,7 +45,7 @@
 //! (`rebuild`) and static-body culling (`body_culling`); energies
 //! (`energy`); pair histories by ids (`pair_records`) and whole-state
 //! checkpoints (`checkpoint`); the chunk size and raw shared pointers
-//! (`raw`).
+//! (`raw`); the same world stepped by several ranks (`distributed`).
 
 use crate::body::Body;
 use crate::contact::PairCoeffs;
@@ -95,6 +95,7 @@ mod body_culling;
 mod body_jacobian;
 mod checkpoint;
 mod config;
+mod distributed;
 mod energy;
 mod force_passes;
 mod kernels;
@@ -111,6 +112,7 @@ mod wavefront;
 pub use body_jacobian::BodyJacobian;
 pub use checkpoint::{BodyRecord, BodyStateRecord, SlotState, WorldState};
 pub use config::{NormalModel, RollingModel, WorldConfig};
+pub use distributed::DistributedWorld;
 pub use pair_records::PairRecord;
 pub(crate) use raw::fit;
 pub use raw::CHUNK;

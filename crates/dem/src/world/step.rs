@@ -105,7 +105,7 @@ impl World {
     }
 
     /// Applies a pending second half kick (velocities at the full step).
-    fn finish_kick(&mut self) {
+    pub(super) fn finish_kick(&mut self) {
         let dt = self.config.dt;
         let ps = &mut self.particles;
         let (force, torque, inv_m, inv_i) = (&ps.force, &ps.torque, &ps.inv_mass, &ps.inv_inertia);
@@ -129,36 +129,10 @@ impl World {
     /// step of the `advance` or the guard needs full-step velocities.
     fn step_impl<F: Features>(&mut self, s: f64, t: f64, last: bool) -> Result<(), StabilityError> {
         let dt = self.config.dt;
-        let g = V3::from(self.config.gravity);
         self.ensure_chunks();
         let half_skin2 = 0.25 * self.skin * self.skin;
         if !self.drifted {
-            let acc = Ptr(self.chunk_acc.as_mut_ptr());
-            let pending = self.kick_pending;
-            let k = KickCtx::of(&mut self.particles, dt, g);
-            let avx = if self.simd_kernel {
-                avx_available()
-            } else {
-                None
-            };
-            (0..self.chunk_acc.len()).into_par_iter().for_each(|c| {
-                // SAFETY: each chunk writes its own particles and accumulator;
-                // lengths asserted above.
-                let a = unsafe { acc.at(c) };
-                *a = ChunkAcc::default();
-                let (wg, md) = unsafe {
-                    match (pending, avx) {
-                        #[cfg(target_arch = "x86_64")]
-                        (true, Some(t)) => kick_drift_chunk_avx::<F, true>(t, &k, c),
-                        #[cfg(target_arch = "x86_64")]
-                        (false, Some(t)) => kick_drift_chunk_avx::<F, false>(t, &k, c),
-                        (true, _) => kick_drift_chunk::<F, true>(&k, c),
-                        (false, _) => kick_drift_chunk::<F, false>(&k, c),
-                    }
-                };
-                a.work_gravity = wg;
-                a.max_disp2 = md;
-            });
+            self.kick_drift_pass::<F>();
         }
         if self.chunk_acc.iter().any(|a| a.max_disp2.is_nan()) {
             return Err(StabilityError::NonFinite {
@@ -203,6 +177,42 @@ impl World {
             self.guard_check::<F>()?;
         }
         Ok(())
+    }
+
+    /// The kick–drift pass of a step (the pending second half kick where
+    /// there is one, the first half kick and the drift), chunk by chunk;
+    /// each chunk's gravity work and largest squared displacement since
+    /// the last rebuild go to its accumulator, the others are zeroed.
+    pub(super) fn kick_drift_pass<F: Features>(&mut self) {
+        let dt = self.config.dt;
+        let g = V3::from(self.config.gravity);
+        self.ensure_chunks();
+        let acc = Ptr(self.chunk_acc.as_mut_ptr());
+        let pending = self.kick_pending;
+        let k = KickCtx::of(&mut self.particles, dt, g);
+        let avx = if self.simd_kernel {
+            avx_available()
+        } else {
+            None
+        };
+        (0..self.chunk_acc.len()).into_par_iter().for_each(|c| {
+            // SAFETY: each chunk writes its own particles and accumulator
+            // (one per chunk, sized by ensure_chunks above).
+            let a = unsafe { acc.at(c) };
+            *a = ChunkAcc::default();
+            let (wg, md) = unsafe {
+                match (pending, avx) {
+                    #[cfg(target_arch = "x86_64")]
+                    (true, Some(t)) => kick_drift_chunk_avx::<F, true>(t, &k, c),
+                    #[cfg(target_arch = "x86_64")]
+                    (false, Some(t)) => kick_drift_chunk_avx::<F, false>(t, &k, c),
+                    (true, _) => kick_drift_chunk::<F, true>(&k, c),
+                    (false, _) => kick_drift_chunk::<F, false>(&k, c),
+                }
+            };
+            a.work_gravity = wg;
+            a.max_disp2 = md;
+        });
     }
 
     pub(super) fn guard_check<F: Features>(&mut self) -> Result<(), StabilityError> {
