@@ -10,6 +10,8 @@
 
 mod impact_overlap;
 mod mesh_mass;
+#[cfg(feature = "mpi")]
+pub mod ranks;
 mod settling_energy;
 mod settling_overlap;
 
@@ -167,6 +169,17 @@ fn impact_speed(scene: &Scene) -> f64 {
             (v + 2.0 * g * (b.position[2] - floor).max(0.0)).sqrt()
         })
         .fold(0.0, f64::max)
+}
+
+/// Refuses `dem.ranks` > 1 in a build without MPI (feature `mpi`).
+pub fn check_ranks(scene: &Scene) -> Result<(), String> {
+    match scene.dem.as_ref().map_or(1, |d| d.ranks) {
+        ranks if ranks > 1 && !cfg!(feature = "mpi") => Err(format!(
+            "dem.ranks = {ranks} needs a cosim built with MPI: cargo build --release --features mpi \
+             (with libopenmpi-dev and libclang-dev installed)"
+        )),
+        _ => Ok(()),
+    }
 }
 
 /// Refuses particle–particle and particle–body contacts so soft that a
@@ -328,9 +341,29 @@ fn state_of(position: [f64; 3], orientation: [f64; 4], v: [f64; 3], w: [f64; 3])
     }
 }
 
+/// The engine a DEM server steps: one world, or this rank's part of one
+/// stepped by several MPI ranks.
+enum Engine {
+    One(World),
+    #[cfg(feature = "mpi")]
+    Ranks(Box<ranks::Ranks>),
+}
+
+impl Engine {
+    /// The world (with ranks: bodies, time and diagnostics of the whole
+    /// world, this rank's particles).
+    fn world(&self) -> &World {
+        match self {
+            Engine::One(w) => w,
+            #[cfg(feature = "mpi")]
+            Engine::Ranks(r) => r.world().world(),
+        }
+    }
+}
+
 /// The DEM role over the engine.
 pub struct DemSolver {
-    world: World,
+    engine: Engine,
     /// `dem.threads` workers; results do not depend on their number.
     pool: rayon::ThreadPool,
     /// Engine body of each scene body (None: no shape).
@@ -365,16 +398,28 @@ fn impact_zone_half_width(shape: &cosim_scene::schema::Shape) -> Option<f64> {
 
 impl DemSolver {
     pub fn new(scene: &Scene, scene_dir: &Path, out: &Path) -> Result<Self, String> {
+        Self::build(scene, scene_dir, out, true)
+    }
+
+    /// [`Self::new`]; a DEM rank other than 0 builds the same without
+    /// `speaking` (no messages, no files).
+    fn build(scene: &Scene, scene_dir: &Path, out: &Path, speak: bool) -> Result<Self, String> {
         let dem = scene.dem.as_ref().ok_or("no [dem]")?;
         let (report, check) = time_step_report(scene)?;
-        println!("{}", describe_report(&report));
+        if speak {
+            println!("{}", describe_report(&report));
+        }
         check?;
         let (bed, text) = prepare_bed(scene, &mut Silent)?;
-        println!("{text}");
+        if speak {
+            println!("{text}");
+        }
         let spec = bed.spec.clone();
         let s = bed.stats;
-        let _ = bed.write_stats_csv(&out.join("bed_stats.csv"));
-        if let SizeDistribution::Sieve(curve) = &spec.sizes {
+        if speak {
+            let _ = bed.write_stats_csv(&out.join("bed_stats.csv"));
+        }
+        if let (true, SizeDistribution::Sieve(curve)) = (speak, &spec.sizes) {
             std::fs::write(
                 out.join("bed_grading.csv"),
                 curve.grading_csv(&diameters(&bed)),
@@ -427,7 +472,8 @@ impl DemSolver {
                     lo[0], lo[1], hi[0], hi[1]
                 ));
             }
-            println!(
+            if speak {
+                println!(
                 "bed: the run keeps the {} particles wholly inside x [{}, {}] m, y [{}, {}] m (side walls moved there)",
                 world.particles.len(),
                 lo[0],
@@ -435,6 +481,7 @@ impl DemSolver {
                 lo[1],
                 hi[1]
             );
+            }
         }
         world.set_time(0.0);
         let run_particles = world.particles.len();
@@ -475,7 +522,7 @@ impl DemSolver {
         let snapshot_every = dem
             .snapshot_interval
             .map(|s| ((s / scene.coupling.interval).round() as u64).max(1));
-        if snapshot_every.is_some() {
+        if snapshot_every.is_some() && speak {
             for d in ["particles", "bodies"] {
                 std::fs::create_dir_all(out.join(d)).map_err(|e| e.to_string())?;
             }
@@ -485,7 +532,7 @@ impl DemSolver {
             .build()
             .map_err(|e| format!("dem.threads = {}: {e}", dem.threads))?;
         Ok(Self {
-            world,
+            engine: Engine::One(world),
             pool,
             bodies,
             coupled,
@@ -518,10 +565,10 @@ impl DemSolver {
             move |source| SolverError::Output { what, source }
         };
         let name = format!("particles/particles_{index:06}.vtp");
-        write_vtp(&self.world, &self.out.join(&name)).map_err(output("snapshot"))?;
+        write_vtp(self.engine.world(), &self.out.join(&name)).map_err(output("snapshot"))?;
         let bodies = format!("bodies/bodies_{index:06}.vtp");
-        write_bodies_vtp(&self.world, &self.out.join(&bodies)).map_err(output("body snapshot"))?;
-        self.snapshots.push((self.world.time(), name));
+        write_bodies_vtp(self.engine.world(), &self.out.join(&bodies)).map_err(output("body snapshot"))?;
+        self.snapshots.push((self.engine.world().time(), name));
         write_pvd(&self.out.join("particles.pvd"), &self.snapshots)
             .map_err(output("snapshot index"))?;
         let body_entries: Vec<(f64, String)> = self
@@ -571,6 +618,7 @@ impl Solver for DemSolver {
                 self.snapshot(0)?;
             }
         }
+        let mut targets = Vec::new();
         for (i, id) in self.bodies.iter().enumerate() {
             let (Some(id), true) = (id, self.coupled[i]) else {
                 continue;
@@ -586,7 +634,7 @@ impl Solver for DemSolver {
                     ))
                 }
                 (DemTarget::Extrapolated, known) => {
-                    let s = known.unwrap_or(self.world.body(*id).state);
+                    let s = known.unwrap_or(self.engine.world().body(*id).state);
                     let (position, orientation) = scheme::extrapolate(
                         s.pose.position,
                         s.pose.orientation,
@@ -603,23 +651,38 @@ impl Solver for DemSolver {
                     }
                 }
             };
-            self.world.set_body_target(
-                *id,
-                target.pose,
-                target.linear_velocity,
-                target.angular_velocity,
-            );
+            targets.push((id.0, target));
         }
-        let (world, n) = (&mut self.world, self.steps_per_interval);
-        self.pool.install(|| world.advance(n)).map_err(|e| {
-            SolverError::Step(
-                format!("DEM run stopped at t = {:.6} s: {e}", self.world.time()).into(),
-            )
+        let (n, pool) = (self.steps_per_interval, &self.pool);
+        let stepped = match &mut self.engine {
+            Engine::One(world) => {
+                for (b, s) in &targets {
+                    world.set_body_target(
+                        BodyId(*b),
+                        s.pose,
+                        s.linear_velocity,
+                        s.angular_velocity,
+                    );
+                }
+                pool.install(|| world.advance(n)).map(|()| world.step_energy())
+            }
+            #[cfg(feature = "mpi")]
+            Engine::Ranks(r) => {
+                r.broadcast(Some(&ranks::Order::Advance {
+                    targets: targets.clone(),
+                    steps: n,
+                }));
+                r.advance(&targets, n)
+            }
+        };
+        let world = self.engine.world();
+        let e = stepped.map_err(|e| {
+            SolverError::Step(format!("DEM run stopped at t = {:.6} s: {e}", world.time()).into())
         })?;
         for (i, id) in self.bodies.iter().enumerate() {
-            let w = id.map(|id| self.world.body_wrench(id)).unwrap_or_default();
+            let w = id.map(|id| world.body_wrench(id)).unwrap_or_default();
             let jacobian = match id {
-                Some(id) if self.interface_jacobian => self.world.body_jacobian(*id),
+                Some(id) if self.interface_jacobian => world.body_jacobian(*id),
                 _ => BodyJacobian::default(),
             };
             output.push(BodyWrench {
@@ -637,8 +700,7 @@ impl Solver for DemSolver {
                 self.snapshot(step + 1)?;
             }
         }
-        let d = self.world.diagnostics();
-        let e = self.world.step_energy();
+        let d = self.engine.world().diagnostics();
         Ok(Diagnostics {
             kinetic_energy: e.kinetic_translational + e.kinetic_rotational,
             dissipated_energy: e.dissipated_damping
@@ -663,12 +725,12 @@ impl Solver for DemSolver {
     }
 
     fn supports_checkpoints(&self) -> bool {
-        true
+        matches!(self.engine, Engine::One(_))
     }
 
     fn save_state(&self) -> Result<Vec<u8>, SolverError> {
         Ok(encode_payload(&DemServerState {
-            world: self.world.save_state(),
+            world: self.engine.world().save_state(),
             snapshots: self.snapshots.clone(),
             particles: self.particles as u64,
         }))
@@ -677,7 +739,10 @@ impl Solver for DemSolver {
     fn restore_state(&mut self, state: &[u8]) -> Result<(), SolverError> {
         let state_error = |e: String| SolverError::State(format!("DEM state: {e}").into());
         let s: DemServerState = decode_payload(state).map_err(state_error)?;
-        self.world.restore_state(&s.world).map_err(state_error)?;
+        let Engine::One(world) = &mut self.engine else {
+            return Err(state_error("checkpoints of several DEM ranks are not supported".into()));
+        };
+        world.restore_state(&s.world).map_err(state_error)?;
         self.snapshots = s.snapshots;
         self.particles = s.particles as usize;
         Ok(())
@@ -703,8 +768,82 @@ pub fn main(args: ServerArgs) -> Result<(), String> {
         .map(Path::to_path_buf)
         .unwrap_or_default();
     let setup = ServerSetup::for_scene(Role::Dem, names, &scene, digest);
+    let ranks = scene.dem.as_ref().map_or(1, |d| d.ranks);
+    if ranks > 1 {
+        return main_ranks(setup, &scene, &scene_dir, &args.out, ranks);
+    }
     serve(setup, || {
         DemSolver::new(&scene, &scene_dir, &args.out).map_err(|e| SolverError::Build(e.into()))
     })
     .map_err(|e| e.to_string())
+}
+
+/// [`main`] for `dem.ranks` > 1, in each process the launcher started:
+/// rank 0 serves the protocol, the others follow its orders.
+#[cfg(feature = "mpi")]
+fn main_ranks(
+    setup: ServerSetup,
+    scene: &Scene,
+    scene_dir: &Path,
+    out: &Path,
+    ranks: usize,
+) -> Result<(), String> {
+    let universe = mpi::initialize().ok_or("MPI was initialised twice")?;
+    let comm = universe.world();
+    let (rank, size) = (
+        mpi::traits::Communicator::rank(&comm),
+        mpi::traits::Communicator::size(&comm),
+    );
+    if size as usize != ranks {
+        return Err(format!(
+            "dem.ranks = {ranks}, but the launcher started {size} process(es) (rank {rank}): \
+             check dem.launcher"
+        ));
+    }
+    // MPI is called from this thread only; the passes run on rayon's
+    // global pool.
+    let threads = scene.dem.as_ref().map_or(1, |d| d.threads);
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build_global()
+        .map_err(|e| format!("dem.threads = {threads}: {e}"))?;
+    let build = |speak: bool| -> Result<DemSolver, String> {
+        let solver = DemSolver::build(scene, scene_dir, out, speak)?;
+        let Engine::One(world) = solver.engine else {
+            unreachable!("built on one process")
+        };
+        Ok(DemSolver {
+            engine: Engine::Ranks(Box::new(ranks::Ranks::new(world, &comm))),
+            ..solver
+        })
+    };
+    if rank == 0 {
+        let setup = ServerSetup {
+            launched: true,
+            ..setup
+        };
+        serve(setup, || build(true).map_err(|e| SolverError::Build(e.into())))
+            .map_err(|e| e.to_string())
+    } else {
+        let mut solver = build(false).map_err(|e| format!("DEM rank {rank}: {e}"))?;
+        let Engine::Ranks(r) = &mut solver.engine else {
+            unreachable!("built for ranks")
+        };
+        r.follow();
+        Ok(())
+    }
+}
+
+/// [`main`] for `dem.ranks` > 1 in a build without MPI: refused.
+#[cfg(not(feature = "mpi"))]
+fn main_ranks(
+    _setup: ServerSetup,
+    _scene: &Scene,
+    _scene_dir: &Path,
+    _out: &Path,
+    ranks: usize,
+) -> Result<(), String> {
+    Err(format!(
+        "dem.ranks = {ranks} needs a cosim built with MPI (cargo build --release --features mpi)"
+    ))
 }

@@ -505,7 +505,10 @@ fn execute_with(
     for role in &roles {
         let ours = |server: &str| (vec![me.to_string(), server.to_string()], None);
         let (argv, cwd) = match role {
-            Role::Dem => ours("dem-server"),
+            Role::Dem => match scene.dem.as_ref().map_or(1, |d| d.ranks) {
+                1 => ours("dem-server"),
+                ranks => (dem_launch(scene, ranks), None),
+            },
             Role::Multibody => match scene.multibody.as_ref() {
                 Some(m) if m.command.is_some() => (
                     m.command.clone().unwrap_or_default(),
@@ -947,6 +950,21 @@ fn check_clear_of_bed(scene: &Scene, bed_top: f64) -> Result<(), String> {
     Ok(())
 }
 
+/// The command line of a DEM server of `ranks` MPI ranks: the scene's
+/// launcher (`{ranks}` replaced) and this binary's `dem-server`, by a path
+/// that stays valid while this process lives.
+fn dem_launch(scene: &Scene, ranks: usize) -> Vec<String> {
+    let dem = scene.dem.as_ref().expect("a DEM scene");
+    let mut argv: Vec<String> = dem
+        .launcher
+        .iter()
+        .map(|a| a.replace("{ranks}", &ranks.to_string()))
+        .collect();
+    argv.push(format!("/proc/{}/exe", std::process::id()));
+    argv.push("dem-server".into());
+    argv
+}
+
 /// Checks that need the engines or the machine, run by `cosim validate` and
 /// before any process of a run is spawned: every contact mesh loads with the
 /// DEM side's loader (relative paths against `base`), the particles' memory
@@ -956,6 +974,7 @@ fn check_clear_of_bed(scene: &Scene, bed_top: f64) -> Result<(), String> {
 /// threshold is above the kinetic energy it keeps under that gravity.
 pub fn preflight(scene: &Scene, base: &Path) -> Result<(), String> {
     cosim_dem_server::check_meshes(scene, base)?;
+    cosim_dem_server::check_ranks(scene)?;
     if let Some(budget) = MemoryBudget::of(scene) {
         budget.check()?;
     }

@@ -171,6 +171,10 @@ enum Command {
         /// `[ensemble]` table.
         #[arg(long)]
         single: bool,
+        /// Run the DEM server as N MPI ranks (sets `dem.ranks`; needs a
+        /// cosim built with `--features mpi`).
+        #[arg(long, value_name = "N")]
+        dem_ranks: Option<usize>,
     },
     /// Continue a killed run from its last checkpoint (its scene needs a
     /// `[checkpoint]` section); outputs are as if never interrupted. Refused
@@ -329,6 +333,7 @@ fn main() -> ExitCode {
             preset,
             seeds,
             single,
+            dem_ranks,
         } => {
             if let Err(e) = interrupt::follow_parent() {
                 eprintln!("error: {e}");
@@ -337,6 +342,7 @@ fn main() -> ExitCode {
             match set
                 .iter()
                 .map(|s| cosim_scene::overrides::split_assignment(s))
+                .chain(dem_ranks.map(|n| Ok(("dem.ranks".to_string(), n.to_string()))))
                 .collect::<Result<Vec<_>, _>>()
             {
                 Ok(set) => match command_overrides(&scene, preset.as_deref(), &set) {

@@ -6,6 +6,7 @@
 //! the orchestrator disappears, and checkpoint files (written and restored
 //! here; the solver only turns its state into bytes and back).
 
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -91,6 +92,7 @@ impl ServerSetup {
             output_service,
             output_readers,
             names,
+            launched: false,
         }
     }
 }
@@ -120,6 +122,9 @@ pub struct ServerSetup {
     pub input_service: iceoryx2::prelude::ServiceName,
     pub output_service: iceoryx2::prelude::ServiceName,
     pub output_readers: Vec<Party>,
+    /// Started through a launcher (`mpirun`): the parent to watch is the
+    /// launcher, and the orchestrator, its parent, must still exist.
+    pub launched: bool,
 }
 
 /// Why a server stopped with an error.
@@ -152,10 +157,20 @@ pub fn serve<S: Solver>(
 ) -> Result<(), ServeError> {
     // The orchestrator names itself, so a server started just as it died
     // notices at once instead of adopting its new parent as the orchestrator.
-    let parent = std::env::var(ORCHESTRATOR_PID_ENV)
+    let orchestrator = std::env::var(ORCHESTRATOR_PID_ENV)
         .ok()
-        .and_then(|v| v.parse::<u32>().ok())
-        .unwrap_or_else(std::os::unix::process::parent_id);
+        .and_then(|v| v.parse::<u32>().ok());
+    // Under a launcher, the launcher is the parent to watch, and the
+    // orchestrator must still exist.
+    let launched = setup.launched;
+    let parent = match orchestrator {
+        Some(pid) if !launched => pid,
+        _ => std::os::unix::process::parent_id(),
+    };
+    let orchestrator_gone = move || {
+        launched
+            && orchestrator.is_some_and(|pid| !Path::new(&format!("/proc/{pid}")).exists())
+    };
     let me = Party::Server(setup.role);
     let names = &setup.names;
     let endpoint = Endpoint::open(names, me)?;
@@ -178,9 +193,9 @@ pub fn serve<S: Solver>(
     // had recorded every step before the last one it asked for.
     let steps_done = std::cell::Cell::new(0u64);
     let alive = || {
-        if std::os::unix::process::parent_id() != parent {
+        if std::os::unix::process::parent_id() != parent || orchestrator_gone() {
             Err(ServeError::OrphanedByOrchestrator {
-                pid: parent,
+                pid: orchestrator.unwrap_or(parent),
                 steps_done: steps_done.get(),
             })
         } else {

@@ -130,6 +130,14 @@ pub struct Dem {
     /// Worker threads for the DEM kernel.
     #[serde(default = "default_threads")]
     pub threads: usize,
+    /// MPI ranks of the DEM server, each stepping a slab of the bed (1: one
+    /// process, no MPI); results do not depend on their number.
+    #[serde(default = "default_ranks")]
+    pub ranks: usize,
+    /// The command that starts the ranks when `ranks` > 1: `{ranks}` in an
+    /// argument stands for their number; the server's command line follows.
+    #[serde(default = "default_launcher")]
+    pub launcher: Vec<String>,
     /// Verlet skin as a fraction of the largest particle radius.
     #[serde(default = "default_skin")]
     pub skin_fraction: f64,
@@ -150,6 +158,14 @@ pub struct Dem {
 
 fn default_threads() -> usize {
     2
+}
+fn default_ranks() -> usize {
+    1
+}
+fn default_launcher() -> Vec<String> {
+    ["mpirun", "--oversubscribe", "-np", "{ranks}"]
+        .map(String::from)
+        .to_vec()
 }
 fn default_skin() -> f64 {
     0.2

@@ -6,6 +6,7 @@ use std::path::Path;
 use crate::schema::*;
 
 pub mod bed_capacity;
+pub mod dem_ranks;
 pub mod force_element_stability;
 pub mod mass_properties;
 pub mod names;
@@ -322,6 +323,7 @@ fn check_materials(c: &mut Checker, scene: &Scene) {
 fn check_dem(c: &mut Checker, scene: &Scene, dem: &Dem) {
     c.positive("dem.dt", dem.dt);
     step_count::check_step_count(c, scene, dem);
+    dem_ranks::check_dem_ranks(c, scene, dem);
     if dem.threads == 0 || dem.threads > 1024 {
         c.push(
             "dem.threads",
