@@ -18,6 +18,7 @@ pub mod body;
 pub mod clump;
 pub mod contact;
 pub mod coordination;
+pub mod domain;
 pub mod energy;
 pub mod geometry;
 pub mod integrate;

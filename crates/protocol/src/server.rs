@@ -6,6 +6,7 @@
 //! the orchestrator disappears, and checkpoint files (written and restored
 //! here; the solver only turns its state into bytes and back).
 
+use std::path::Path;
 use std::time::{Duration, Instant};
 
 use serde::{Deserialize, Serialize};
@@ -98,6 +99,7 @@ impl ServerSetup {
             output_readers,
             repeats_steps: implicit,
             names,
+            launched: false,
         }
     }
 }
@@ -132,6 +134,9 @@ pub struct ServerSetup {
     /// step ([`Solver::save_state`]) and returns to it on a second
     /// `Advance` of the same step.
     pub repeats_steps: bool,
+    /// Started through a launcher (`mpirun`): the parent to watch is the
+    /// launcher, and the orchestrator, its parent, must still exist.
+    pub launched: bool,
 }
 
 /// Why a server stopped with an error.
@@ -164,10 +169,20 @@ pub fn serve<S: Solver>(
 ) -> Result<(), ServeError> {
     // The orchestrator names itself, so a server started just as it died
     // notices at once instead of adopting its new parent as the orchestrator.
-    let parent = std::env::var(ORCHESTRATOR_PID_ENV)
+    let orchestrator = std::env::var(ORCHESTRATOR_PID_ENV)
         .ok()
-        .and_then(|v| v.parse::<u32>().ok())
-        .unwrap_or_else(std::os::unix::process::parent_id);
+        .and_then(|v| v.parse::<u32>().ok());
+    // Under a launcher, the launcher is the parent to watch, and the
+    // orchestrator must still exist.
+    let launched = setup.launched;
+    let parent = match orchestrator {
+        Some(pid) if !launched => pid,
+        _ => std::os::unix::process::parent_id(),
+    };
+    let orchestrator_gone = move || {
+        launched
+            && orchestrator.is_some_and(|pid| !Path::new(&format!("/proc/{pid}")).exists())
+    };
     let me = Party::Server(setup.role);
     let names = &setup.names;
     let endpoint = Endpoint::open(names, me)?;
@@ -190,9 +205,9 @@ pub fn serve<S: Solver>(
     // had recorded every step before the last one it asked for.
     let steps_done = std::cell::Cell::new(0u64);
     let alive = || {
-        if std::os::unix::process::parent_id() != parent {
+        if std::os::unix::process::parent_id() != parent || orchestrator_gone() {
             Err(ServeError::OrphanedByOrchestrator {
-                pid: parent,
+                pid: orchestrator.unwrap_or(parent),
                 steps_done: steps_done.get(),
             })
         } else {

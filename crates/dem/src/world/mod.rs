@@ -45,7 +45,7 @@
 //! (`rebuild`) and static-body culling (`body_culling`); energies
 //! (`energy`); pair histories by ids (`pair_records`) and whole-state
 //! checkpoints (`checkpoint`); the chunk size and raw shared pointers
-//! (`raw`).
+//! (`raw`); the same world stepped by several ranks (`distributed`).
 
 use crate::body::Body;
 use crate::contact::PairCoeffs;
@@ -98,6 +98,7 @@ mod clump_pairs;
 mod clump_state;
 mod clump_step;
 mod config;
+mod distributed;
 mod energy;
 mod force_passes;
 mod kernels;
@@ -115,6 +116,7 @@ pub use body_jacobian::BodyJacobian;
 pub use checkpoint::{BodyRecord, BodyStateRecord, SlotState, WorldState};
 pub use clump_state::{ClumpInit, Clumps};
 pub use config::{NormalModel, RollingModel, WorldConfig};
+pub use distributed::DistributedWorld;
 pub use pair_records::PairRecord;
 pub(crate) use raw::fit;
 pub use raw::CHUNK;
