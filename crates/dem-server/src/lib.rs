@@ -243,12 +243,14 @@ pub fn prepare_bed(scene: &Scene, progress: &mut dyn BedProgress) -> Result<(Bed
             .map(|(mu, phi)| format!("{phi:.4} at {mu:.4}"))
             .collect();
         text.push_str(&format!(
-            "\nbed: target interior packing fraction {}: settle friction {:.4} (calibration column {:.4} after {} columns, aimed at the target less a column-to-bed offset of {:+.4}); beds settled: {}",
+            "\nbed: target interior packing fraction {}: settle friction {:.4}, calibrated for every seed on seed {} (calibration column {:.4} after {} columns, aimed at the target less a column-to-bed offset of {:+.4}; seed {}'s beds settled: {})",
             c.target,
             c.settle_friction,
+            c.seed,
             c.column_packing_fraction,
             c.trials.len(),
             c.column_offset,
+            c.seed,
             beds.join(", ")
         ));
     }

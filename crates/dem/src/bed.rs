@@ -30,7 +30,8 @@
 //!    ([`BedSpec::settle_friction`]) sets the packing fraction (less
 //!    friction packs denser); a target packing fraction
 //!    ([`BedSpec::target_packing_fraction`]) is met by calibrating that
-//!    friction on a column of the bed's depth ([`calibrate`]).
+//!    friction on a column of the bed's depth ([`calibrate`]), once per
+//!    spec whatever its seed.
 //!
 //! The saved state is at rest (kinetic energy per particle below
 //! [`BedSpec::ke_per_particle_threshold`]), so the damping used to get there
@@ -815,12 +816,11 @@ fn stats(spec: &BedSpec, s: &Snapshot, settle_steps: usize, from_cache: bool) ->
 
 /// Loads the bed for `spec` from `cache_dir` if present, otherwise generates,
 /// settles and saves it (file `bed-<key>.bin`). With a target packing
-/// fraction, the settle friction is calibrated on columns
-/// ([`calibrate_settle_friction`], all cached the same way) and the bed is
-/// settled with it, a second time with a corrected aim if the first bed
-/// misses the target by more than [`calibrate::BED_TOLERANCE`] (see the
-/// [`calibrate`] module); the returned bed's spec carries that friction in
-/// place of the target.
+/// fraction, the settle friction is calibrated once for the spec whatever
+/// its seed ([`calibrate::CALIBRATION_SEED`]'s columns and bed, see the
+/// [`calibrate`] module, all cached the same way) and the bed of the spec's
+/// own seed is settled once with it; the returned bed's spec carries that
+/// friction in place of the target.
 pub fn generate_or_load(spec: &BedSpec, cache_dir: &Path) -> Result<Bed, BedError> {
     generate_or_load_with(spec, cache_dir, &mut Silent)
 }
@@ -837,29 +837,74 @@ pub fn generate_or_load_with(
         };
         return load_or_settle(spec, cache_dir, what, progress);
     };
-    let base = BedSpec {
-        settle_friction: None,
+    let seed = calibrate::CALIBRATION_SEED;
+    let own = spec.seed == seed;
+    let calibrating = BedSpec {
+        seed,
+        ..spec.clone()
+    };
+    let (calibration, calibration_bed) =
+        calibrated_bed(&calibrating, target, cache_dir, own, progress)?;
+    let mut bed = if own {
+        calibration_bed
+    } else {
+        let what = Preparing::Bed {
+            settle_friction: calibration.settle_friction,
+        };
+        settled_with(spec, calibration.settle_friction, cache_dir, what, progress)?
+    };
+    bed.calibration = Some(calibration);
+    Ok(bed)
+}
+
+/// The bed of `spec` settled with friction `mu` in place of its target
+/// (the scene's own friction leaves `settle_friction` unset, so such a bed
+/// shares its key with a scene that states no target).
+fn settled_with(
+    spec: &BedSpec,
+    mu: f64,
+    cache_dir: &Path,
+    what: Preparing,
+    progress: &mut dyn BedProgress,
+) -> Result<Bed, BedError> {
+    let s = BedSpec {
+        settle_friction: (mu != spec.pair.friction).then_some(mu),
         target_packing_fraction: None,
         ..spec.clone()
     };
-    let settled_with = |mu: f64, progress: &mut dyn BedProgress| {
-        let s = if mu == spec.pair.friction {
-            base.clone()
+    load_or_settle(&s, cache_dir, what, progress)
+}
+
+/// The calibration of `spec` (at its own seed) to `target` and the bed it
+/// settled last: columns aimed at the target, the bed settled with the
+/// friction found, and a second search and bed with the measured
+/// column-to-bed offset if that bed missed by more than
+/// [`calibrate::BED_TOLERANCE`]. `own`: the bed is the one asked for (else
+/// it is reported as the calibration bed).
+fn calibrated_bed(
+    spec: &BedSpec,
+    target: f64,
+    cache_dir: &Path,
+    own: bool,
+    progress: &mut dyn BedProgress,
+) -> Result<(Calibration, Bed), BedError> {
+    let settle = |mu: f64, progress: &mut dyn BedProgress| {
+        let what = if own {
+            Preparing::Bed {
+                settle_friction: mu,
+            }
         } else {
-            BedSpec {
-                settle_friction: Some(mu),
-                ..base.clone()
+            Preparing::CalibrationBed {
+                seed: spec.seed,
+                settle_friction: mu,
             }
         };
-        let what = Preparing::Bed {
-            settle_friction: mu,
-        };
-        load_or_settle(&s, cache_dir, what, progress)
+        settled_with(spec, mu, cache_dir, what, progress)
     };
     let mut columns = 0;
     let mut calibration =
         calibrate_settle_friction(spec, target, 0.0, cache_dir, &mut columns, progress)?;
-    let mut bed = settled_with(calibration.settle_friction, progress)?;
+    let mut bed = settle(calibration.settle_friction, progress)?;
     let mut beds = vec![(
         calibration.settle_friction,
         bed.stats.interior_packing_fraction,
@@ -870,7 +915,7 @@ pub fn generate_or_load_with(
         let corrected =
             calibrate_settle_friction(spec, target, offset, cache_dir, &mut columns, progress)?;
         if corrected.settle_friction != calibration.settle_friction {
-            bed = settled_with(corrected.settle_friction, progress)?;
+            bed = settle(corrected.settle_friction, progress)?;
             beds.push((
                 corrected.settle_friction,
                 bed.stats.interior_packing_fraction,
@@ -879,8 +924,7 @@ pub fn generate_or_load_with(
         calibration = corrected;
     }
     calibration.beds = beds;
-    bed.calibration = Some(calibration);
-    Ok(bed)
+    Ok((calibration, bed))
 }
 
 fn load_or_settle(

@@ -2,7 +2,11 @@
 //! body wrench, output purity.
 mod common;
 use common::*;
-use cosim_dem::bed::{generate_or_load, BedSpec, BedStats, SizeDistribution, Snapshot};
+use cosim_dem::bed::calibrate::CALIBRATION_SEED;
+use cosim_dem::bed::{
+    generate_or_load, generate_or_load_with, BedProgress, BedSpec, BedStats, Preparing,
+    SizeDistribution, Snapshot,
+};
 use cosim_dem::geometry::{BoxContainer, Plane, SphereShape};
 use cosim_dem::rng::Rng;
 use cosim_dem::{
@@ -492,7 +496,9 @@ fn a_frictionless_preparation_packs_the_bed_denser() {
 /// A target packing fraction is met: the settle friction found on the
 /// calibration column gives the bed the requested interior packing, between
 /// what μ 0.6 (≈0.54) and μ 0 (≈0.65) give, and a second call reuses every
-/// cached column and bed.
+/// cached column and bed. The calibration is made once for the spec, on
+/// seed [`CALIBRATION_SEED`]'s columns and bed: another seed reuses all of
+/// it and settles its own bed only.
 #[test]
 fn a_target_packing_fraction_is_reached_through_the_calibrated_settle_friction() {
     let dir = std::env::temp_dir().join(format!("cosim-dem-test-target-{}", std::process::id()));
@@ -504,12 +510,14 @@ fn a_target_packing_fraction_is_reached_through_the_calibrated_settle_friction()
         target_packing_fraction: Some(target),
         ..column_spec()
     };
+    assert_ne!(spec.seed, CALIBRATION_SEED);
     let bed = generate_or_load(&spec, &dir).unwrap();
     let cal = bed.calibration.clone().unwrap();
     eprintln!(
         "{cal:?}\nbed interior packing {:.4}",
         bed.stats.interior_packing_fraction
     );
+    assert_eq!(cal.seed, CALIBRATION_SEED);
     // The scene's friction leaves the column far too loose, so calibration
     // is needed; the column meets its aim (the target, shifted by the
     // measured column–bed offset when the first bed missed it).
@@ -530,16 +538,51 @@ fn a_target_packing_fraction_is_reached_through_the_calibrated_settle_friction()
         bed.stats
     );
     assert_eq!(bed.spec.settle_friction, Some(cal.settle_friction));
+    assert_eq!(bed.spec.seed, spec.seed);
     assert!((1..=2).contains(&cal.beds.len()), "{cal:?}");
-    assert_eq!(
-        cal.beds.last().copied(),
-        Some((cal.settle_friction, bed.stats.interior_packing_fraction))
-    );
+    assert_eq!(cal.beds.last().map(|b| b.0), Some(cal.settle_friction));
     let again = generate_or_load(&spec, &dir).unwrap();
     assert!(again.stats.from_cache);
-    assert_eq!(again.calibration, Some(cal));
+    assert_eq!(again.calibration, Some(cal.clone()));
     assert_eq!(again.snapshot, bed.snapshot);
+
+    // Another seed: every column and calibration bed comes from the cache,
+    // and its own bed is settled once with the same friction.
+    let other = BedSpec {
+        seed: spec.seed + 1,
+        ..spec.clone()
+    };
+    let mut seen = Begun::default();
+    let bed = generate_or_load_with(&other, &dir, &mut seen).unwrap();
+    assert_eq!(bed.calibration, Some(cal.clone()));
+    let (last, earlier) = seen.0.split_last().unwrap();
+    assert!(earlier.iter().all(|b| b.1), "{:?}", seen.0);
+    assert_eq!(
+        *last,
+        (
+            Preparing::Bed {
+                settle_friction: cal.settle_friction
+            },
+            false
+        )
+    );
+    assert_eq!(bed.spec.settle_friction, Some(cal.settle_friction));
+    assert!(
+        (bed.stats.interior_packing_fraction - target).abs() < 0.015,
+        "{:?}",
+        bed.stats
+    );
     let _ = std::fs::remove_dir_all(dir);
+}
+
+/// What a preparation began, and whether from the cache.
+#[derive(Default)]
+struct Begun(Vec<(Preparing, bool)>);
+
+impl BedProgress for Begun {
+    fn begin(&mut self, what: Preparing, _particles: usize, cached: bool) {
+        self.0.push((what, cached));
+    }
 }
 
 #[test]

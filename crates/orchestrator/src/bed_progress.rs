@@ -109,6 +109,12 @@ impl BedProgress for BedBar {
             } => format!(
                 "bed: calibration column {index} ({particles} particles, settle friction {settle_friction:.4})"
             ),
+            Preparing::CalibrationBed {
+                seed,
+                settle_friction,
+            } => format!(
+                "bed: calibration bed of seed {seed} ({particles} particles, settle friction {settle_friction:.4})"
+            ),
             Preparing::Bed { settle_friction } => {
                 format!("bed: settling the bed ({particles} particles, settle friction {settle_friction:.4})")
             }

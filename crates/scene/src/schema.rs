@@ -477,7 +477,9 @@ pub struct Bed {
     /// bed away from its walls and rough top). The generator finds the
     /// settle friction that gives it on a calibration column of the bed's
     /// depth, then settles the bed with that friction; the bed statistics
-    /// report the packing reached. Excludes `settle_friction`.
+    /// report the packing reached. The friction is found once for every
+    /// seed, on seed 1's column and bed, so each further seed settles one
+    /// bed. Excludes `settle_friction`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub target_packing_fraction: Option<f64>,
     /// Friction coefficient of particle–container contacts, while settling

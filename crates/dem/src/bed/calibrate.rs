@@ -25,6 +25,17 @@
 //! φ_col(μₛ) = φ_target − (φ_bed(μ₁) − φ_col(μ₁)), and settles the bed a
 //! second time. Columns are ordinary beds: cached under their own keys, so
 //! the second search and a second run repeat none of them.
+//!
+//! The friction that gives a packing is a property of the spec, not of one
+//! realisation: how a seed's column or bed packs at a given friction is
+//! scatter, and a search per seed let that scatter decide how many columns
+//! and beds each seed settled (the flagship's seed 2 took four columns and
+//! two beds, seeds 1 and 3–5 one of each). So the calibration above is made once per spec, on the
+//! columns and bed of [`CALIBRATION_SEED`] whatever the spec's seed, and
+//! every seed's bed is settled once with the friction found: an ensemble
+//! over seeds shares one calibration (cached with its columns and bed,
+//! whose keys hold the code's fingerprint), and a seed's own bed packs
+//! within the bed scatter of the calibration bed.
 
 use super::progress::{BedProgress, Preparing};
 use super::{load_or_settle, BedError, BedSpec};
@@ -41,12 +52,19 @@ pub const MAX_COLUMNS: usize = 8;
 pub const BED_TOLERANCE: f64 = 0.005;
 /// Highest settle friction tried (the loosest preparation).
 pub const MAX_SETTLE_FRICTION: f64 = 2.0;
+/// The seed whose columns and bed calibrate the settle friction for every
+/// seed of a spec: the scenes' default `bed.seed`, so a scene left at its
+/// default seed settles no bed beyond its own.
+pub const CALIBRATION_SEED: u64 = 1;
 
 /// The outcome of a calibration.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Calibration {
     /// Requested interior packing fraction.
     pub target: f64,
+    /// Seed of the columns and beds settled for the calibration
+    /// ([`CALIBRATION_SEED`] in a preparation).
+    pub seed: u64,
     /// Bed packing less column packing assumed by the search: the column is
     /// aimed at `target − column_offset` (0 in the first search, measured
     /// on the first bed in the second).
@@ -59,8 +77,9 @@ pub struct Calibration {
     /// of the last search, in the order tried.
     pub trials: Vec<(f64, f64)>,
     /// (settle friction, bed interior packing fraction) of every full bed
-    /// settled for the target, in order: one, or two when the first missed
-    /// by more than [`BED_TOLERANCE`]. The last is the bed returned.
+    /// of seed `seed` settled for the target, in order: one, or two when
+    /// the first missed by more than [`BED_TOLERANCE`]. The last one's
+    /// friction is `settle_friction`.
     pub beds: Vec<(f64, f64)>,
 }
 
@@ -91,8 +110,8 @@ pub fn calibration_column(spec: &BedSpec, settle_friction: f64) -> BedSpec {
 /// Finds the settle friction whose calibration column packs to
 /// `target − column_offset` (see the module documentation); `beds` of the
 /// result is left empty for the caller. Fails when the target lies outside
-/// what settling with friction 0 to [`MAX_SETTLE_FRICTION`] gives.
-/// `columns` counts the columns of the whole preparation (for `progress`).
+/// what settling with friction 0 to [`MAX_SETTLE_FRICTION`] gives. The
+/// columns take `spec`'s seed. `columns` counts the columns of the whole preparation (for `progress`).
 pub fn calibrate_settle_friction(
     spec: &BedSpec,
     target: f64,
@@ -189,6 +208,7 @@ pub fn calibrate_settle_friction(
         .expect("at least one column");
     Ok(Calibration {
         target,
+        seed: spec.seed,
         column_offset,
         settle_friction,
         column_packing_fraction,

@@ -9,6 +9,9 @@ pub enum Preparing {
     /// for a target packing), the `index`-th of this preparation (from 1),
     /// settled with friction `settle_friction`.
     Column { index: usize, settle_friction: f64 },
+    /// The bed of seed `seed` that checks a calibration made for another
+    /// seed's bed, settled with friction `settle_friction`.
+    CalibrationBed { seed: u64, settle_friction: f64 },
     /// The bed itself, settled with friction `settle_friction`.
     Bed { settle_friction: f64 },
 }
