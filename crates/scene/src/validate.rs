@@ -334,6 +334,20 @@ fn check_implicit(c: &mut Checker, scene: &Scene) {
              (a [dem] section and a dynamic body)",
         );
     }
+    if scene.particles.as_ref().is_some_and(|p| !p.templates.is_empty()) {
+        c.push(
+            "particles.templates",
+            "not with scheme \"implicit\" yet: a world of clumps keeps no copy of its state \
+             to repeat an interval from; use scheme \"serial\" or spheres",
+        );
+    }
+    if scene.dem.as_ref().is_some_and(|d| d.ranks > 1) {
+        c.push(
+            "dem.ranks",
+            "not with scheme \"implicit\" yet: several DEM ranks keep no copy of their state \
+             to repeat an interval from; set dem.ranks = 1 or use scheme \"serial\"",
+        );
+    }
 }
 
 fn check_materials(c: &mut Checker, scene: &Scene) {

@@ -39,6 +39,9 @@ pub(super) fn check_dem_ranks(c: &mut Checker, scene: &Scene, dem: &Dem) {
     if scene.coupling.interface_jacobian {
         c.push("coupling.interface_jacobian", single("the interface Jacobian"));
     }
+    if scene.particles.as_ref().is_some_and(|p| !p.templates.is_empty()) {
+        c.push("particles.templates", single("a bed of clumps"));
+    }
 }
 
 #[cfg(test)]
