@@ -134,11 +134,14 @@ fn a_world_rolled_back_in_place_repeats_its_intervals_bitwise() {
     let mut wrench = intervals(&mut w, sphere, 0..30);
     let saved = w.save_state();
     let rebuilds_at_save = w.diagnostics().rebuilds;
-    // A run of the next intervals on another path: the sphere pushed in faster.
-    for k in 30..40 {
+    // A run of the next intervals on another path: the sphere pushed on
+    // from where it is at 1.5 m/s instead of 1 m/s.
+    let t_save = 30.0 * STEPS_PER_INTERVAL as f64 * 2e-5;
+    for k in 30..50 {
         let t_end = (k + 1) as f64 * STEPS_PER_INTERVAL as f64 * 2e-5;
-        let pose = Pose::at(V3::new(0.15, 0.15, 0.17 - 2.0 * t_end));
-        w.set_body_target(sphere, pose, V3::new(0.0, 0.0, -2.0), V3::zeros());
+        let z = 0.17 - t_save - 1.5 * (t_end - t_save);
+        let pose = Pose::at(V3::new(0.15, 0.15, z));
+        w.set_body_target(sphere, pose, V3::new(0.0, 0.0, -1.5), V3::zeros());
         w.advance(STEPS_PER_INTERVAL).unwrap();
     }
     assert!(w.diagnostics().rebuilds > rebuilds_at_save);
