@@ -100,11 +100,13 @@ fn processes_of(dir: &Path) -> Vec<(u32, Option<u32>)> {
         if !cmd.windows(key.len()).any(|w| w == key) || !common::alive(pid) {
             continue;
         }
-        let rank = std::fs::read(e.path().join("environ")).ok().and_then(|env| {
-            env.split(|&b| b == 0)
-                .filter_map(|v| std::str::from_utf8(v).ok())
-                .find_map(|v| v.strip_prefix("OMPI_COMM_WORLD_RANK=")?.parse().ok())
-        });
+        let rank = std::fs::read(e.path().join("environ"))
+            .ok()
+            .and_then(|env| {
+                env.split(|&b| b == 0)
+                    .filter_map(|v| std::str::from_utf8(v).ok())
+                    .find_map(|v| v.strip_prefix("OMPI_COMM_WORLD_RANK=")?.parse().ok())
+            });
         out.push((pid, rank));
     }
     out

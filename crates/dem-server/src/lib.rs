@@ -388,6 +388,15 @@ impl Engine {
             Engine::Ranks(r) => r.world().world(),
         }
     }
+
+    /// The whole world when one process steps it; `None` with ranks.
+    fn single_mut(&mut self) -> Option<&mut World> {
+        match self {
+            Engine::One(w) => Some(w),
+            #[cfg(feature = "mpi")]
+            Engine::Ranks(_) => None,
+        }
+    }
 }
 
 /// The DEM role over the engine.
@@ -603,7 +612,8 @@ impl DemSolver {
         let name = format!("particles/particles_{index:06}.vtp");
         write_vtp(self.engine.world(), &self.out.join(&name)).map_err(output("snapshot"))?;
         let bodies = format!("bodies/bodies_{index:06}.vtp");
-        write_bodies_vtp(self.engine.world(), &self.out.join(&bodies)).map_err(output("body snapshot"))?;
+        write_bodies_vtp(self.engine.world(), &self.out.join(&bodies))
+            .map_err(output("body snapshot"))?;
         self.snapshots.push((self.engine.world().time(), name));
         write_pvd(&self.out.join("particles.pvd"), &self.snapshots)
             .map_err(output("snapshot index"))?;
@@ -700,7 +710,8 @@ impl Solver for DemSolver {
                         s.angular_velocity,
                     );
                 }
-                pool.install(|| world.advance(n)).map(|()| world.step_energy())
+                pool.install(|| world.advance(n))
+                    .map(|()| world.step_energy())
             }
             #[cfg(feature = "mpi")]
             Engine::Ranks(r) => {
@@ -776,8 +787,10 @@ impl Solver for DemSolver {
     fn restore_state(&mut self, state: &[u8]) -> Result<(), SolverError> {
         let state_error = |e: String| SolverError::State(format!("DEM state: {e}").into());
         let s: DemServerState = decode_payload(state).map_err(state_error)?;
-        let Engine::One(world) = &mut self.engine else {
-            return Err(state_error("checkpoints of several DEM ranks are not supported".into()));
+        let Some(world) = self.engine.single_mut() else {
+            return Err(state_error(
+                "checkpoints of several DEM ranks are not supported".into(),
+            ));
         };
         world.restore_state(&s.world).map_err(state_error)?;
         self.snapshots = s.snapshots;
@@ -859,8 +872,10 @@ fn main_ranks(
             launched: true,
             ..setup
         };
-        serve(setup, || build(true).map_err(|e| SolverError::Build(e.into())))
-            .map_err(|e| e.to_string())
+        serve(setup, || {
+            build(true).map_err(|e| SolverError::Build(e.into()))
+        })
+        .map_err(|e| e.to_string())
     } else {
         let mut solver = build(false).map_err(|e| format!("DEM rank {rank}: {e}"))?;
         let Engine::Ranks(r) = &mut solver.engine else {

@@ -74,7 +74,8 @@ impl Comm for MpiComm {
 
     fn all_gather(&self, mine: &[u8]) -> Vec<Vec<u8>> {
         let mut counts = vec![0 as Count; self.size()];
-        self.comm.all_gather_into(&count(mine.len()), &mut counts[..]);
+        self.comm
+            .all_gather_into(&count(mine.len()), &mut counts[..]);
         let displs = displacements(&counts);
         let mine = allocated(mine);
         // One byte more than received, so the buffer is never empty.
@@ -241,12 +242,8 @@ impl Ranks {
         steps: usize,
     ) -> Result<cosim_dem::energy::EnergyReport, cosim_dem::stability::StabilityError> {
         for (b, s) in targets {
-            self.world.set_body_target(
-                BodyId(*b),
-                s.pose,
-                s.linear_velocity,
-                s.angular_velocity,
-            );
+            self.world
+                .set_body_target(BodyId(*b), s.pose, s.linear_velocity, s.angular_velocity);
         }
         self.world.advance(steps)?;
         Ok(self.world.step_energy())

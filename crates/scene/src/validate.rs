@@ -334,7 +334,11 @@ fn check_implicit(c: &mut Checker, scene: &Scene) {
              (a [dem] section and a dynamic body)",
         );
     }
-    if scene.particles.as_ref().is_some_and(|p| !p.templates.is_empty()) {
+    if scene
+        .particles
+        .as_ref()
+        .is_some_and(|p| !p.templates.is_empty())
+    {
         c.push(
             "particles.templates",
             "not with scheme \"implicit\" yet: a world of clumps keeps no copy of its state \

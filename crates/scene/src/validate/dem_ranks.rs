@@ -37,9 +37,16 @@ pub(super) fn check_dem_ranks(c: &mut Checker, scene: &Scene, dem: &Dem) {
         c.push("checkpoint", single("checkpointing"));
     }
     if scene.coupling.interface_jacobian {
-        c.push("coupling.interface_jacobian", single("the interface Jacobian"));
+        c.push(
+            "coupling.interface_jacobian",
+            single("the interface Jacobian"),
+        );
     }
-    if scene.particles.as_ref().is_some_and(|p| !p.templates.is_empty()) {
+    if scene
+        .particles
+        .as_ref()
+        .is_some_and(|p| !p.templates.is_empty())
+    {
         c.push("particles.templates", single("a bed of clumps"));
     }
 }
@@ -52,7 +59,8 @@ mod tests {
 
     /// The key of each refusal of the small scene with `overrides`.
     fn refused(overrides: &[(&str, &str)]) -> Vec<String> {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/sphere_drop_small.toml");
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/sphere_drop_small.toml");
         match load_with_overrides(&path, overrides) {
             Ok(_) => Vec::new(),
             Err(LoadError::Invalid { issues, .. }) => issues.into_iter().map(|i| i.key).collect(),
