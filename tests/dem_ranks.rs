@@ -1,6 +1,7 @@
 //! The DEM server as several MPI ranks (`dem.ranks`, `cosim run
 //! --dem-ranks N`), started through `mpirun`: the small scene gives bitwise
-//! the bodies' time series and summary of one DEM process on 2 and 4 ranks
+//! the bodies' time series, summary and particle snapshot of one DEM
+//! process on 2 and 4 ranks
 //! (oversubscribed on a small machine), and a rank that dies stops the run
 //! with an error that names it, leaving no process and no shared memory of
 //! the run behind. Built with the `mpi` feature only (see README).
@@ -15,13 +16,20 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 /// 200 DEM steps (2e-5 s each) with the sphere starting 3 mm above the bed,
-/// so it is in contact for most of them.
-const SHORT: [&str; 4] = [
+/// so it is in contact for most of them; a ParaView snapshot of the
+/// particles every 100 steps.
+const SHORT: [&str; 6] = [
     "--set",
     "duration=0.004",
     "--set",
     "bodies[0].position[2]=0.105",
+    "--set",
+    "dem.snapshot_interval=0.002",
 ];
+
+/// The last snapshot of the particles (every particle's centre, velocity,
+/// angular velocity and force).
+const LAST_SNAPSHOT: &str = "particles/particles_000040.vtp";
 
 /// `cosim run` of the small scene on `ranks` DEM ranks; OpenMPI refuses to
 /// start as root unless told (CI runs as root).
@@ -35,9 +43,12 @@ fn small_run(dir: &Path, ranks: usize, extra: &[&str]) -> Command {
         "--dem-ranks",
         &n,
     ]);
+    // Waiting ranks yield the core: the machine runs more ranks (and other
+    // work) than it has cores.
     c.args(extra)
         .env("OMPI_ALLOW_RUN_AS_ROOT", "1")
-        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1");
+        .env("OMPI_ALLOW_RUN_AS_ROOT_CONFIRM", "1")
+        .env("OMPI_MCA_mpi_yield_when_idle", "1");
     c
 }
 
@@ -65,6 +76,7 @@ fn comparable_summary(dir: &Path) -> serde_json::Value {
 fn two_and_four_ranks_give_the_single_process_results_bitwise() {
     let one = run_short(1);
     let csv = std::fs::read_to_string(one.join("bodies.csv")).unwrap();
+    let particles = std::fs::read_to_string(one.join(LAST_SNAPSHOT)).unwrap();
     let impulse = common::metric(&summary(&one), "impulse_n_s");
     assert!(impulse != 0.0, "the sphere must load the bed");
     for ranks in [2, 4] {
@@ -72,6 +84,10 @@ fn two_and_four_ranks_give_the_single_process_results_bitwise() {
         assert!(
             std::fs::read_to_string(dir.join("bodies.csv")).unwrap() == csv,
             "{ranks} ranks: bodies.csv differs from one DEM process"
+        );
+        assert!(
+            std::fs::read_to_string(dir.join(LAST_SNAPSHOT)).unwrap() == particles,
+            "{ranks} ranks: {LAST_SNAPSHOT} differs from one DEM process"
         );
         assert_eq!(
             comparable_summary(&dir),
@@ -100,11 +116,13 @@ fn processes_of(dir: &Path) -> Vec<(u32, Option<u32>)> {
         if !cmd.windows(key.len()).any(|w| w == key) || !common::alive(pid) {
             continue;
         }
-        let rank = std::fs::read(e.path().join("environ")).ok().and_then(|env| {
-            env.split(|&b| b == 0)
-                .filter_map(|v| std::str::from_utf8(v).ok())
-                .find_map(|v| v.strip_prefix("OMPI_COMM_WORLD_RANK=")?.parse().ok())
-        });
+        let rank = std::fs::read(e.path().join("environ"))
+            .ok()
+            .and_then(|env| {
+                env.split(|&b| b == 0)
+                    .filter_map(|v| std::str::from_utf8(v).ok())
+                    .find_map(|v| v.strip_prefix("OMPI_COMM_WORLD_RANK=")?.parse().ok())
+            });
         out.push((pid, rank));
     }
     out

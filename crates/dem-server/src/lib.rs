@@ -344,7 +344,7 @@ fn state_of(position: [f64; 3], orientation: [f64; 4], v: [f64; 3], w: [f64; 3])
 /// The engine a DEM server steps: one world, or this rank's part of one
 /// stepped by several MPI ranks.
 enum Engine {
-    One(World),
+    One(Box<World>),
     #[cfg(feature = "mpi")]
     Ranks(Box<ranks::Ranks>),
 }
@@ -532,7 +532,7 @@ impl DemSolver {
             .build()
             .map_err(|e| format!("dem.threads = {}: {e}", dem.threads))?;
         Ok(Self {
-            engine: Engine::One(world),
+            engine: Engine::One(Box::new(world)),
             pool,
             bodies,
             coupled,
@@ -565,9 +565,17 @@ impl DemSolver {
             move |source| SolverError::Output { what, source }
         };
         let name = format!("particles/particles_{index:06}.vtp");
-        write_vtp(self.engine.world(), &self.out.join(&name)).map_err(output("snapshot"))?;
+        match &self.engine {
+            Engine::One(world) => write_vtp(world, &self.out.join(&name)),
+            #[cfg(feature = "mpi")]
+            Engine::Ranks(r) => {
+                cosim_dem::output::vtp::write_particles_vtp(&r.gather(), &self.out.join(&name))
+            }
+        }
+        .map_err(output("snapshot"))?;
         let bodies = format!("bodies/bodies_{index:06}.vtp");
-        write_bodies_vtp(self.engine.world(), &self.out.join(&bodies)).map_err(output("body snapshot"))?;
+        write_bodies_vtp(self.engine.world(), &self.out.join(&bodies))
+            .map_err(output("body snapshot"))?;
         self.snapshots.push((self.engine.world().time(), name));
         write_pvd(&self.out.join("particles.pvd"), &self.snapshots)
             .map_err(output("snapshot index"))?;
@@ -664,7 +672,8 @@ impl Solver for DemSolver {
                         s.angular_velocity,
                     );
                 }
-                pool.install(|| world.advance(n)).map(|()| world.step_energy())
+                pool.install(|| world.advance(n))
+                    .map(|()| world.step_energy())
             }
             #[cfg(feature = "mpi")]
             Engine::Ranks(r) => {
@@ -740,7 +749,9 @@ impl Solver for DemSolver {
         let state_error = |e: String| SolverError::State(format!("DEM state: {e}").into());
         let s: DemServerState = decode_payload(state).map_err(state_error)?;
         let Engine::One(world) = &mut self.engine else {
-            return Err(state_error("checkpoints of several DEM ranks are not supported".into()));
+            return Err(state_error(
+                "checkpoints of several DEM ranks are not supported".into(),
+            ));
         };
         world.restore_state(&s.world).map_err(state_error)?;
         self.snapshots = s.snapshots;
@@ -794,6 +805,7 @@ fn main_ranks(
         mpi::traits::Communicator::rank(&comm),
         mpi::traits::Communicator::size(&comm),
     );
+    ranks::watch_launcher(rank);
     if size as usize != ranks {
         return Err(format!(
             "dem.ranks = {ranks}, but the launcher started {size} process(es) (rank {rank}): \
@@ -813,7 +825,7 @@ fn main_ranks(
             unreachable!("built on one process")
         };
         Ok(DemSolver {
-            engine: Engine::Ranks(Box::new(ranks::Ranks::new(world, &comm))),
+            engine: Engine::Ranks(Box::new(ranks::Ranks::new(*world, &comm))),
             ..solver
         })
     };
@@ -822,8 +834,10 @@ fn main_ranks(
             launched: true,
             ..setup
         };
-        serve(setup, || build(true).map_err(|e| SolverError::Build(e.into())))
-            .map_err(|e| e.to_string())
+        serve(setup, || {
+            build(true).map_err(|e| SolverError::Build(e.into()))
+        })
+        .map_err(|e| e.to_string())
     } else {
         let mut solver = build(false).map_err(|e| format!("DEM rank {rank}: {e}"))?;
         let Engine::Ranks(r) = &mut solver.engine else {

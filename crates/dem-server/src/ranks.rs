@@ -21,6 +21,22 @@ use mpi::traits::*;
 use mpi::Count;
 use nalgebra::{Quaternion, UnitQuaternion, Vector3};
 
+/// How often a rank checks that its launcher still runs.
+const LAUNCHER_POLL: std::time::Duration = std::time::Duration::from_millis(50);
+
+/// Ends this process when its parent, the launcher, is gone: a rank blocked
+/// in a collective call would otherwise wait for ever.
+pub fn watch_launcher(rank: i32) {
+    let launcher = std::os::unix::process::parent_id();
+    std::thread::spawn(move || loop {
+        std::thread::sleep(LAUNCHER_POLL);
+        if std::os::unix::process::parent_id() != launcher {
+            eprintln!("DEM rank {rank}: the launcher (pid {launcher}) is gone; stopping");
+            std::process::exit(1);
+        }
+    });
+}
+
 /// [`Comm`] over an MPI communicator.
 pub struct MpiComm {
     comm: SimpleCommunicator,
@@ -74,7 +90,8 @@ impl Comm for MpiComm {
 
     fn all_gather(&self, mine: &[u8]) -> Vec<Vec<u8>> {
         let mut counts = vec![0 as Count; self.size()];
-        self.comm.all_gather_into(&count(mine.len()), &mut counts[..]);
+        self.comm
+            .all_gather_into(&count(mine.len()), &mut counts[..]);
         let displs = displacements(&counts);
         let mine = allocated(mine);
         // One byte more than received, so the buffer is never empty.
@@ -141,6 +158,8 @@ pub enum Order {
         targets: Vec<(usize, BodyState)>,
         steps: usize,
     },
+    /// Gather every particle (for rank 0's snapshot).
+    Gather,
     /// The run is over.
     Stop,
 }
@@ -149,6 +168,7 @@ impl Order {
     fn encode(&self) -> Vec<f64> {
         match self {
             Order::Stop => vec![0.0],
+            Order::Gather => vec![2.0],
             Order::Advance { targets, steps } => {
                 let mut v = vec![1.0, *steps as f64, targets.len() as f64];
                 for (b, s) in targets {
@@ -167,6 +187,9 @@ impl Order {
     fn decode(v: &[f64]) -> Order {
         if v[0] == 0.0 {
             return Order::Stop;
+        }
+        if v[0] == 2.0 {
+            return Order::Gather;
         }
         let targets = v[3..]
             .chunks_exact(14)
@@ -219,6 +242,15 @@ impl Ranks {
         &self.world
     }
 
+    /// Every particle, in the order of one process (rank 0 orders the
+    /// others to gather with it).
+    pub fn gather(&self) -> cosim_dem::world::Particles {
+        if self.orders.rank() == 0 {
+            self.broadcast(Some(&Order::Gather));
+        }
+        self.world.gather().0
+    }
+
     /// Rank 0's `order` on every rank (rank 0 passes it, the others
     /// `None`).
     pub fn broadcast(&self, order: Option<&Order>) -> Order {
@@ -241,12 +273,8 @@ impl Ranks {
         steps: usize,
     ) -> Result<cosim_dem::energy::EnergyReport, cosim_dem::stability::StabilityError> {
         for (b, s) in targets {
-            self.world.set_body_target(
-                BodyId(*b),
-                s.pose,
-                s.linear_velocity,
-                s.angular_velocity,
-            );
+            self.world
+                .set_body_target(BodyId(*b), s.pose, s.linear_velocity, s.angular_velocity);
         }
         self.world.advance(steps)?;
         Ok(self.world.step_energy())
@@ -255,9 +283,18 @@ impl Ranks {
     /// The loop of a rank other than 0: carries out rank 0's orders until
     /// it says stop.
     pub fn follow(&mut self) {
-        while let Order::Advance { targets, steps } = self.broadcast(None) {
-            // Rank 0 reports the same error (every rank sees the same sums).
-            let _ = self.advance(&targets, steps);
+        loop {
+            match self.broadcast(None) {
+                // Rank 0 reports the same error (every rank sees the same
+                // sums).
+                Order::Advance { targets, steps } => {
+                    let _ = self.advance(&targets, steps);
+                }
+                Order::Gather => {
+                    self.world.gather();
+                }
+                Order::Stop => return,
+            }
         }
     }
 }

@@ -189,17 +189,33 @@ fn one_two_and_four_ranks_give_the_single_process_results_bitwise() {
         let single = one_process(rolling);
         assert!(single.rebuilds >= 3, "{} rebuilds", single.rebuilds);
         assert!(single.contacts > 50, "{} contacts", single.contacts);
-        assert!(single.pairs.len() > 50, "{} pair histories", single.pairs.len());
+        assert!(
+            single.pairs.len() > 50,
+            "{} pair histories",
+            single.pairs.len()
+        );
         assert!(
             single.intervals.iter().any(|v| f64::from_bits(v[0]) != 0.0),
             "the sphere must hit particles"
         );
         for n in [1, 2, 4] {
             let d = ranks(n, rolling);
-            assert_eq!(d.intervals, single.intervals, "{n} ranks, {rolling:?}: wrenches/energies");
-            assert_eq!(d.rebuilds, single.rebuilds, "{n} ranks, {rolling:?}: rebuilds");
-            assert_eq!(d.contacts, single.contacts, "{n} ranks, {rolling:?}: contacts");
-            assert_eq!(d.pairs, single.pairs, "{n} ranks, {rolling:?}: pair histories");
+            assert_eq!(
+                d.intervals, single.intervals,
+                "{n} ranks, {rolling:?}: wrenches/energies"
+            );
+            assert_eq!(
+                d.rebuilds, single.rebuilds,
+                "{n} ranks, {rolling:?}: rebuilds"
+            );
+            assert_eq!(
+                d.contacts, single.contacts,
+                "{n} ranks, {rolling:?}: contacts"
+            );
+            assert_eq!(
+                d.pairs, single.pairs,
+                "{n} ranks, {rolling:?}: pair histories"
+            );
             assert!(
                 d.particles == single.particles,
                 "{n} ranks, {rolling:?}: particle states differ"

@@ -168,8 +168,7 @@ pub fn serve<S: Solver>(
         _ => std::os::unix::process::parent_id(),
     };
     let orchestrator_gone = move || {
-        launched
-            && orchestrator.is_some_and(|pid| !Path::new(&format!("/proc/{pid}")).exists())
+        launched && orchestrator.is_some_and(|pid| !Path::new(&format!("/proc/{pid}")).exists())
     };
     let me = Party::Server(setup.role);
     let names = &setup.names;

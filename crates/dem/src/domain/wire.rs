@@ -53,9 +53,7 @@ impl<'a> Reader<'a> {
         self.at >= self.buf.len()
     }
     fn take<const N: usize>(&mut self) -> [u8; N] {
-        let b: [u8; N] = self.buf[self.at..self.at + N]
-            .try_into()
-            .expect("N bytes");
+        let b: [u8; N] = self.buf[self.at..self.at + N].try_into().expect("N bytes");
         self.at += N;
         b
     }

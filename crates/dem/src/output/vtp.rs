@@ -8,7 +8,7 @@
 //! its reference point [m/s] and its instantaneous contact `force` \[N\].
 
 use crate::body::BodyId;
-use crate::world::World;
+use crate::world::{Particles, World};
 use std::fmt::Write as _;
 use std::path::Path;
 
@@ -32,7 +32,13 @@ fn replace_whole(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
 
 /// Writes the particles of `w` to `path` as an ASCII `.vtp` file.
 pub fn write_vtp(w: &World, path: &Path) -> std::io::Result<()> {
-    let ps = &w.particles;
+    write_particles_vtp(&w.particles, path)
+}
+
+/// Writes `ps` to `path` as an ASCII `.vtp` file (the particles of a world
+/// stepped by several ranks, gathered in the order of one process, give
+/// the file of one process).
+pub fn write_particles_vtp(ps: &Particles, path: &Path) -> std::io::Result<()> {
     let n = ps.len();
     let mut s = String::with_capacity(200 * n + 1024);
     s.push_str("<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"0.1\" byte_order=\"LittleEndian\">\n<PolyData>\n");

@@ -30,14 +30,14 @@ pub(super) fn check_dem_ranks(c: &mut Checker, scene: &Scene, dem: &Dem) {
             dem.ranks
         )
     };
-    if dem.snapshot_interval.is_some() {
-        c.push("dem.snapshot_interval", single("ParaView output"));
-    }
     if scene.checkpoint.is_some() {
         c.push("checkpoint", single("checkpointing"));
     }
     if scene.coupling.interface_jacobian {
-        c.push("coupling.interface_jacobian", single("the interface Jacobian"));
+        c.push(
+            "coupling.interface_jacobian",
+            single("the interface Jacobian"),
+        );
     }
 }
 
@@ -49,7 +49,8 @@ mod tests {
 
     /// The key of each refusal of the small scene with `overrides`.
     fn refused(overrides: &[(&str, &str)]) -> Vec<String> {
-        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/sphere_drop_small.toml");
+        let path =
+            Path::new(env!("CARGO_MANIFEST_DIR")).join("../../configs/sphere_drop_small.toml");
         match load_with_overrides(&path, overrides) {
             Ok(_) => Vec::new(),
             Err(LoadError::Invalid { issues, .. }) => issues.into_iter().map(|i| i.key).collect(),
@@ -65,14 +66,11 @@ mod tests {
             refused(&[("dem.ranks", "2"), ("dem.launcher", "[]")]),
             ["dem.launcher"]
         );
-        assert_eq!(
-            refused(&[("dem.ranks", "2"), ("dem.snapshot_interval", "0.01")]),
-            ["dem.snapshot_interval"]
-        );
+        assert!(refused(&[("dem.ranks", "2"), ("dem.snapshot_interval", "0.01")]).is_empty());
         assert_eq!(
             refused(&[("dem.ranks", "2"), ("checkpoint", "{ every_steps = 10 }")]),
             ["checkpoint"]
         );
-        assert!(refused(&[("dem.ranks", "1"), ("dem.snapshot_interval", "0.01")]).is_empty());
+        assert!(refused(&[("dem.ranks", "1"), ("checkpoint", "{ every_steps = 10 }")]).is_empty());
     }
 }

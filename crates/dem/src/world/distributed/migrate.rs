@@ -226,7 +226,12 @@ impl World {
 
     /// Makes `arrivals` (in the new global order) this rank's particles,
     /// lists their pairs on `grid` and carries the histories they brought.
-    fn place_arrivals<F: Features>(&mut self, arrivals: &[Arrival], grid: CellGrid, d: &mut Domain) {
+    fn place_arrivals<F: Features>(
+        &mut self,
+        arrivals: &[Arrival],
+        grid: CellGrid,
+        d: &mut Domain,
+    ) {
         let ps = &mut self.particles;
         ps.id.clear();
         ps.pos.clear();
@@ -297,7 +302,10 @@ impl World {
                 } else {
                     (nj as usize, ni, -1.0)
                 };
-                let (s, e) = (pr.list.row_ptr[row] as usize, pr.list.row_ptr[row + 1] as usize);
+                let (s, e) = (
+                    pr.list.row_ptr[row] as usize,
+                    pr.list.row_ptr[row + 1] as usize,
+                );
                 if let Some(q) = pr.list.partner[s..e].iter().position(|&p| p == col) {
                     let k = s + q;
                     pr.xi[k] = h.xi * sign;

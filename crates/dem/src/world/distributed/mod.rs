@@ -42,7 +42,7 @@ use crate::domain::wire::{Reader, Writer};
 use crate::domain::Comm;
 use crate::energy::EnergyReport;
 use crate::stability::StabilityError;
-use crate::world::{Particles, PairRecord};
+use crate::world::{PairRecord, Particles};
 use ranges::Ranges;
 use std::ops::Range;
 
@@ -61,10 +61,7 @@ impl Domain {
     }
     /// Owned particles, as indices of this rank's arrays.
     fn owned_local(&self) -> Range<usize> {
-        let (o, l) = (
-            &self.ranges.owned[self.me()],
-            &self.ranges.local[self.me()],
-        );
+        let (o, l) = (&self.ranges.owned[self.me()], &self.ranges.local[self.me()]);
         o.start - l.start..o.end - l.start
     }
     /// Owned chunks, as indices of this rank's chunks.
