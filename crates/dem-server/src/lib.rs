@@ -359,6 +359,15 @@ impl Engine {
             Engine::Ranks(r) => r.world().world(),
         }
     }
+
+    /// The world of a single process, `None` with ranks.
+    fn one_mut(&mut self) -> Option<&mut World> {
+        match self {
+            Engine::One(w) => Some(w),
+            #[cfg(feature = "mpi")]
+            Engine::Ranks(_) => None,
+        }
+    }
 }
 
 /// The DEM role over the engine.
@@ -748,11 +757,9 @@ impl Solver for DemSolver {
     fn restore_state(&mut self, state: &[u8]) -> Result<(), SolverError> {
         let state_error = |e: String| SolverError::State(format!("DEM state: {e}").into());
         let s: DemServerState = decode_payload(state).map_err(state_error)?;
-        let Engine::One(world) = &mut self.engine else {
-            return Err(state_error(
-                "checkpoints of several DEM ranks are not supported".into(),
-            ));
-        };
+        let world = self.engine.one_mut().ok_or_else(|| {
+            state_error("checkpoints of several DEM ranks are not supported".into())
+        })?;
         world.restore_state(&s.world).map_err(state_error)?;
         self.snapshots = s.snapshots;
         self.particles = s.particles as usize;
