@@ -373,7 +373,7 @@ fn state_of(position: [f64; 3], orientation: [f64; 4], v: [f64; 3], w: [f64; 3])
 /// The engine a DEM server steps: one world, or this rank's part of one
 /// stepped by several MPI ranks.
 enum Engine {
-    One(World),
+    One(Box<World>),
     #[cfg(feature = "mpi")]
     Ranks(Box<ranks::Ranks>),
 }
@@ -389,8 +389,8 @@ impl Engine {
         }
     }
 
-    /// The whole world when one process steps it; `None` with ranks.
-    fn single_mut(&mut self) -> Option<&mut World> {
+    /// The world of a single process, `None` with ranks.
+    fn one_mut(&mut self) -> Option<&mut World> {
         match self {
             Engine::One(w) => Some(w),
             #[cfg(feature = "mpi")]
@@ -577,7 +577,7 @@ impl DemSolver {
             .build()
             .map_err(|e| format!("dem.threads = {}: {e}", dem.threads))?;
         Ok(Self {
-            engine: Engine::One(world),
+            engine: Engine::One(Box::new(world)),
             pool,
             bodies,
             coupled,
@@ -610,7 +610,14 @@ impl DemSolver {
             move |source| SolverError::Output { what, source }
         };
         let name = format!("particles/particles_{index:06}.vtp");
-        write_vtp(self.engine.world(), &self.out.join(&name)).map_err(output("snapshot"))?;
+        match &self.engine {
+            Engine::One(world) => write_vtp(world, &self.out.join(&name)),
+            #[cfg(feature = "mpi")]
+            Engine::Ranks(r) => {
+                cosim_dem::output::vtp::write_particles_vtp(&r.gather(), &self.out.join(&name))
+            }
+        }
+        .map_err(output("snapshot"))?;
         let bodies = format!("bodies/bodies_{index:06}.vtp");
         write_bodies_vtp(self.engine.world(), &self.out.join(&bodies))
             .map_err(output("body snapshot"))?;
@@ -787,11 +794,9 @@ impl Solver for DemSolver {
     fn restore_state(&mut self, state: &[u8]) -> Result<(), SolverError> {
         let state_error = |e: String| SolverError::State(format!("DEM state: {e}").into());
         let s: DemServerState = decode_payload(state).map_err(state_error)?;
-        let Some(world) = self.engine.single_mut() else {
-            return Err(state_error(
-                "checkpoints of several DEM ranks are not supported".into(),
-            ));
-        };
+        let world = self.engine.one_mut().ok_or_else(|| {
+            state_error("checkpoints of several DEM ranks are not supported".into())
+        })?;
         world.restore_state(&s.world).map_err(state_error)?;
         self.snapshots = s.snapshots;
         self.particles = s.particles as usize;
@@ -844,6 +849,7 @@ fn main_ranks(
         mpi::traits::Communicator::rank(&comm),
         mpi::traits::Communicator::size(&comm),
     );
+    ranks::watch_launcher(rank);
     if size as usize != ranks {
         return Err(format!(
             "dem.ranks = {ranks}, but the launcher started {size} process(es) (rank {rank}): \
@@ -863,7 +869,7 @@ fn main_ranks(
             unreachable!("built on one process")
         };
         Ok(DemSolver {
-            engine: Engine::Ranks(Box::new(ranks::Ranks::new(world, &comm))),
+            engine: Engine::Ranks(Box::new(ranks::Ranks::new(*world, &comm))),
             ..solver
         })
     };

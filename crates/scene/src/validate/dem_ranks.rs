@@ -30,9 +30,6 @@ pub(super) fn check_dem_ranks(c: &mut Checker, scene: &Scene, dem: &Dem) {
             dem.ranks
         )
     };
-    if dem.snapshot_interval.is_some() {
-        c.push("dem.snapshot_interval", single("ParaView output"));
-    }
     if scene.checkpoint.is_some() {
         c.push("checkpoint", single("checkpointing"));
     }
@@ -76,14 +73,11 @@ mod tests {
             refused(&[("dem.ranks", "2"), ("dem.launcher", "[]")]),
             ["dem.launcher"]
         );
-        assert_eq!(
-            refused(&[("dem.ranks", "2"), ("dem.snapshot_interval", "0.01")]),
-            ["dem.snapshot_interval"]
-        );
+        assert!(refused(&[("dem.ranks", "2"), ("dem.snapshot_interval", "0.01")]).is_empty());
         assert_eq!(
             refused(&[("dem.ranks", "2"), ("checkpoint", "{ every_steps = 10 }")]),
             ["checkpoint"]
         );
-        assert!(refused(&[("dem.ranks", "1"), ("dem.snapshot_interval", "0.01")]).is_empty());
+        assert!(refused(&[("dem.ranks", "1"), ("checkpoint", "{ every_steps = 10 }")]).is_empty());
     }
 }
