@@ -10,6 +10,7 @@ use super::raw::Ptr;
 use super::{ChunkAcc, World, CHUNK, V3};
 use crate::body::BodyMotion;
 use crate::contact::Features;
+use crate::energy::EnergyReport;
 use crate::integrate::half_kick;
 use crate::stability::StabilityError;
 use rayon::prelude::*;
@@ -219,6 +220,17 @@ impl World {
     }
 
     pub(super) fn guard_check<F: Features>(&mut self) -> Result<(), StabilityError> {
+        self.guard_check_with::<F>(|w| w.energy_report_impl::<F>(true))
+    }
+
+    /// The stability guard: the largest overlap against its limit and, when
+    /// energies are tracked, the energy balance against its growth
+    /// tolerance, with `energy` the world's energy report (one process or
+    /// reduced over ranks).
+    pub(super) fn guard_check_with<F: Features>(
+        &mut self,
+        energy: impl FnOnce(&Self) -> EnergyReport,
+    ) -> Result<(), StabilityError> {
         let gc = self.config.guard;
         if self.diag.max_overlap_ratio > gc.max_overlap_ratio {
             return Err(StabilityError::ExcessiveOverlap {
@@ -228,7 +240,7 @@ impl World {
             });
         }
         if F::ENERGY && gc.check_energy_growth {
-            let r = self.energy_report_impl::<F>(true);
+            let r = energy(self);
             let e = r.kinetic_total() + r.stored_elastic - r.work_gravity - r.work_bodies;
             if let Some(prev) = self.guard_last_energy {
                 let scale = r.kinetic_total().abs()

@@ -160,33 +160,6 @@ impl World {
         &mut self,
         d: &Domain,
     ) -> Result<(), StabilityError> {
-        let gc = self.config.guard;
-        if self.diag.max_overlap_ratio > gc.max_overlap_ratio {
-            return Err(StabilityError::ExcessiveOverlap {
-                step: self.steps,
-                overlap_ratio: self.diag.max_overlap_ratio,
-                limit: gc.max_overlap_ratio,
-            });
-        }
-        if F::ENERGY && gc.check_energy_growth {
-            let r = self.distributed_energy::<F>(d);
-            let e = r.kinetic_total() + r.stored_elastic - r.work_gravity - r.work_bodies;
-            if let Some(prev) = self.guard_last_energy {
-                let scale = r.kinetic_total().abs()
-                    + r.stored_elastic.abs()
-                    + r.work_gravity.abs()
-                    + r.work_bodies.abs()
-                    + r.dissipated_total().abs();
-                if e > prev + gc.energy_growth_tolerance * scale + 1e-300 {
-                    return Err(StabilityError::EnergyGrowth {
-                        step: self.steps,
-                        previous: prev,
-                        current: e,
-                    });
-                }
-            }
-            self.guard_last_energy = Some(e);
-        }
-        Ok(())
+        self.guard_check_with::<F>(|w| w.distributed_energy::<F>(d))
     }
 }
