@@ -4,26 +4,16 @@
 
 mod common;
 
-use common::{out_dir, run_ok, summary};
+use common::{out_dir, run_with_fresh_bed, summary};
 
 #[test]
 fn a_clump_bed_generates_and_runs() {
     let dir = out_dir("clump-scene");
-    let cache = dir.with_extension("beds");
-    let _ = std::fs::remove_dir_all(&cache);
-    let cache_key = format!("bed.cache_dir=\"{}\"", cache.display());
-    let out = run_ok(&[
-        "run",
-        "configs/sphere_drop_clumps.toml",
-        "-o",
-        dir.to_str().unwrap(),
-        "--set",
-        &cache_key,
-    ]);
+    let out = run_with_fresh_bed("configs/sphere_drop_clumps.toml", &dir);
     let console = String::from_utf8_lossy(&out.stderr);
     assert!(console.contains("bed: 400 particles"), "{console}");
     let summary = summary(&dir);
     assert_eq!(summary["status"], "completed", "{summary}");
     let _ = std::fs::remove_dir_all(&dir);
-    let _ = std::fs::remove_dir_all(&cache);
+    let _ = std::fs::remove_dir_all(dir.with_extension("beds"));
 }

@@ -5,22 +5,12 @@
 
 mod common;
 
-use common::{csv_columns, out_dir, run_ok, summary};
+use common::{csv_columns, out_dir, run_with_fresh_bed, summary};
 
 #[test]
 fn a_sieve_curve_bed_generates_runs_and_reports_its_grading() {
     let dir = out_dir("sieve-bed");
-    let cache = dir.with_extension("beds");
-    let _ = std::fs::remove_dir_all(&cache);
-    let cache_key = format!("bed.cache_dir=\"{}\"", cache.display());
-    let out = run_ok(&[
-        "run",
-        "configs/sphere_drop_sieve.toml",
-        "-o",
-        dir.to_str().unwrap(),
-        "--set",
-        &cache_key,
-    ]);
+    let out = run_with_fresh_bed("configs/sphere_drop_sieve.toml", &dir);
     let console = String::from_utf8_lossy(&out.stderr);
     assert!(
         console.contains("grading against the sieve curve: largest deviation"),
@@ -73,5 +63,5 @@ fn a_sieve_curve_bed_generates_runs_and_reports_its_grading() {
         "{summary}"
     );
     let _ = std::fs::remove_dir_all(&dir);
-    let _ = std::fs::remove_dir_all(&cache);
+    let _ = std::fs::remove_dir_all(dir.with_extension("beds"));
 }

@@ -60,6 +60,22 @@ pub fn run_ok(args: &[&str]) -> Output {
     out
 }
 
+/// Runs `cosim run SCENE -o DIR` on a bed cache of its own, emptied first
+/// (`DIR.beds`), and asserts it succeeded; returns its output.
+pub fn run_with_fresh_bed(scene: &str, dir: &Path) -> Output {
+    let cache = dir.with_extension("beds");
+    let _ = std::fs::remove_dir_all(&cache);
+    let cache_key = format!("bed.cache_dir=\"{}\"", cache.display());
+    run_ok(&[
+        "run",
+        scene,
+        "-o",
+        dir.to_str().unwrap(),
+        "--set",
+        &cache_key,
+    ])
+}
+
 /// Columns of a run's CSV file by header name, one Vec per column.
 pub fn csv_columns(path: &Path, names: &[&str]) -> Vec<Vec<f64>> {
     let text = std::fs::read_to_string(path).unwrap();

@@ -849,12 +849,13 @@ fn interior(spec: &BedSpec, s: &Snapshot) -> ([f64; 3], [f64; 3]) {
 /// rotational (solid spheres) \[J\]: the same figure for a bed just settled
 /// and for one loaded from the cache.
 fn residual_ke_per_particle(spec: &BedSpec, s: &Snapshot) -> f64 {
+    let mass = |r: f64| spec.material.density * 4.0 / 3.0 * std::f64::consts::PI * r.powi(3);
     if !s.clumps.is_empty() {
         let ke: f64 = s
             .clumps
             .iter()
             .map(|c| {
-                let m = spec.material.density * 4.0 / 3.0 * std::f64::consts::PI * c.radius.powi(3);
+                let m = mass(c.radius);
                 0.5 * m * c.velocity.norm_squared()
                     + 0.5 * c.angular_velocity.dot(&c.angular_momentum)
             })
@@ -865,7 +866,7 @@ fn residual_ke_per_particle(spec: &BedSpec, s: &Snapshot) -> f64 {
         .particles
         .iter()
         .map(|p| {
-            let m = spec.material.density * 4.0 / 3.0 * std::f64::consts::PI * p.radius.powi(3);
+            let m = mass(p.radius);
             0.5 * m * p.velocity.norm_squared()
                 + 0.2 * m * p.radius * p.radius * p.angular_velocity.norm_squared()
         })

@@ -3,24 +3,15 @@
 //! of dimers are.
 mod common;
 use common::*;
-use cosim_dem::bed::{generate_or_load, BedSpec, ClumpShapes, SizeDistribution, Snapshot};
+use cosim_dem::bed::{generate_or_load, BedSpec, ClumpShapes, Snapshot};
 
 /// A column of 300 particles of volume-equivalent radius 9–11 mm, walls
 /// without friction, settled without friction.
 fn column(clumps: Option<ClumpShapes>) -> BedSpec {
     BedSpec {
-        container_max: [0.12, 0.12, 0.7],
-        fill_max: [0.12, 0.12, 0.6],
-        count: 300,
-        sizes: SizeDistribution::Uniform {
-            min: 0.009,
-            max: 0.011,
-        },
-        wall_pair: props(0.5, 0.0, 0.0),
-        seed: 3,
         settle_friction: Some(0.0),
         clumps,
-        ..soil_bed()
+        ..column_spec()
     }
 }
 

@@ -385,21 +385,6 @@ fn assert_bitwise_equal(
     assert_eq!(ledger(ea), ledger(eb));
 }
 
-fn column_spec() -> BedSpec {
-    BedSpec {
-        container_max: [0.12, 0.12, 0.7],
-        fill_max: [0.12, 0.12, 0.6],
-        count: 300,
-        sizes: SizeDistribution::Uniform {
-            min: 0.009,
-            max: 0.011,
-        },
-        wall_pair: props(0.5, 0.0, 0.0),
-        seed: 3,
-        ..soil_bed()
-    }
-}
-
 #[test]
 fn settled_column_floor_force_equals_bed_weight() {
     let dir = std::env::temp_dir().join(format!("cosim-dem-test-column-{}", std::process::id()));

@@ -1,6 +1,9 @@
 //! Clump templates (`[[particles.templates]]`) are refused, naming the
 //! key, when the bed could not use them; the shipped clump scene loads.
 
+mod common;
+
+use common::load;
 use std::path::Path;
 
 /// The shipped clump scene with its template tables replaced by `templates`.
@@ -11,16 +14,6 @@ fn scene_with(templates: &str) -> (std::path::PathBuf, String) {
     let end = text.find("[bed]").expect("bed");
     let text = format!("{}{templates}\n\n{}", &text[..start], &text[end..]);
     (path, text)
-}
-
-fn load(path: &Path, text: &str) -> Result<(), String> {
-    let scene = cosim_scene::load::parse_toml(path, text).map_err(|e| e.to_string())?;
-    let issues = cosim_scene::validate(&scene, path.parent().unwrap());
-    if issues.is_empty() {
-        Ok(())
-    } else {
-        Err(issues.iter().map(|i| format!("{i}\n")).collect())
-    }
 }
 
 #[test]

@@ -1,6 +1,9 @@
 //! A sieve-curve size distribution (`particles.size.kind = "sieve"`) is
 //! refused, naming the key, when the sampler could not use it.
 
+mod common;
+
+use common::load;
 use std::path::Path;
 
 /// The shipped sieve scene with its `particles.size` line replaced.
@@ -13,17 +16,6 @@ fn scene_with(size: &str) -> (std::path::PathBuf, String) {
         .expect("the scene has a size line")
         .to_string();
     (path, text.replace(&line, &format!("size = {size}")))
-}
-
-/// Parses and validates a scene text; the issues, one a line, if refused.
-fn load(path: &Path, text: &str) -> Result<(), String> {
-    let scene = cosim_scene::load::parse_toml(path, text).map_err(|e| e.to_string())?;
-    let issues = cosim_scene::validate(&scene, path.parent().unwrap());
-    if issues.is_empty() {
-        Ok(())
-    } else {
-        Err(issues.iter().map(|i| format!("{i}\n")).collect())
-    }
 }
 
 #[test]

@@ -80,6 +80,23 @@ pub fn place_apart(
     }
 }
 
+/// A column of 300 spheres of radius 9–11 mm in a 12 cm square box with
+/// frictionless walls, on [`soil_bed`]'s other settings.
+pub fn column_spec() -> BedSpec {
+    BedSpec {
+        container_max: [0.12, 0.12, 0.7],
+        fill_max: [0.12, 0.12, 0.6],
+        count: 300,
+        sizes: SizeDistribution::Uniform {
+            min: 0.009,
+            max: 0.011,
+        },
+        wall_pair: props(0.5, 0.0, 0.0),
+        seed: 3,
+        ..soil_bed()
+    }
+}
+
 /// The test beds' common settings: 40 spheres of 6 mm of the soil material
 /// in a 6 cm box, Hertz–Mindlin with CDT rolling, Δt 5e-5 s, settled to
 /// 2e-8 J per particle. Tests change the fields they are about.
